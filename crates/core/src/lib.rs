@@ -1,0 +1,40 @@
+//! Core concepts of equifinal: the traits a plugin implements and the
+//! [`Problem`] that assembles them into a function of a decision vector.
+//!
+//! The pieces, in the order data flows through them:
+//!
+//! 1. a [`Parameterisation`] turns a decision vector `z` into a command
+//!    [`Signal`] over the stroke;
+//! 2. an [`Actuator`] says how a command becomes joint torque
+//!    ([`TorqueLaw`]) and bounds the command;
+//! 3. a [`Plant`] simulates the signal for one set of parameter values and
+//!    returns an [`Outcome`] (state at the end of the stroke and at rest);
+//! 4. an [`Objective`] picks the parameter [`Variant`]s to simulate and turns
+//!    their final-position errors into one number;
+//! 5. the [`Problem`] runs all of it and hands solvers the objective, the
+//!    nominal constraint residuals and the bounds.
+//!
+//! All trait objects are serialisable with `typetag` under a `type = "..."`
+//! tag, so experiment recipes can name them.
+#![warn(missing_docs)]
+
+pub mod actuator;
+pub mod autodiff;
+pub mod objective;
+pub mod parameter;
+pub mod parameterisation;
+pub mod plant;
+pub mod problem;
+pub mod signal;
+pub mod solver;
+pub mod task;
+
+pub use actuator::{Actuator, MotorConstants, TorqueLaw};
+pub use objective::{Objective, Rms, WorstCase, PAPER_VARIATIONS};
+pub use parameter::{Parameter, Variant};
+pub use parameterisation::{Parameterisation, PiecewiseConstant};
+pub use plant::{Outcome, OutcomeGradient, Plant, SimError, State};
+pub use problem::{Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp};
+pub use signal::Signal;
+pub use solver::{Nlp, NlpError, SolveReport, Solver, Status};
+pub use task::{Runout, Task};

@@ -1,0 +1,329 @@
+//! Closed-form motion of the arm between events, generic over the scalar so
+//! the same code gives values (`f64`) and exact derivatives (`Dual`).
+//!
+//! Between events the arm obeys `J ω' = T − μv ω − s (μc + μt |T|)` with the
+//! direction `s = sign ω` and the sign `σ` of the torque `T = g u − d ω` both
+//! fixed, which is linear in ω: `ω' = a + b ω` with
+//!
+//! ```text
+//! a = (g u (1 − s σ μt) − s μc) / J,     b = −(d (1 − s σ μt) + μv) / J.
+//! ```
+//!
+//! Its solution over a time `t`, with `α = a + b ω₀` the initial acceleration, is
+//!
+//! ```text
+//! ω(t) = ω₀ + α t φ₁(b t),      θ(t) = θ₀ + ω₀ t + α t² φ₂(b t),
+//! ```
+//!
+//! where `φ₁(x) = (eˣ − 1)/x`, `φ₂(x) = (eˣ − 1 − x)/x²`. The speed reaches a
+//! value `w` after `t = δ ψ(b δ)` with `δ = (w − ω₀)/α` and
+//! `ψ(x) = ln(1 + x)/x`, provided `δ > 0` and `b δ > −1`.
+
+use std::cell::Cell;
+
+use equifinal_core::autodiff::{phi1, phi2, psi, Real};
+
+/// Friction, inertia and torque law of one parameter variant.
+#[derive(Debug, Clone)]
+pub(crate) struct Model {
+    /// Coulomb friction μc, N·m.
+    pub mu_c: f64,
+    /// Viscous friction μv, N·m·s/rad.
+    pub mu_v: f64,
+    /// Torque-dependent friction μt (fraction of |T|).
+    pub mu_t: f64,
+    /// Inertia J about the joint, kg·m².
+    pub inertia: f64,
+    /// Torque per unit command, N·m per unit.
+    pub gain: f64,
+    /// Electrical damping, N·m·s/rad.
+    pub damping: f64,
+    /// μc / J.
+    mu_c_j: f64,
+    /// The two regimes, `s σ = +1` (friction grows with |T| against the
+    /// motion) and `s σ = −1`.
+    regimes: [Regime; 2],
+}
+
+/// Coefficients shared by every arc with the same `s σ`: `a = ga·u − s·μc/J`.
+#[derive(Debug, Clone)]
+struct Regime {
+    ga: f64,
+    b: f64,
+    /// `(t, φ₁(bt), φ₂(bt))` of the last arc with a constant duration:
+    /// whole pieces of equal length reuse it.
+    cache: Cell<(f64, f64, f64)>,
+}
+
+impl Model {
+    /// A model with these friction, inertia and torque-law values.
+    pub fn new(mu_c: f64, mu_v: f64, mu_t: f64, inertia: f64, gain: f64, damping: f64) -> Self {
+        let regime = |ss: f64| {
+            let k = 1.0 - ss * mu_t;
+            Regime {
+                ga: gain * k / inertia,
+                b: -(damping * k + mu_v) / inertia,
+                cache: Cell::new((f64::NAN, 0.0, 0.0)),
+            }
+        };
+        Model {
+            mu_c,
+            mu_v,
+            mu_t,
+            inertia,
+            gain,
+            damping,
+            mu_c_j: mu_c / inertia,
+            regimes: [regime(1.0), regime(-1.0)],
+        }
+    }
+}
+
+/// How the arm is moving.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Mode {
+    /// At rest, held by static friction; ω is exactly zero.
+    Stuck,
+    /// Moving with direction `s = ±1`; `sigma` pins the torque's sign right
+    /// after the torque crossed zero (where rounding could misjudge it).
+    Moving { s: f64, sigma: Option<f64> },
+}
+
+/// Position, speed and mode of the arm.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ArmState<S> {
+    pub theta: S,
+    pub omega: S,
+    pub mode: Mode,
+    /// Number of times the speed reached zero while moving.
+    pub stops: u32,
+}
+
+/// What ended a step of [`Model::advance`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum StepEnd {
+    /// The arm was moving at the end of the duration.
+    Moving,
+    /// The arm is stuck and stays stuck for the rest of the duration; it came
+    /// to rest `after` seconds into the step (0 if it never moved).
+    Rest {
+        /// Time into the step at which the arm stuck, s.
+        after: f64,
+    },
+    /// Only with an infinite duration: the arm is moving and, in this regime,
+    /// never stops; `accelerating` tells a runaway from an asymptotic approach.
+    NeverStops {
+        /// Whether the speed grows (runaway) rather than tending to a limit.
+        accelerating: bool,
+        /// Time into the step at which the final regime began, s.
+        after: f64,
+    },
+}
+
+/// Events allowed in one call of [`Model::advance`] before it reports chattering.
+pub(crate) const MAX_EVENTS: usize = 64;
+
+fn sign(x: f64) -> f64 {
+    if x < 0.0 { -1.0 } else { 1.0 }
+}
+
+/// Time until the speed reaches `w` in a regime with `ω' = a + b ω`, if it does.
+#[inline]
+fn time_to_reach<S: Real>(omega0: S, accel0: S, b: f64, w: S) -> Option<S> {
+    let gap = (w - omega0).re();
+    let acc = accel0.re();
+    if gap == 0.0 || acc == 0.0 || gap.signum() != acc.signum() {
+        return None;
+    }
+    let delta = (w - omega0) / accel0;
+    let x = delta * b;
+    if x.re() <= -1.0 {
+        return None;
+    }
+    Some(delta * psi(x))
+}
+
+impl Model {
+    /// The stick test of eq. 3: a torque `t0` at ω = 0 cannot break the arm away.
+    #[inline]
+    pub fn sticks(&self, t0: f64) -> bool {
+        t0.abs() <= self.mu_c + self.mu_t * t0.abs()
+    }
+
+    /// Whether the arm stuck at rest would stay stuck under command `u`.
+    #[inline]
+    pub fn holds(&self, u: f64) -> bool {
+        self.sticks(self.gain * u)
+    }
+
+    /// The regime for direction `s` and torque sign `sigma`, and its `a`.
+    #[inline]
+    fn regime<S: Real>(&self, u: S, s: f64, sigma: f64) -> (&Regime, S) {
+        let r = &self.regimes[usize::from(s * sigma < 0.0)];
+        (r, u * r.ga - s * self.mu_c_j)
+    }
+
+    /// Sign of the joint torque while moving in direction `s`.
+    #[inline]
+    fn torque_sign<S: Real>(&self, u: S, omega: S, s: f64, pinned: Option<f64>) -> f64 {
+        let (tu, tw) = (self.gain * u.re(), self.damping * omega.re());
+        let t = tu - tw;
+        if let Some(sigma) = pinned {
+            // Right after a zero crossing T is zero up to rounding.
+            if t.abs() <= 1e-12 * (tu.abs() + tw.abs()) {
+                return sigma;
+            }
+        }
+        if t != 0.0 || self.damping == 0.0 {
+            return sign(t);
+        }
+        // T = 0 exactly: it takes the sign of T' = −d ω' next.
+        sign(self.mu_v * omega.re() + s * self.mu_c)
+    }
+
+    /// Advances `state` by `duration` under constant command `u`.
+    ///
+    /// With `through_stops` the arm keeps the branch it is on when its speed
+    /// reaches zero (the smooth continuation used for constraints) instead of
+    /// sticking or reversing.
+    pub fn advance<S: Real>(
+        &self,
+        state: &mut ArmState<S>,
+        u: S,
+        duration: S,
+        through_stops: bool,
+    ) -> Result<StepEnd, usize> {
+        let mut remaining = duration;
+        let mut elapsed = 0.0;
+        for _ in 0..MAX_EVENTS {
+            let (s, pinned) = match state.mode {
+                Mode::Stuck => {
+                    state.omega = S::cst(0.0);
+                    let t0 = self.gain * u.re();
+                    if self.sticks(t0) {
+                        return Ok(StepEnd::Rest { after: elapsed });
+                    }
+                    (sign(t0), None)
+                }
+                Mode::Moving { s, sigma } => (s, sigma),
+            };
+            if remaining.re() <= 0.0 {
+                return Ok(StepEnd::Moving);
+            }
+            let sigma = self.torque_sign(u, state.omega, s, pinned);
+            let (regime, a) = self.regime(u, s, sigma);
+            let b = regime.b;
+            let accel0 = a + state.omega * b;
+
+            // The earliest event: speed reaching zero, or torque crossing zero.
+            let mut event: Option<(S, bool)> = None;
+            if !through_stops {
+                event = time_to_reach(state.omega, accel0, b, S::cst(0.0)).map(|t| (t, true));
+            }
+            if self.damping > 0.0 {
+                let w = u * (self.gain / self.damping);
+                if let Some(t) = time_to_reach(state.omega, accel0, b, w) {
+                    if event.is_none_or(|(te, _)| t.re() < te.re()) {
+                        event = Some((t, false));
+                    }
+                }
+            }
+            let (t, stop) = match event {
+                Some((t, stop)) if t.re() < remaining.re() => (t, stop),
+                _ => {
+                    state.mode = Mode::Moving { s, sigma: pinned };
+                    if remaining.re().is_infinite() {
+                        return Ok(StepEnd::NeverStops {
+                            accelerating: s * accel0.re() >= 0.0,
+                            after: elapsed,
+                        });
+                    }
+                    self.arc(state, accel0, regime, remaining);
+                    return Ok(StepEnd::Moving);
+                }
+            };
+            self.arc(state, accel0, regime, t);
+            remaining = remaining - t;
+            elapsed += t.re();
+            if stop {
+                state.stops += 1;
+                state.omega = S::cst(0.0);
+                let t0 = self.gain * u.re();
+                state.mode = if self.sticks(t0) {
+                    Mode::Stuck
+                } else {
+                    Mode::Moving { s: sign(t0), sigma: None }
+                };
+            } else {
+                state.omega = u * (self.gain / self.damping);
+                state.mode = Mode::Moving { s, sigma: Some(-sigma) };
+            }
+        }
+        Err(MAX_EVENTS)
+    }
+
+    /// Moves along the current regime for time `t` (no events inside).
+    #[inline]
+    fn arc<S: Real>(&self, state: &mut ArmState<S>, accel0: S, regime: &Regime, t: S) {
+        let w0 = state.omega;
+        let b = regime.b;
+        let (p1, p2) = match t.constant() {
+            Some(tc) => {
+                let (ct, p1, p2) = regime.cache.get();
+                // Equal pieces differ by rounding of their breaks (~1e-17 s);
+                // reusing φ across such a difference changes nothing measurable.
+                let (p1, p2) = if (ct - tc).abs() <= 1e-14 * tc {
+                    (p1, p2)
+                } else {
+                    let (p1, p2) = (phi1(b * tc), phi2(b * tc));
+                    regime.cache.set((tc, p1, p2));
+                    (p1, p2)
+                };
+                (S::cst(p1), S::cst(p2))
+            }
+            None => (phi1(t * b), phi2(t * b)),
+        };
+        state.theta = state.theta + w0 * t + accel0 * t * t * p2;
+        state.omega = w0 + accel0 * t * p1;
+    }
+
+    /// The speed above which zero command no longer stops a moving arm, if
+    /// friction turns negative at high speed (μv < 0 with a current drive).
+    pub fn runaway_speed(&self) -> Option<f64> {
+        let b = -(self.damping + self.mu_v) / self.inertia;
+        (b > 0.0).then(|| self.mu_c / (self.damping + self.mu_v).abs())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> Model {
+        Model::new(0.19, -0.05, 0.22, 0.17, 54.0 * 0.0267, 0.0)
+    }
+
+    #[test]
+    fn breakaway_current_matches_design_note() {
+        let m = paper();
+        let i_break = m.mu_c / ((1.0 - m.mu_t) * m.gain);
+        assert!((i_break - 0.169).abs() < 1e-3);
+        assert!(m.holds(i_break));
+        assert!(!m.holds(i_break * (1.0 + 1e-12)));
+    }
+
+    #[test]
+    fn constant_acceleration_when_b_is_zero() {
+        let m = Model::new(0.19, 0.0, 0.22, 0.17, 54.0 * 0.0267, 0.0);
+        let mut st = ArmState { theta: 0.0, omega: 0.0, mode: Mode::Stuck, stops: 0 };
+        m.advance(&mut st, 1.0, 0.5, false).unwrap();
+        let a = (m.gain * (1.0 - m.mu_t) - m.mu_c) / m.inertia;
+        assert!((st.omega - a * 0.5).abs() < 1e-14);
+        assert!((st.theta - a * 0.125).abs() < 1e-14);
+    }
+
+    #[test]
+    fn runaway_speed_is_mu_c_over_mu_v() {
+        assert!((paper().runaway_speed().unwrap() - 3.8).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,198 @@
+//! The paper's one-DOF arm (eq. 2–4, Table I) with an exact, event-driven
+//! simulation, and the DC-motor drives that move it.
+//!
+//! Between events the dynamics are linear in ω and solved in closed form
+//! (see [`dynamics`](crate::dynamics) for the formulas); the events are the
+//! speed reaching zero (then the arm sticks or reverses, by eq. 3's tie rule
+//! `|T| ≤ μc + μt|T|` sticks), breakaway from rest, and — with the voltage
+//! drive — the torque crossing zero. Sticking is a state with ω exactly 0.
+#![warn(missing_docs)]
+
+mod actuators;
+mod dynamics;
+mod simulate;
+
+pub use actuators::{Current, Voltage};
+
+use equifinal_core::{
+    Actuator, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, SimError, Signal,
+    State, Task,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::Model;
+
+/// A rotating inertia in the horizontal plane with Coulomb, viscous and
+/// torque-dependent friction, driven through a gearbox (paper eq. 2–4).
+///
+/// Defaults are the paper's Table I. Parameter names (for studies) are the
+/// field names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Arm1Dof {
+    /// Coulomb friction μc in N·m (default `0.19`).
+    pub coulomb_friction: f64,
+    /// Viscous friction μv in N·m·s/rad (default `-0.05`; negative, as identified).
+    pub viscous_friction: f64,
+    /// Torque-dependent friction μt, a fraction of |T| (default `0.22`).
+    pub torque_friction: f64,
+    /// Inertia about the joint J in kg·m² (default `0.17`).
+    pub inertia: f64,
+    /// Motor torque constant kt in N·m/A (default `0.0267`).
+    pub torque_constant: f64,
+    /// Gear ratio n (default `54`; not varied).
+    pub gear_ratio: f64,
+}
+
+impl Default for Arm1Dof {
+    fn default() -> Self {
+        Arm1Dof {
+            coulomb_friction: 0.19,
+            viscous_friction: -0.05,
+            torque_friction: 0.22,
+            inertia: 0.17,
+            torque_constant: 0.0267,
+            gear_ratio: 54.0,
+        }
+    }
+}
+
+/// Indices of the arm's parameters in `values`.
+mod index {
+    pub const MU_C: usize = 0;
+    pub const MU_V: usize = 1;
+    pub const MU_T: usize = 2;
+    pub const J: usize = 3;
+    pub const KT: usize = 4;
+    pub const N: usize = 5;
+}
+
+impl Arm1Dof {
+    fn values(&self) -> [f64; 6] {
+        [
+            self.coulomb_friction,
+            self.viscous_friction,
+            self.torque_friction,
+            self.inertia,
+            self.torque_constant,
+            self.gear_ratio,
+        ]
+    }
+
+    fn model(values: &[f64], actuator: &dyn Actuator) -> Result<Model, SimError> {
+        use index::*;
+        if values.len() != 6 {
+            return Err(SimError::InvalidParameter(format!(
+                "the arm has 6 parameters, got {} values",
+                values.len()
+            )));
+        }
+        check_values(values).map_err(SimError::InvalidParameter)?;
+        let law = actuator.torque_law(&MotorConstants {
+            torque_constant: values[KT],
+            gear_ratio: values[N],
+        });
+        Ok(Model::new(
+            values[MU_C],
+            values[MU_V],
+            values[MU_T],
+            values[J],
+            law.gain,
+            law.damping,
+        ))
+    }
+}
+
+fn check_values(values: &[f64]) -> Result<(), String> {
+    use index::*;
+    let names = [
+        "coulomb_friction",
+        "viscous_friction",
+        "torque_friction",
+        "inertia",
+        "torque_constant",
+        "gear_ratio",
+    ];
+    for (name, v) in names.iter().zip(values) {
+        if !v.is_finite() {
+            return Err(format!("{name} = {v} must be finite"));
+        }
+    }
+    for i in [J, KT, N] {
+        if values[i] <= 0.0 {
+            return Err(format!("{} = {} must be > 0", names[i], values[i]));
+        }
+    }
+    if values[MU_C] < 0.0 {
+        return Err(format!("coulomb_friction = {} must be ≥ 0", values[MU_C]));
+    }
+    if !(0.0..1.0).contains(&values[MU_T]) {
+        return Err(format!(
+            "torque_friction = {} must be in [0, 1)",
+            values[MU_T]
+        ));
+    }
+    Ok(())
+}
+
+fn parameter(name: &str, symbol: &str, nominal: f64, unit: &str, may_vary: bool) -> Parameter {
+    Parameter {
+        name: name.into(),
+        symbol: symbol.into(),
+        nominal,
+        unit: unit.into(),
+        may_vary,
+    }
+}
+
+#[typetag::serde(name = "arm1dof")]
+impl Plant for Arm1Dof {
+    fn parameters(&self) -> Vec<Parameter> {
+        vec![
+            parameter("coulomb_friction", "μc", self.coulomb_friction, "N·m", true),
+            parameter("viscous_friction", "μv", self.viscous_friction, "N·m·s/rad", true),
+            parameter("torque_friction", "μt", self.torque_friction, "1", true),
+            parameter("inertia", "J", self.inertia, "kg·m²", true),
+            parameter("torque_constant", "kt", self.torque_constant, "N·m/A", true),
+            parameter("gear_ratio", "n", self.gear_ratio, "1", false),
+        ]
+    }
+
+    fn simulate(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<Outcome, SimError> {
+        simulate::check_signal(signal)?;
+        simulate::outcome(&Self::model(values, actuator)?, signal, task)
+    }
+
+    fn simulate_with_gradient(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<Option<(Outcome, OutcomeGradient)>, SimError> {
+        simulate::check_signal(signal)?;
+        simulate::outcome_with_gradient(&Self::model(values, actuator)?, signal, task).map(Some)
+    }
+
+    fn sample(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+        times: &[f64],
+    ) -> Result<Vec<State>, SimError> {
+        simulate::check_signal(signal)?;
+        simulate::sample(&Self::model(values, actuator)?, signal, task, times)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        check_values(&self.values())
+    }
+}
