@@ -284,14 +284,20 @@ mod tests {
 
     #[test]
     fn series_match_direct_forms() {
-        for &x in &[-0.099, -0.05, -1e-3, 1e-7, 0.02, 0.0999] {
+        // The direct forms lose about ε/|x| (φ₂: 2ε/|x|) to cancellation,
+        // which bounds how closely they can confirm the series.
+        for &x in &[-0.099, -0.05, -1e-2, 1e-2, 0.02, 0.0999, 0.1, 0.5, -0.5] {
             let p1 = x.exp_m1() / x;
             let p2 = (x.exp_m1() - x) / (x * x);
             let ps = x.ln_1p() / x;
             assert!((phi1(x) - p1).abs() < 1e-14, "phi1({x})");
-            assert!((phi2(x) - p2).abs() < 1e-10, "phi2({x})");
+            assert!((phi2(x) - p2).abs() < 1e-13, "phi2({x})");
             assert!((psi(x) - ps).abs() < 1e-14, "psi({x})");
         }
+        // Near zero the series must approach the limits smoothly.
+        assert!((phi1(1e-7) - (1.0 + 0.5e-7 + 1e-14 / 6.0)).abs() < 1e-15);
+        assert!((phi2(1e-7) - (0.5 + 1e-7 / 6.0)).abs() < 1e-15);
+        assert!((psi(1e-7) - (1.0 - 0.5e-7 + 1e-14 / 3.0)).abs() < 1e-15);
         assert_eq!(phi1(0.0), 1.0);
         assert_eq!(phi2(0.0), 0.5);
         assert_eq!(psi(0.0), 1.0);

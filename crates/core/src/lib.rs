@@ -30,7 +30,7 @@ pub mod solver;
 pub mod task;
 
 pub use actuator::{Actuator, MotorConstants, TorqueLaw};
-pub use objective::{Objective, Rms, WorstCase, PAPER_VARIATIONS};
+pub use objective::{Objective, PAPER_VARIATIONS, Rms, WorstCase};
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant};
 pub use plant::{Outcome, OutcomeGradient, Plant, SimError, State};

@@ -18,7 +18,8 @@ pub const PAPER_VARIATIONS: [f64; 4] = [-0.2, -0.1, 0.1, 0.2];
 pub trait Objective: Debug + Send + Sync {
     /// The variants to simulate when the parameters with these indices are
     /// under study. The nominal model is not among them.
-    fn variants(&self, studied: &[usize], parameters: &[Parameter]) -> Result<Vec<Variant>, String>;
+    fn variants(&self, studied: &[usize], parameters: &[Parameter])
+    -> Result<Vec<Variant>, String>;
     /// The reported value for signed errors `errors[i] = θ_i − goal`.
     fn value(&self, errors: &[f64]) -> f64;
     /// The surrogate value, writing ∂surrogate/∂errors into `gradient`.
@@ -70,7 +71,11 @@ impl Default for Rms {
 
 #[typetag::serde(name = "rms")]
 impl Objective for Rms {
-    fn variants(&self, studied: &[usize], _parameters: &[Parameter]) -> Result<Vec<Variant>, String> {
+    fn variants(
+        &self,
+        studied: &[usize],
+        _parameters: &[Parameter],
+    ) -> Result<Vec<Variant>, String> {
         one_at_a_time(studied, &self.variations)
     }
 
@@ -115,7 +120,11 @@ impl Default for WorstCase {
 
 #[typetag::serde(name = "worst_case")]
 impl Objective for WorstCase {
-    fn variants(&self, studied: &[usize], _parameters: &[Parameter]) -> Result<Vec<Variant>, String> {
+    fn variants(
+        &self,
+        studied: &[usize],
+        _parameters: &[Parameter],
+    ) -> Result<Vec<Variant>, String> {
         one_at_a_time(studied, &self.variations)
     }
 
@@ -129,7 +138,13 @@ impl Objective for WorstCase {
         let (i, e) = errors
             .iter()
             .enumerate()
-            .fold((0, 0.0), |(bi, be), (i, &e)| if e.abs() > f64::abs(be) { (i, e) } else { (bi, be) });
+            .fold((0, 0.0), |(bi, be), (i, &e)| {
+                if e.abs() > f64::abs(be) {
+                    (i, e)
+                } else {
+                    (bi, be)
+                }
+            });
         if !errors.is_empty() {
             gradient[i] = 2.0 * e;
         }
@@ -169,9 +184,27 @@ mod tests {
 
     #[test]
     fn variations_are_validated() {
-        assert!(Rms { variations: vec![0.0] }.validate().is_err());
-        assert!(Rms { variations: vec![-1.0] }.validate().is_err());
-        assert!(Rms { variations: vec![f64::NAN] }.validate().is_err());
+        assert!(
+            Rms {
+                variations: vec![0.0]
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            Rms {
+                variations: vec![-1.0]
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            Rms {
+                variations: vec![f64::NAN]
+            }
+            .validate()
+            .is_err()
+        );
         assert!(Rms { variations: vec![] }.validate().is_err());
         assert!(Rms::default().validate().is_ok());
     }

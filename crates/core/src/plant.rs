@@ -50,7 +50,9 @@ pub struct OutcomeGradient {
 pub enum SimError {
     /// Occurs when total friction turns negative at high speed, so the
     /// run-out never ends.
-    #[error("runaway: at t = {time:.6} s the speed {speed:.6} rad/s is above the speed where friction vanishes; the run-out never ends")]
+    #[error(
+        "runaway: at t = {time:.6} s the speed {speed:.6} rad/s is above the speed where friction vanishes; the run-out never ends"
+    )]
     Runaway {
         /// Time the runaway was detected, s.
         time: f64,

@@ -112,17 +112,24 @@ impl Problem {
         task.validate().map_err(invalid("task"))?;
         plant.validate().map_err(invalid("plant"))?;
         actuator.validate().map_err(invalid("actuator"))?;
-        parameterisation.validate().map_err(invalid("parameterisation"))?;
+        parameterisation
+            .validate()
+            .map_err(invalid("parameterisation"))?;
         objective.validate().map_err(invalid("objective"))?;
         let parameters = plant.parameters();
         let mut indices = Vec::with_capacity(studied.len());
         for name in studied {
-            let i = parameters.iter().position(|p| p.name == *name).ok_or_else(|| {
-                ProblemError::UnknownParameter {
+            let i = parameters
+                .iter()
+                .position(|p| p.name == *name)
+                .ok_or_else(|| ProblemError::UnknownParameter {
                     name: name.to_string(),
-                    known: parameters.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", "),
-                }
-            })?;
+                    known: parameters
+                        .iter()
+                        .map(|p| p.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })?;
             if !parameters[i].may_vary {
                 return Err(ProblemError::FixedParameter(name.to_string()));
             }
@@ -285,7 +292,12 @@ impl Problem {
         Ok((eval, grads))
     }
 
-    fn score(&self, nominal: Outcome, outcomes: Vec<Outcome>, de: Option<&mut [f64]>) -> Evaluation {
+    fn score(
+        &self,
+        nominal: Outcome,
+        outcomes: Vec<Outcome>,
+        de: Option<&mut [f64]>,
+    ) -> Evaluation {
         let goal = self.task.goal;
         let errors: Vec<f64> = outcomes.iter().map(|o| o.rest_position - goal).collect();
         let mut scratch;

@@ -22,9 +22,7 @@ impl Signal {
     /// `levels.len()` equal pieces over `[0, stroke_time]`, constant on each.
     pub fn piecewise_constant(stroke_time: f64, levels: &[f64]) -> Self {
         let n = levels.len();
-        let breaks = (0..=n)
-            .map(|k| stroke_time * k as f64 / n as f64)
-            .collect();
+        let breaks = (0..=n).map(|k| stroke_time * k as f64 / n as f64).collect();
         Signal {
             breaks,
             order: 1,
@@ -69,7 +67,10 @@ impl Signal {
         let k = self.breaks.partition_point(|&b| b <= t).saturating_sub(1);
         let k = k.min(self.pieces() - 1);
         let tau = t - self.breaks[k];
-        self.piece(k).iter().rev().fold(0.0, |acc, &c| acc * tau + c)
+        self.piece(k)
+            .iter()
+            .rev()
+            .fold(0.0, |acc, &c| acc * tau + c)
     }
 
     /// The same signal with every coefficient negated.

@@ -19,9 +19,7 @@
 //! value `w` after `t = δ ψ(b δ)` with `δ = (w − ω₀)/α` and
 //! `ψ(x) = ln(1 + x)/x`, provided `δ > 0` and `b δ > −1`.
 
-use std::cell::Cell;
-
-use equifinal_core::autodiff::{phi1, phi2, psi, Real};
+use equifinal_core::autodiff::{Real, phi1, phi2, psi};
 
 /// Friction, inertia and torque law of one parameter variant.
 #[derive(Debug, Clone)]
@@ -32,14 +30,14 @@ pub(crate) struct Model {
     pub mu_v: f64,
     /// Torque-dependent friction μt (fraction of |T|).
     pub mu_t: f64,
-    /// Inertia J about the joint, kg·m².
-    pub inertia: f64,
     /// Torque per unit command, N·m per unit.
     pub gain: f64,
     /// Electrical damping, N·m·s/rad.
     pub damping: f64,
     /// μc / J.
     mu_c_j: f64,
+    /// Typical piece length, s.
+    piece: f64,
     /// The two regimes, `s σ = +1` (friction grows with |T| against the
     /// motion) and `s σ = −1`.
     regimes: [Regime; 2],
@@ -50,31 +48,47 @@ pub(crate) struct Model {
 struct Regime {
     ga: f64,
     b: f64,
-    /// `(t, φ₁(bt), φ₂(bt))` of the last arc with a constant duration:
-    /// whole pieces of equal length reuse it.
-    cache: Cell<(f64, f64, f64)>,
+    /// `φ₁(b h)` and `φ₂(b h)` for the typical piece length `h`: whole
+    /// pieces reuse them.
+    phi_piece: (f64, f64),
 }
 
 impl Model {
-    /// A model with these friction, inertia and torque-law values.
-    pub fn new(mu_c: f64, mu_v: f64, mu_t: f64, inertia: f64, gain: f64, damping: f64) -> Self {
-        let regime = |ss: f64| {
+    /// A model with these friction, inertia and torque-law values, whose
+    /// pieces are mostly `piece` seconds long.
+    pub fn new(
+        mu_c: f64,
+        mu_v: f64,
+        mu_t: f64,
+        inertia: f64,
+        gain: f64,
+        damping: f64,
+        piece: f64,
+    ) -> Self {
+        let regime = |ss: f64, shared: Option<&Regime>| {
             let k = 1.0 - ss * mu_t;
+            let b = -(damping * k + mu_v) / inertia;
+            let phi_piece = match shared {
+                Some(r) if r.b == b => r.phi_piece,
+                _ => (phi1(b * piece), phi2(b * piece)),
+            };
             Regime {
                 ga: gain * k / inertia,
-                b: -(damping * k + mu_v) / inertia,
-                cache: Cell::new((f64::NAN, 0.0, 0.0)),
+                b,
+                phi_piece,
             }
         };
+        let plus = regime(1.0, None);
+        let minus = regime(-1.0, Some(&plus));
         Model {
             mu_c,
             mu_v,
             mu_t,
-            inertia,
             gain,
             damping,
             mu_c_j: mu_c / inertia,
-            regimes: [regime(1.0), regime(-1.0)],
+            regimes: [plus, minus],
+            piece,
         }
     }
 }
@@ -151,7 +165,7 @@ impl Model {
     }
 
     /// Whether the arm stuck at rest would stay stuck under command `u`.
-    #[inline]
+    #[cfg(test)]
     pub fn holds(&self, u: f64) -> bool {
         self.sticks(self.gain * u)
     }
@@ -186,6 +200,7 @@ impl Model {
     /// With `through_stops` the arm keeps the branch it is on when its speed
     /// reaches zero (the smooth continuation used for constraints) instead of
     /// sticking or reversing.
+    #[inline(always)]
     pub fn advance<S: Real>(
         &self,
         state: &mut ArmState<S>,
@@ -215,13 +230,24 @@ impl Model {
             let b = regime.b;
             let accel0 = a + state.omega * b;
 
+            // Speed is monotone within a regime, so an event happens before
+            // the end of a finite step exactly when the speed at its end lies
+            // past the event's speed; most steps have none and cost one arc.
+            let finite = remaining.re().is_finite();
+            let mut trial = *state;
+            if finite {
+                self.arc(&mut trial, accel0, regime, remaining);
+            }
+            let w0 = state.omega.re();
+            let passes = |w: f64| !finite || (w0 != w && (trial.omega.re() - w) * (w0 - w) <= 0.0);
+            let torque_zero_speed = (self.damping > 0.0).then(|| u * (self.gain / self.damping));
+
             // The earliest event: speed reaching zero, or torque crossing zero.
             let mut event: Option<(S, bool)> = None;
-            if !through_stops {
+            if !through_stops && passes(0.0) {
                 event = time_to_reach(state.omega, accel0, b, S::cst(0.0)).map(|t| (t, true));
             }
-            if self.damping > 0.0 {
-                let w = u * (self.gain / self.damping);
+            if let Some(w) = torque_zero_speed.filter(|w| passes(w.re())) {
                 if let Some(t) = time_to_reach(state.omega, accel0, b, w) {
                     if event.is_none_or(|(te, _)| t.re() < te.re()) {
                         event = Some((t, false));
@@ -232,13 +258,14 @@ impl Model {
                 Some((t, stop)) if t.re() < remaining.re() => (t, stop),
                 _ => {
                     state.mode = Mode::Moving { s, sigma: pinned };
-                    if remaining.re().is_infinite() {
+                    if !finite {
                         return Ok(StepEnd::NeverStops {
                             accelerating: s * accel0.re() >= 0.0,
                             after: elapsed,
                         });
                     }
-                    self.arc(state, accel0, regime, remaining);
+                    state.theta = trial.theta;
+                    state.omega = trial.omega;
                     return Ok(StepEnd::Moving);
                 }
             };
@@ -252,36 +279,34 @@ impl Model {
                 state.mode = if self.sticks(t0) {
                     Mode::Stuck
                 } else {
-                    Mode::Moving { s: sign(t0), sigma: None }
+                    Mode::Moving {
+                        s: sign(t0),
+                        sigma: None,
+                    }
                 };
             } else {
                 state.omega = u * (self.gain / self.damping);
-                state.mode = Mode::Moving { s, sigma: Some(-sigma) };
+                state.mode = Mode::Moving {
+                    s,
+                    sigma: Some(-sigma),
+                };
             }
         }
         Err(MAX_EVENTS)
     }
 
     /// Moves along the current regime for time `t` (no events inside).
-    #[inline]
+    #[inline(always)]
     fn arc<S: Real>(&self, state: &mut ArmState<S>, accel0: S, regime: &Regime, t: S) {
         let w0 = state.omega;
         let b = regime.b;
+        // Equal pieces differ only by the rounding of their breaks (~1e-17 s);
+        // reusing φ across such a difference changes nothing measurable.
         let (p1, p2) = match t.constant() {
-            Some(tc) => {
-                let (ct, p1, p2) = regime.cache.get();
-                // Equal pieces differ by rounding of their breaks (~1e-17 s);
-                // reusing φ across such a difference changes nothing measurable.
-                let (p1, p2) = if (ct - tc).abs() <= 1e-14 * tc {
-                    (p1, p2)
-                } else {
-                    let (p1, p2) = (phi1(b * tc), phi2(b * tc));
-                    regime.cache.set((tc, p1, p2));
-                    (p1, p2)
-                };
-                (S::cst(p1), S::cst(p2))
+            Some(tc) if (tc - self.piece).abs() <= 1e-14 * self.piece => {
+                (S::cst(regime.phi_piece.0), S::cst(regime.phi_piece.1))
             }
-            None => (phi1(t * b), phi2(t * b)),
+            _ => (phi1(t * b), phi2(t * b)),
         };
         state.theta = state.theta + w0 * t + accel0 * t * t * p2;
         state.omega = w0 + accel0 * t * p1;
@@ -289,9 +314,9 @@ impl Model {
 
     /// The speed above which zero command no longer stops a moving arm, if
     /// friction turns negative at high speed (μv < 0 with a current drive).
+    #[cfg(test)]
     pub fn runaway_speed(&self) -> Option<f64> {
-        let b = -(self.damping + self.mu_v) / self.inertia;
-        (b > 0.0).then(|| self.mu_c / (self.damping + self.mu_v).abs())
+        (self.damping + self.mu_v < 0.0).then(|| self.mu_c / (self.damping + self.mu_v).abs())
     }
 }
 
@@ -300,7 +325,7 @@ mod tests {
     use super::*;
 
     fn paper() -> Model {
-        Model::new(0.19, -0.05, 0.22, 0.17, 54.0 * 0.0267, 0.0)
+        Model::new(0.19, -0.05, 0.22, 0.17, 54.0 * 0.0267, 0.0, 0.1)
     }
 
     #[test]
@@ -314,10 +339,15 @@ mod tests {
 
     #[test]
     fn constant_acceleration_when_b_is_zero() {
-        let m = Model::new(0.19, 0.0, 0.22, 0.17, 54.0 * 0.0267, 0.0);
-        let mut st = ArmState { theta: 0.0, omega: 0.0, mode: Mode::Stuck, stops: 0 };
+        let m = Model::new(0.19, 0.0, 0.22, 0.17, 54.0 * 0.0267, 0.0, 0.1);
+        let mut st = ArmState {
+            theta: 0.0,
+            omega: 0.0,
+            mode: Mode::Stuck,
+            stops: 0,
+        };
         m.advance(&mut st, 1.0, 0.5, false).unwrap();
-        let a = (m.gain * (1.0 - m.mu_t) - m.mu_c) / m.inertia;
+        let a = (m.gain * (1.0 - m.mu_t) - m.mu_c) / 0.17;
         assert!((st.omega - a * 0.5).abs() < 1e-14);
         assert!((st.theta - a * 0.125).abs() < 1e-14);
     }

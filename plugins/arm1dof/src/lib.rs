@@ -15,8 +15,8 @@ mod simulate;
 pub use actuators::{Current, Voltage};
 
 use equifinal_core::{
-    Actuator, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, SimError, Signal,
-    State, Task,
+    Actuator, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal, SimError, State,
+    Task,
 };
 use serde::{Deserialize, Serialize};
 
@@ -79,7 +79,7 @@ impl Arm1Dof {
         ]
     }
 
-    fn model(values: &[f64], actuator: &dyn Actuator) -> Result<Model, SimError> {
+    fn model(values: &[f64], actuator: &dyn Actuator, signal: &Signal) -> Result<Model, SimError> {
         use index::*;
         if values.len() != 6 {
             return Err(SimError::InvalidParameter(format!(
@@ -99,40 +99,48 @@ impl Arm1Dof {
             values[J],
             law.gain,
             law.damping,
+            signal.breaks.get(1).copied().unwrap_or(0.0),
         ))
     }
 }
 
+const NAMES: [&str; 6] = [
+    "coulomb_friction",
+    "viscous_friction",
+    "torque_friction",
+    "inertia",
+    "torque_constant",
+    "gear_ratio",
+];
+
 fn check_values(values: &[f64]) -> Result<(), String> {
     use index::*;
-    let names = [
-        "coulomb_friction",
-        "viscous_friction",
-        "torque_friction",
-        "inertia",
-        "torque_constant",
-        "gear_ratio",
-    ];
-    for (name, v) in names.iter().zip(values) {
+    let ok = values.iter().all(|v| v.is_finite())
+        && values[J] > 0.0
+        && values[KT] > 0.0
+        && values[N] > 0.0
+        && values[MU_C] >= 0.0
+        && (0.0..1.0).contains(&values[MU_T]);
+    if ok {
+        return Ok(());
+    }
+    for (name, v) in NAMES.iter().zip(values) {
         if !v.is_finite() {
             return Err(format!("{name} = {v} must be finite"));
         }
     }
     for i in [J, KT, N] {
         if values[i] <= 0.0 {
-            return Err(format!("{} = {} must be > 0", names[i], values[i]));
+            return Err(format!("{} = {} must be > 0", NAMES[i], values[i]));
         }
     }
     if values[MU_C] < 0.0 {
         return Err(format!("coulomb_friction = {} must be ≥ 0", values[MU_C]));
     }
-    if !(0.0..1.0).contains(&values[MU_T]) {
-        return Err(format!(
-            "torque_friction = {} must be in [0, 1)",
-            values[MU_T]
-        ));
-    }
-    Ok(())
+    Err(format!(
+        "torque_friction = {} must be in [0, 1)",
+        values[MU_T]
+    ))
 }
 
 fn parameter(name: &str, symbol: &str, nominal: f64, unit: &str, may_vary: bool) -> Parameter {
@@ -150,7 +158,13 @@ impl Plant for Arm1Dof {
     fn parameters(&self) -> Vec<Parameter> {
         vec![
             parameter("coulomb_friction", "μc", self.coulomb_friction, "N·m", true),
-            parameter("viscous_friction", "μv", self.viscous_friction, "N·m·s/rad", true),
+            parameter(
+                "viscous_friction",
+                "μv",
+                self.viscous_friction,
+                "N·m·s/rad",
+                true,
+            ),
             parameter("torque_friction", "μt", self.torque_friction, "1", true),
             parameter("inertia", "J", self.inertia, "kg·m²", true),
             parameter("torque_constant", "kt", self.torque_constant, "N·m/A", true),
@@ -166,7 +180,7 @@ impl Plant for Arm1Dof {
         task: &Task,
     ) -> Result<Outcome, SimError> {
         simulate::check_signal(signal)?;
-        simulate::outcome(&Self::model(values, actuator)?, signal, task)
+        simulate::outcome(&Self::model(values, actuator, signal)?, signal, task)
     }
 
     fn simulate_with_gradient(
@@ -177,7 +191,8 @@ impl Plant for Arm1Dof {
         task: &Task,
     ) -> Result<Option<(Outcome, OutcomeGradient)>, SimError> {
         simulate::check_signal(signal)?;
-        simulate::outcome_with_gradient(&Self::model(values, actuator)?, signal, task).map(Some)
+        simulate::outcome_with_gradient(&Self::model(values, actuator, signal)?, signal, task)
+            .map(Some)
     }
 
     fn sample(
@@ -189,7 +204,7 @@ impl Plant for Arm1Dof {
         times: &[f64],
     ) -> Result<Vec<State>, SimError> {
         simulate::check_signal(signal)?;
-        simulate::sample(&Self::model(values, actuator)?, signal, task, times)
+        simulate::sample(&Self::model(values, actuator, signal)?, signal, task, times)
     }
 
     fn validate(&self) -> Result<(), String> {

@@ -2,7 +2,7 @@
 //! and, by chaining per-piece Jacobians from dual numbers, exact derivatives.
 
 use equifinal_core::autodiff::{Dual, Real};
-use equifinal_core::{Outcome, OutcomeGradient, SimError, Signal, State, Task};
+use equifinal_core::{Outcome, OutcomeGradient, Signal, SimError, State, Task};
 
 use crate::dynamics::{ArmState, Mode, Model, StepEnd};
 
