@@ -1,0 +1,222 @@
+//! Counted access to an [`Nlp`], evaluated points, and the best point seen.
+
+use std::cell::Cell;
+
+use equifinal_core::{Nlp, SolveReport, Status};
+
+/// An [`Nlp`] behind counters, with its sizes and bounds cached.
+///
+/// Failed evaluations (an `Err`, or a non-finite `f` or `c`) come back as
+/// `None`: solvers treat them as infinitely bad points.
+pub(crate) struct Counted<'a> {
+    nlp: &'a dyn Nlp,
+    /// Number of variables.
+    pub n: usize,
+    /// Number of equality constraints.
+    pub m: usize,
+    /// Lower bounds.
+    pub lb: Vec<f64>,
+    /// Upper bounds.
+    pub ub: Vec<f64>,
+    evaluations: Cell<usize>,
+    gradient_evaluations: Cell<usize>,
+}
+
+/// A point with its objective and constraint values.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Point {
+    /// The decision vector.
+    pub z: Vec<f64>,
+    /// `f(z)`.
+    pub f: f64,
+    /// `c(z)`.
+    pub c: Vec<f64>,
+}
+
+/// A point with first derivatives.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Differentiated {
+    /// Values at the point.
+    pub point: Point,
+    /// `∇f(z)`.
+    pub g: Vec<f64>,
+    /// Jacobian of `c`, row-major `m × n`.
+    pub jac: Vec<f64>,
+}
+
+impl Point {
+    /// `max |c_i|` (0 without constraints).
+    pub fn residual(&self) -> f64 {
+        max_abs(&self.c)
+    }
+}
+
+/// `max |x_i|`, 0 for an empty slice.
+pub(crate) fn max_abs(x: &[f64]) -> f64 {
+    x.iter().fold(0.0, |m, v| m.max(v.abs()))
+}
+
+impl<'a> Counted<'a> {
+    /// Wraps `nlp`; panics if the bounds do not have length `dim()`.
+    pub fn new(nlp: &'a dyn Nlp) -> Self {
+        let (lb, ub) = nlp.bounds();
+        let n = nlp.dim();
+        assert!(
+            lb.len() == n && ub.len() == n,
+            "bounds must have length dim()"
+        );
+        Counted {
+            nlp,
+            n,
+            m: nlp.constraint_count(),
+            lb,
+            ub,
+            evaluations: Cell::new(0),
+            gradient_evaluations: Cell::new(0),
+        }
+    }
+
+    /// `z` clipped to the bounds (NaN entries go to the nearest finite bound or 0).
+    pub fn clip(&self, z: &[f64]) -> Vec<f64> {
+        z.iter()
+            .zip(self.lb.iter().zip(&self.ub))
+            .map(|(&v, (&l, &u))| {
+                let v = if v.is_nan() { 0.0 } else { v };
+                v.max(l).min(u)
+            })
+            .collect()
+    }
+
+    /// Evaluates `f` and `c` at `z`.
+    pub fn eval(&self, z: &[f64]) -> Option<Point> {
+        self.evaluations.set(self.evaluations.get() + 1);
+        let mut c = vec![0.0; self.m];
+        let f = self.nlp.eval(z, &mut c).ok()?;
+        finite(f, &c).then(|| Point {
+            z: z.to_vec(),
+            f,
+            c,
+        })
+    }
+
+    /// Evaluates `f`, `c` and their derivatives at `z`.
+    pub fn eval_with_gradient(&self, z: &[f64]) -> Option<Differentiated> {
+        self.gradient_evaluations
+            .set(self.gradient_evaluations.get() + 1);
+        let mut c = vec![0.0; self.m];
+        let mut g = vec![0.0; self.n];
+        let mut jac = vec![0.0; self.m * self.n];
+        let f = self
+            .nlp
+            .eval_with_gradient(z, &mut c, &mut g, &mut jac)
+            .ok()?;
+        let ok = finite(f, &c) && g.iter().chain(&jac).all(|v| v.is_finite());
+        ok.then(|| Differentiated {
+            point: Point {
+                z: z.to_vec(),
+                f,
+                c,
+            },
+            g,
+            jac,
+        })
+    }
+
+    /// Calls of `eval` and of `eval_with_gradient` so far.
+    pub fn counts(&self) -> (usize, usize) {
+        (self.evaluations.get(), self.gradient_evaluations.get())
+    }
+
+    /// The report for `best` (or for the clipped `z0` if nothing could be
+    /// evaluated, with status [`Status::EvaluationFailed`]).
+    pub fn report(
+        &self,
+        best: Option<&Point>,
+        z0: &[f64],
+        status: Status,
+        iterations: usize,
+    ) -> SolveReport {
+        let (evaluations, gradient_evaluations) = self.counts();
+        match best {
+            Some(p) => SolveReport {
+                z: p.z.clone(),
+                f: p.f,
+                max_residual: p.residual(),
+                status,
+                iterations,
+                evaluations,
+                gradient_evaluations,
+            },
+            None => SolveReport {
+                z: self.clip(z0),
+                f: f64::INFINITY,
+                max_residual: f64::INFINITY,
+                status: Status::EvaluationFailed,
+                iterations,
+                evaluations,
+                gradient_evaluations,
+            },
+        }
+    }
+}
+
+fn finite(f: f64, c: &[f64]) -> bool {
+    f.is_finite() && c.iter().all(|v| v.is_finite())
+}
+
+/// The best point seen: among points with `max |c_i| ≤ tolerance` the one
+/// with the smallest `f`; a feasible point beats an infeasible one; two
+/// infeasible points compare by the ℓ1 merit `f + Σ w_i |c_i|` with the
+/// weights given at the time of the comparison.
+#[derive(Debug, Clone)]
+pub(crate) struct Best {
+    tolerance: f64,
+    point: Option<Point>,
+}
+
+impl Best {
+    /// No point yet; `tolerance` decides which points count as feasible.
+    pub fn new(tolerance: f64) -> Self {
+        Best {
+            tolerance,
+            point: None,
+        }
+    }
+
+    /// Keeps `p` if it beats the current best under `weights`.
+    pub fn offer(&mut self, p: &Point, weights: &[f64]) {
+        let better = match &self.point {
+            None => true,
+            Some(b) => {
+                let (fa, fb) = (
+                    p.residual() <= self.tolerance,
+                    b.residual() <= self.tolerance,
+                );
+                match (fa, fb) {
+                    (true, true) => p.f < b.f,
+                    (true, false) => true,
+                    (false, true) => false,
+                    (false, false) => merit(p, weights) < merit(b, weights),
+                }
+            }
+        };
+        if better {
+            self.point = Some(p.clone());
+        }
+    }
+
+    /// The best point, if any was offered.
+    pub fn get(&self) -> Option<&Point> {
+        self.point.as_ref()
+    }
+}
+
+/// `f + Σ w_i |c_i|`; a missing weight counts as 1.
+pub(crate) fn merit(p: &Point, weights: &[f64]) -> f64 {
+    p.f + p
+        .c
+        .iter()
+        .enumerate()
+        .map(|(i, c)| weights.get(i).copied().unwrap_or(1.0) * c.abs())
+        .sum::<f64>()
+}

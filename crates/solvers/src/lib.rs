@@ -1,0 +1,70 @@
+//! Optimisers for equifinal: every one implements
+//! [`Solver`](equifinal_core::Solver) and sees the problem only as an
+//! [`Nlp`](equifinal_core::Nlp) (`f(z)`, `c(z) = 0`, box bounds, gradients).
+//!
+//! - [`Sqp`]: damped-BFGS sequential quadratic programming; each step is a
+//!   convex QP solved by clarabel, then refined on its active set.
+//! - [`NelderMead`] and [`CmaEs`]: derivative-free direct searches inside an
+//!   augmented-Lagrangian loop, finished by a Gauss–Newton feasibility polish.
+//! - [`MultiStart`]: any of them from many seeded starts, in parallel with
+//!   rayon, bit-identical on any thread count.
+//!
+//! Every solver is registered with typetag, so a recipe names it:
+//!
+//! ```
+//! use equifinal_core::Solver;
+//! let s: Box<dyn Solver> =
+//!     serde_json::from_str(r#"{"type":"multi_start","starts":8,"inner":{"type":"sqp"}}"#).unwrap();
+//! assert!(s.validate().is_ok());
+//! ```
+//!
+//! and every run is a pure function of `(nlp, z0, seed)`:
+//!
+//! ```
+//! use equifinal_core::{Nlp, NlpError, Solver};
+//! use equifinal_solvers::Sqp;
+//!
+//! /// Minimise (z0 − 1)² + (z1 − 2)² subject to z0 + z1 = 1.
+//! struct Example;
+//! impl Nlp for Example {
+//!     fn dim(&self) -> usize { 2 }
+//!     fn constraint_count(&self) -> usize { 1 }
+//!     fn bounds(&self) -> (Vec<f64>, Vec<f64>) { (vec![-10.0; 2], vec![10.0; 2]) }
+//!     fn eval(&self, z: &[f64], c: &mut [f64]) -> Result<f64, NlpError> {
+//!         c[0] = z[0] + z[1] - 1.0;
+//!         Ok((z[0] - 1.0).powi(2) + (z[1] - 2.0).powi(2))
+//!     }
+//!     fn eval_with_gradient(&self, z: &[f64], c: &mut [f64], g: &mut [f64], j: &mut [f64])
+//!         -> Result<f64, NlpError> {
+//!         g[0] = 2.0 * (z[0] - 1.0);
+//!         g[1] = 2.0 * (z[1] - 2.0);
+//!         j.copy_from_slice(&[1.0, 1.0]);
+//!         self.eval(z, c)
+//!     }
+//! }
+//!
+//! let r = Sqp::default().minimise(&Example, &[0.0, 0.0], 0);
+//! assert!(r.converged());
+//! assert!((r.z[0] - 0.0).abs() < 1e-8 && (r.z[1] - 1.0).abs() < 1e-8);
+//! ```
+#![warn(missing_docs)]
+
+mod augmented;
+mod cma_es;
+mod counted;
+mod linalg;
+mod multi_start;
+mod nelder_mead;
+mod polish;
+mod qp;
+mod sqp;
+
+#[cfg(test)]
+mod testing;
+
+pub use augmented::AugmentedLagrangian;
+pub use cma_es::CmaEs;
+pub use multi_start::{MultiStart, MultiStartReport, StartRecord};
+pub use nelder_mead::NelderMead;
+pub use polish::Polish;
+pub use sqp::Sqp;

@@ -1,0 +1,334 @@
+//! The SQP subproblem: a convex QP in the step `d`, solved by clarabel and
+//! then refined exactly on the active set clarabel identified.
+//!
+//! ```text
+//! minimise ½ dᵀBd + gᵀd   subject to   J d = −c,   lower ≤ d ≤ upper
+//! ```
+//!
+//! If that QP is infeasible or clarabel fails on it, the elastic QP
+//! `J d − p + q = −c, p, q ≥ 0` with `ρ Σ(p + q)` added to the objective
+//! is solved instead (always feasible: `d = 0` fits the box).
+
+#![allow(non_snake_case)]
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::DMatrix;
+
+use crate::counted::max_abs;
+use crate::linalg::solve_square;
+
+/// The data of one QP; every matrix is row-major.
+pub(crate) struct Subproblem<'a> {
+    /// Number of variables.
+    pub n: usize,
+    /// Number of equality rows.
+    pub m: usize,
+    /// Symmetric positive definite `B`, `n × n`.
+    pub hessian: &'a [f64],
+    /// Linear term `g`.
+    pub g: &'a [f64],
+    /// Constraint Jacobian `J`, `m × n`.
+    pub jac: &'a [f64],
+    /// Constraint values `c`.
+    pub c: &'a [f64],
+    /// Lower bounds on `d` (`lb − z`, possibly −∞).
+    pub lower: &'a [f64],
+    /// Upper bounds on `d` (`ub − z`, possibly +∞).
+    pub upper: &'a [f64],
+}
+
+/// A solved QP: the step and multipliers with `B d + g + Jᵀλ + ν = 0`.
+#[derive(Debug, Clone)]
+pub(crate) struct Step {
+    /// The step.
+    pub d: Vec<f64>,
+    /// Multipliers of `J d = −c`.
+    pub lambda: Vec<f64>,
+    /// Bound multipliers (`> 0` at an upper bound, `< 0` at a lower one).
+    pub nu: Vec<f64>,
+    /// Which bound each component of `d` sits on: `−1` lower, `+1` upper, `0` none.
+    pub side: Vec<i8>,
+}
+
+/// Settings handed down from [`Sqp`](crate::Sqp).
+pub(crate) struct QpOptions {
+    /// clarabel's gap and feasibility tolerances.
+    pub tolerance: f64,
+    /// clarabel's iteration limit.
+    pub max_iterations: u32,
+    /// ℓ1 weight ρ on the elastic slacks.
+    pub penalty: f64,
+}
+
+impl Subproblem<'_> {
+    /// Solves the QP, falling back to the elastic QP.
+    ///
+    /// # Errors
+    /// clarabel's status when the elastic QP fails as well.
+    pub fn solve(&self, opts: &QpOptions) -> Result<Step, String> {
+        match self.clarabel(opts, false) {
+            Ok(step) => Ok(self.refine(&step).unwrap_or(step)),
+            Err(_) => self.clarabel(opts, true),
+        }
+    }
+
+    fn clarabel(&self, opts: &QpOptions, elastic: bool) -> Result<Step, String> {
+        let (n, m) = (self.n, self.m);
+        let cols = if elastic { n + 2 * m } else { n };
+        // P: upper triangle of B (slacks have no quadratic term).
+        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        for j in 0..n {
+            for i in 0..=j {
+                pi.push(i);
+                pj.push(j);
+                pv.push(0.5 * (self.hessian[i * n + j] + self.hessian[j * n + i]));
+            }
+        }
+        let P = CscMatrix::new_from_triplets(cols, cols, pi, pj, pv);
+        let mut q = self.g.to_vec();
+        if elastic {
+            q.extend(std::iter::repeat_n(opts.penalty, 2 * m));
+        }
+        // A and b, rows: equalities | elastic slacks ≥ 0 | upper | lower.
+        let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut row = 0;
+        for r in 0..m {
+            for j in 0..n {
+                ai.push(row);
+                aj.push(j);
+                av.push(self.jac[r * n + j]);
+            }
+            if elastic {
+                ai.extend([row, row]);
+                aj.extend([n + r, n + m + r]);
+                av.extend([-1.0, 1.0]);
+            }
+            b.push(-self.c[r]);
+            row += 1;
+        }
+        if elastic {
+            for k in 0..2 * m {
+                ai.push(row);
+                aj.push(n + k);
+                av.push(-1.0);
+                b.push(0.0);
+                row += 1;
+            }
+        }
+        let mut upper_rows = vec![None; n];
+        let mut lower_rows = vec![None; n];
+        for (j, slot) in upper_rows.iter_mut().enumerate() {
+            if self.upper[j].is_finite() {
+                ai.push(row);
+                aj.push(j);
+                av.push(1.0);
+                b.push(self.upper[j]);
+                *slot = Some(row);
+                row += 1;
+            }
+        }
+        for (j, slot) in lower_rows.iter_mut().enumerate() {
+            if self.lower[j].is_finite() {
+                ai.push(row);
+                aj.push(j);
+                av.push(-1.0);
+                b.push(-self.lower[j]);
+                *slot = Some(row);
+                row += 1;
+            }
+        }
+        if row == 0 {
+            return self.unconstrained();
+        }
+        let A = CscMatrix::new_from_triplets(row, cols, ai, aj, av);
+        let mut cones = Vec::new();
+        if m > 0 {
+            cones.push(SupportedConeT::ZeroConeT(m));
+        }
+        if row > m {
+            cones.push(SupportedConeT::NonnegativeConeT(row - m));
+        }
+        let settings = DefaultSettings {
+            verbose: false,
+            presolve_enable: false,
+            max_iter: opts.max_iterations,
+            tol_gap_abs: opts.tolerance,
+            tol_gap_rel: opts.tolerance,
+            tol_feas: opts.tolerance,
+            ..DefaultSettings::default()
+        };
+        let mut solver = DefaultSolver::new(&P, &q, &A, &b, &cones, settings)
+            .map_err(|e| format!("clarabel setup: {e}"))?;
+        solver.solve();
+        let sol = &solver.solution;
+        match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            s => return Err(format!("clarabel: {s:?}")),
+        }
+        let d = sol.x[..n].to_vec();
+        let lambda = sol.z[..m].to_vec();
+        let mut nu = vec![0.0; n];
+        let mut side = vec![0i8; n];
+        for j in 0..n {
+            let (mut zu, mut su, mut zl, mut sl) = (0.0, f64::INFINITY, 0.0, f64::INFINITY);
+            if let Some(r) = upper_rows[j] {
+                (zu, su) = (sol.z[r], sol.s[r]);
+            }
+            if let Some(r) = lower_rows[j] {
+                (zl, sl) = (sol.z[r], sol.s[r]);
+            }
+            nu[j] = zu - zl;
+            if zu > su {
+                side[j] = 1;
+            } else if zl > sl {
+                side[j] = -1;
+            }
+        }
+        if d.iter().chain(&lambda).chain(&nu).any(|v| !v.is_finite()) {
+            return Err("clarabel: non-finite solution".into());
+        }
+        Ok(Step {
+            d,
+            lambda,
+            nu,
+            side,
+        })
+    }
+
+    /// `d = −B⁻¹g` when there are neither equalities nor finite bounds.
+    fn unconstrained(&self) -> Result<Step, String> {
+        let n = self.n;
+        let neg: Vec<f64> = self.g.iter().map(|v| -v).collect();
+        let d = solve_square(DMatrix::from_row_slice(n, n, self.hessian), &neg)
+            .ok_or("singular Hessian approximation")?;
+        Ok(Step {
+            d,
+            lambda: Vec::new(),
+            nu: vec![0.0; n],
+            side: vec![0; n],
+        })
+    }
+
+    /// Solves the equality-constrained QP on the free variables of `step`
+    /// exactly; `None` if that system is singular or its solution breaks a
+    /// bound or a multiplier sign (then clarabel's step stands).
+    fn refine(&self, step: &Step) -> Option<Step> {
+        let (n, m) = (self.n, self.m);
+        let free: Vec<usize> = (0..n).filter(|&i| step.side[i] == 0).collect();
+        let nf = free.len();
+        if nf < m {
+            return None;
+        }
+        let mut d = vec![0.0; n];
+        for (i, di) in d.iter_mut().enumerate() {
+            match step.side[i] {
+                1 => *di = self.upper[i],
+                -1 => *di = self.lower[i],
+                _ => {}
+            }
+        }
+        let held = |i: usize| step.side[i] != 0;
+        let mut k = DMatrix::zeros(nf + m, nf + m);
+        let mut rhs = vec![0.0; nf + m];
+        for (a, &i) in free.iter().enumerate() {
+            for (b, &j) in free.iter().enumerate() {
+                k[(a, b)] = self.hessian[i * n + j];
+            }
+            for r in 0..m {
+                k[(a, nf + r)] = self.jac[r * n + i];
+                k[(nf + r, a)] = self.jac[r * n + i];
+            }
+            rhs[a] = -self.g[i]
+                - (0..n)
+                    .filter(|&j| held(j))
+                    .map(|j| self.hessian[i * n + j] * d[j])
+                    .sum::<f64>();
+        }
+        for r in 0..m {
+            rhs[nf + r] = -self.c[r]
+                - (0..n)
+                    .filter(|&j| held(j))
+                    .map(|j| self.jac[r * n + j] * d[j])
+                    .sum::<f64>();
+        }
+        let x = solve_square(k, &rhs)?;
+        for (a, &i) in free.iter().enumerate() {
+            d[i] = x[a];
+            let slack = 1e-12 * (1.0 + self.upper[i].abs().min(self.lower[i].abs()));
+            if d[i] > self.upper[i] + slack || d[i] < self.lower[i] - slack {
+                return None;
+            }
+            d[i] = d[i].clamp(self.lower[i], self.upper[i]);
+        }
+        let lambda = x[nf..].to_vec();
+        // ν = −(B d + g + Jᵀλ), zero on the free variables by construction.
+        let mut nu = vec![0.0; n];
+        let scale = 1.0 + max_abs(self.g) + max_abs(&step.nu);
+        for i in (0..n).filter(|&i| held(i)) {
+            let bd: f64 = (0..n).map(|j| self.hessian[i * n + j] * d[j]).sum();
+            let jl: f64 = (0..m).map(|r| self.jac[r * n + i] * lambda[r]).sum();
+            nu[i] = -(bd + self.g[i] + jl);
+            if f64::from(step.side[i]) * nu[i] < -1e-8 * scale {
+                return None;
+            }
+        }
+        Some(Step {
+            d,
+            lambda,
+            nu,
+            side: step.side.clone(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts() -> QpOptions {
+        QpOptions {
+            tolerance: 1e-10,
+            max_iterations: 100,
+            penalty: 1e3,
+        }
+    }
+
+    #[test]
+    fn box_and_equality_qp_is_solved_exactly() {
+        // min ½‖d‖² − d0 − 2 d1 s.t. d0 + d1 + d2 = 1, d ≤ 0.5.
+        let b = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let sp = Subproblem {
+            n: 3,
+            m: 1,
+            hessian: &b,
+            g: &[-1.0, -2.0, 0.0],
+            jac: &[1.0, 1.0, 1.0],
+            c: &[-1.0],
+            lower: &[-10.0; 3],
+            upper: &[0.5; 3],
+        };
+        let s = sp.solve(&opts()).unwrap();
+        // d1 is held at 0.5; d0 = 0.5 too (its free optimum is above the bound).
+        assert_eq!(s.side, vec![1, 1, 0]);
+        assert_eq!(s.d[1], 0.5);
+        assert!((s.d[0] + s.d[1] + s.d[2] - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn infeasible_linearisation_falls_back_to_elastic() {
+        // d0 = 5 but |d0| ≤ 1.
+        let sp = Subproblem {
+            n: 1,
+            m: 1,
+            hessian: &[1.0],
+            g: &[0.0],
+            jac: &[1.0],
+            c: &[-5.0],
+            lower: &[-1.0],
+            upper: &[1.0],
+        };
+        let s = sp.solve(&opts()).unwrap();
+        assert!((s.d[0] - 1.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,428 @@
+//! Sequential quadratic programming with a damped-BFGS Hessian, QP steps by
+//! clarabel, an ℓ1 merit line search and a KKT stopping test.
+
+use equifinal_core::{Nlp, SolveReport, Solver, Status};
+use serde::{Deserialize, Serialize};
+
+use crate::counted::{Best, Counted, Differentiated, Point, max_abs, merit};
+use crate::linalg::{columns, least_norm, least_squares_multipliers};
+use crate::polish::Polish;
+use crate::qp::{QpOptions, Step, Subproblem};
+
+/// Damped-BFGS SQP (Powell damping) for `min f(z)` s.t. `c(z) = 0`, `lb ≤ z ≤ ub`.
+///
+/// Each iteration solves `min ½dᵀBd + ∇fᵀd` s.t. `J d = −c`, `lb − z ≤ d ≤ ub − z`
+/// with clarabel (elastic ℓ1 slacks if that QP is infeasible), backtracks on
+/// the merit `f + Σ μ_i |c_i|` with `μ` following the multipliers (Powell's
+/// rule), and stops when the projected Lagrangian gradient and `max |c_i|`
+/// are both below tolerance. The best point seen is returned, polished onto
+/// `c = 0` if it is not feasible enough.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sqp {
+    /// Largest number of iterations (default `200`).
+    pub max_iterations: usize,
+    /// Stationarity tolerance: largest component of the projected gradient of
+    /// the Lagrangian, relative to `max(1, ‖∇f‖∞)` (default `1e-10`).
+    pub optimality_tolerance: f64,
+    /// Feasibility tolerance on `max |c_i|`, in the constraints' units
+    /// (default `1e-10`); a run that does not converge returns the point
+    /// with the smallest `f` among those within it (see [`Sqp`]).
+    pub feasibility_tolerance: f64,
+    /// Armijo sufficient-decrease constant, in (0, 0.5) (default `1e-4`).
+    pub armijo: f64,
+    /// Step shrink factor per backtrack, in (0, 1) (default `0.5`).
+    pub backtrack: f64,
+    /// Largest number of trial steps per line search (default `40`).
+    pub max_backtracks: usize,
+    /// Smallest ℓ1 weight on the elastic slacks of an infeasible QP, in the
+    /// objective's units per constraint unit (default `1e4`).
+    pub elastic_penalty: f64,
+    /// clarabel's gap and feasibility tolerances (default `1e-10`).
+    pub qp_tolerance: f64,
+    /// clarabel's iteration limit per QP (default `100`).
+    pub qp_max_iterations: u32,
+    /// Whether a rejected full step gets a second-order correction (default `true`).
+    pub second_order_correction: bool,
+    /// The feasibility polish of the returned point (see [`Polish`]).
+    pub polish: Polish,
+}
+
+impl Default for Sqp {
+    fn default() -> Self {
+        Sqp {
+            max_iterations: 200,
+            optimality_tolerance: 1e-10,
+            feasibility_tolerance: 1e-10,
+            armijo: 1e-4,
+            backtrack: 0.5,
+            max_backtracks: 40,
+            elastic_penalty: 1e4,
+            qp_tolerance: 1e-10,
+            qp_max_iterations: 100,
+            second_order_correction: true,
+            polish: Polish::default(),
+        }
+    }
+}
+
+pub(crate) fn positive(name: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{name} = {v} must be finite and > 0"))
+    }
+}
+
+pub(crate) fn open_unit(name: &str, v: f64, hi: f64) -> Result<(), String> {
+    if v > 0.0 && v < hi {
+        Ok(())
+    } else {
+        Err(format!("{name} = {v} must be in (0, {hi})"))
+    }
+}
+
+#[typetag::serde(name = "sqp")]
+impl Solver for Sqp {
+    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], _seed: u64) -> SolveReport {
+        let cn = Counted::new(nlp);
+        let mut run = Run::new(self, &cn);
+        let (status, iterations, last) = run.iterate(z0);
+        let mut best = run.best;
+        if status == Status::Converged {
+            // The KKT point itself, not a nearby trial with a lower f.
+            let last = last.expect("a converged run has a point");
+            return cn.report(Some(&last), z0, status, iterations);
+        }
+        if let Some(p) = best
+            .get()
+            .filter(|p| p.residual() > self.feasibility_tolerance)
+        {
+            let polished = self.polish.run(&cn, &p.clone());
+            best.offer(&polished, &run.mu);
+        }
+        cn.report(best.get(), z0, status, iterations)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.max_iterations == 0 {
+            return Err("max_iterations = 0 must be at least 1".into());
+        }
+        positive("optimality_tolerance", self.optimality_tolerance)?;
+        positive("feasibility_tolerance", self.feasibility_tolerance)?;
+        open_unit("armijo", self.armijo, 0.5)?;
+        open_unit("backtrack", self.backtrack, 1.0)?;
+        if self.max_backtracks == 0 {
+            return Err("max_backtracks = 0 must be at least 1".into());
+        }
+        positive("elastic_penalty", self.elastic_penalty)?;
+        positive("qp_tolerance", self.qp_tolerance)?;
+        if self.qp_max_iterations == 0 {
+            return Err("qp_max_iterations = 0 must be at least 1".into());
+        }
+        self.polish.validate()
+    }
+}
+
+/// The state of one SQP run.
+struct Run<'s, 'a> {
+    s: &'s Sqp,
+    cn: &'s Counted<'a>,
+    /// The BFGS approximation of the Lagrangian's Hessian, row-major.
+    hessian: Vec<f64>,
+    /// Whether `hessian` is still the identity (the first update rescales it).
+    fresh: bool,
+    /// ℓ1 merit weights.
+    mu: Vec<f64>,
+    best: Best,
+}
+
+impl<'s, 'a> Run<'s, 'a> {
+    fn new(s: &'s Sqp, cn: &'s Counted<'a>) -> Self {
+        Run {
+            s,
+            cn,
+            hessian: identity(cn.n),
+            fresh: true,
+            mu: vec![0.0; cn.m],
+            best: Best::new(s.feasibility_tolerance),
+        }
+    }
+
+    fn offer(&mut self, p: &Point) {
+        self.best.offer(p, &self.mu);
+    }
+
+    /// The main loop; returns how it ended, the iteration count and the last iterate.
+    fn iterate(&mut self, z0: &[f64]) -> (Status, usize, Option<Point>) {
+        let Some(mut at) = self.cn.eval_with_gradient(&self.cn.clip(z0)) else {
+            return (Status::EvaluationFailed, 0, None);
+        };
+        self.offer(&at.point);
+        for iteration in 0..self.s.max_iterations {
+            // Termination test at the current point.
+            let scale = max_abs(&at.g).max(1.0);
+            let kkt = stationarity(self.cn, &at);
+            if at.point.residual() <= self.s.feasibility_tolerance
+                && kkt <= self.s.optimality_tolerance * scale
+            {
+                return (Status::Converged, iteration, Some(at.point));
+            }
+            // The QP step.
+            let step = match self.subproblem(&at) {
+                Ok(step) => step,
+                Err(e) => return (Status::NumericalError(e), iteration, Some(at.point)),
+            };
+            self.update_weights(&step.lambda);
+            let dnorm = max_abs(&step.d);
+            if dnorm <= 1e-15 * (1.0 + max_abs(&at.point.z)) {
+                let qp_kkt = qp_stationarity(self.cn, &at, &step);
+                let done = at.point.residual() <= self.s.feasibility_tolerance
+                    && qp_kkt <= self.s.optimality_tolerance * scale;
+                let status = if done {
+                    Status::Converged
+                } else {
+                    Status::Stalled
+                };
+                return (status, iteration + 1, Some(at.point));
+            }
+            // The line search; on failure retry once from a reset Hessian.
+            match self.line_search(&at, &step) {
+                Some(next) => {
+                    self.bfgs(&at, &next, &step.lambda);
+                    at = next;
+                }
+                None if !self.fresh => {
+                    self.hessian = identity(self.cn.n);
+                    self.fresh = true;
+                }
+                None => return (Status::Stalled, iteration + 1, Some(at.point)),
+            }
+        }
+        (Status::MaxIterations, self.s.max_iterations, Some(at.point))
+    }
+
+    fn subproblem(&self, at: &Differentiated) -> Result<Step, String> {
+        let cn = self.cn;
+        let lower: Vec<f64> = cn.lb.iter().zip(&at.point.z).map(|(l, z)| l - z).collect();
+        let upper: Vec<f64> = cn.ub.iter().zip(&at.point.z).map(|(u, z)| u - z).collect();
+        let sp = Subproblem {
+            n: cn.n,
+            m: cn.m,
+            hessian: &self.hessian,
+            g: &at.g,
+            jac: &at.jac,
+            c: &at.point.c,
+            lower: &lower,
+            upper: &upper,
+        };
+        let opts = QpOptions {
+            tolerance: self.s.qp_tolerance,
+            max_iterations: self.s.qp_max_iterations,
+            penalty: self
+                .s
+                .elastic_penalty
+                .max(10.0 * self.mu.iter().fold(0.0, |a: f64, b| a.max(*b))),
+        };
+        sp.solve(&opts)
+    }
+
+    /// Powell's rule: `μ_i ← max(1.01 |λ_i|, ½(μ_i + |λ_i|))`.
+    fn update_weights(&mut self, lambda: &[f64]) {
+        for (mu, l) in self.mu.iter_mut().zip(lambda) {
+            *mu = (1.01 * l.abs() + 1e-12).max(0.5 * (*mu + l.abs()));
+        }
+    }
+
+    fn phi(&self, p: &Point) -> f64 {
+        merit(p, &self.mu)
+    }
+
+    /// Backtracks along `step.d` on the ℓ1 merit (with a second-order
+    /// correction of the full step); `None` if no trial is accepted.
+    fn line_search(&mut self, at: &Differentiated, step: &Step) -> Option<Differentiated> {
+        let (n, m) = (self.cn.n, self.cn.m);
+        let z = &at.point.z;
+        let d = &step.d;
+        let gd: f64 = at.g.iter().zip(d).map(|(g, d)| g * d).sum();
+        let lin: f64 = (0..m)
+            .map(|r| {
+                let jd: f64 = (0..n).map(|j| at.jac[r * n + j] * d[j]).sum();
+                self.mu[r] * ((at.point.c[r] + jd).abs() - at.point.c[r].abs())
+            })
+            .sum();
+        let slope = (gd + lin).min(0.0);
+        let phi0 = self.phi(&at.point);
+        let noise = 8.0 * f64::EPSILON * (at.point.f.abs() + phi0.abs());
+        let accept = |phi: f64, alpha: f64| phi <= phi0 + self.s.armijo * alpha * slope + noise;
+        let mut alpha = 1.0;
+        for k in 0..self.s.max_backtracks {
+            let trial = self.trial(z, d, alpha, &step.side);
+            if k == 0 {
+                // The full step usually succeeds: evaluate it with derivatives.
+                let Some(t) = self.cn.eval_with_gradient(&trial) else {
+                    alpha *= self.s.backtrack;
+                    continue;
+                };
+                self.offer(&t.point);
+                if accept(self.phi(&t.point), 1.0) {
+                    return Some(t);
+                }
+                if let Some(t) = self.corrected(at, &t.point, &step.side) {
+                    self.offer(&t.point);
+                    if accept(self.phi(&t.point), 1.0) {
+                        return Some(t);
+                    }
+                }
+            } else if let Some(p) = self.cn.eval(&trial) {
+                self.offer(&p);
+                if accept(self.phi(&p), alpha) {
+                    let t = self.cn.eval_with_gradient(&p.z)?;
+                    return Some(t);
+                }
+            }
+            alpha *= self.s.backtrack;
+        }
+        None
+    }
+
+    /// `z + α d` in the bounds, exactly on the bound where the QP held `d`
+    /// there and the step is full.
+    fn trial(&self, z: &[f64], d: &[f64], alpha: f64, side: &[i8]) -> Vec<f64> {
+        let cn = self.cn;
+        let t: Vec<f64> = (0..cn.n)
+            .map(|i| match side[i] {
+                1 if alpha == 1.0 => cn.ub[i],
+                -1 if alpha == 1.0 => cn.lb[i],
+                _ => z[i] + alpha * d[i],
+            })
+            .collect();
+        cn.clip(&t)
+    }
+
+    /// The full step plus a least-norm correction of `c(z + d)` on the free
+    /// variables, using the Jacobian at `z` (a second-order correction).
+    fn corrected(&self, at: &Differentiated, full: &Point, side: &[i8]) -> Option<Differentiated> {
+        let cn = self.cn;
+        if !self.s.second_order_correction || cn.m == 0 {
+            return None;
+        }
+        let free: Vec<usize> = (0..cn.n).filter(|&i| side[i] == 0).collect();
+        let neg: Vec<f64> = full.c.iter().map(|c| -c).collect();
+        let x = least_norm(&columns(&at.jac, cn.m, cn.n, &free), &neg)?;
+        let mut z = full.z.clone();
+        for (k, &i) in free.iter().enumerate() {
+            z[i] += x[k];
+        }
+        cn.eval_with_gradient(&cn.clip(&z))
+    }
+
+    /// Damped BFGS update of the Lagrangian's Hessian (Powell damping).
+    fn bfgs(&mut self, at: &Differentiated, next: &Differentiated, lambda: &[f64]) {
+        let (n, m) = (self.cn.n, self.cn.m);
+        let s: Vec<f64> = (0..n).map(|i| next.point.z[i] - at.point.z[i]).collect();
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                let dj: f64 = (0..m)
+                    .map(|r| (next.jac[r * n + i] - at.jac[r * n + i]) * lambda[r])
+                    .sum();
+                next.g[i] - at.g[i] + dj
+            })
+            .collect();
+        let sy = dot(&s, &y);
+        let ss = dot(&s, &s);
+        if ss <= 0.0 || ss.is_nan() {
+            return;
+        }
+        if self.fresh {
+            self.fresh = false;
+            let yy = dot(&y, &y);
+            if sy > 0.0 && yy > 0.0 && (yy / sy).is_finite() {
+                self.hessian = identity(n);
+                self.hessian.iter_mut().for_each(|h| *h *= yy / sy);
+            }
+        }
+        let b = &mut self.hessian;
+        let bs: Vec<f64> = (0..n).map(|i| dot(&b[i * n..(i + 1) * n], &s)).collect();
+        let sbs = dot(&s, &bs);
+        if !(sbs > 0.0 && sbs.is_finite()) {
+            return;
+        }
+        let theta = if sy >= 0.2 * sbs {
+            1.0
+        } else {
+            0.8 * sbs / (sbs - sy)
+        };
+        let r: Vec<f64> = (0..n)
+            .map(|i| theta * y[i] + (1.0 - theta) * bs[i])
+            .collect();
+        let sr = dot(&s, &r);
+        if !(sr > 0.0 && sr.is_finite()) {
+            return;
+        }
+        let updated: Vec<f64> = (0..n * n)
+            .map(|k| {
+                let (i, j) = (k / n, k % n);
+                b[k] - bs[i] * bs[j] / sbs + r[i] * r[j] / sr
+            })
+            .collect();
+        if updated.iter().all(|v| v.is_finite()) {
+            *b = updated;
+        }
+    }
+}
+
+fn identity(n: usize) -> Vec<f64> {
+    (0..n * n)
+        .map(|k| if k / n == k % n { 1.0 } else { 0.0 })
+        .collect()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The largest component of the projected Lagrangian gradient at `at`, with
+/// least-squares multipliers on the variables not at a bound: free
+/// components count in full, held ones only where the sign is wrong.
+fn stationarity(cn: &Counted, at: &Differentiated) -> f64 {
+    let (n, m) = (cn.n, cn.m);
+    let z = &at.point.z;
+    let free: Vec<usize> = (0..n)
+        .filter(|&i| z[i] > cn.lb[i] && z[i] < cn.ub[i])
+        .collect();
+    let gf: Vec<f64> = free.iter().map(|&i| at.g[i]).collect();
+    let lambda = least_squares_multipliers(&columns(&at.jac, m, n, &free), &gf)
+        .unwrap_or_else(|| vec![0.0; m]);
+    let lambda = if free.is_empty() {
+        vec![0.0; m]
+    } else {
+        lambda
+    };
+    projected(cn, at, &lambda)
+}
+
+/// The projected Lagrangian gradient for the multipliers of the QP at `at`.
+fn qp_stationarity(cn: &Counted, at: &Differentiated, step: &Step) -> f64 {
+    projected(cn, at, &step.lambda)
+}
+
+fn projected(cn: &Counted, at: &Differentiated, lambda: &[f64]) -> f64 {
+    let (n, m) = (cn.n, cn.m);
+    let z = &at.point.z;
+    (0..n)
+        .map(|i| {
+            let r = at.g[i] + (0..m).map(|k| at.jac[k * n + i] * lambda[k]).sum::<f64>();
+            if z[i] >= cn.ub[i] {
+                r.max(0.0)
+            } else if z[i] <= cn.lb[i] {
+                (-r).max(0.0)
+            } else {
+                r.abs()
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests;

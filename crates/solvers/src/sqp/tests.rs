@@ -1,0 +1,195 @@
+use super::*;
+use crate::testing::{self, TestNlp};
+
+fn solve(p: &TestNlp) -> SolveReport {
+    Sqp::default().minimise(p, &p.x0, 0)
+}
+
+fn assert_optimal(p: &TestNlp, r: &SolveReport) {
+    assert!(
+        (r.f - p.f_star).abs() <= 1e-6 * (1.0 + p.f_star.abs()),
+        "{}: f = {} but f* = {} ({r:?})",
+        p.name,
+        r.f,
+        p.f_star
+    );
+    assert!(
+        r.max_residual <= 1e-9,
+        "{}: residual {}",
+        p.name,
+        r.max_residual
+    );
+    let (lb, ub) = p.bounds();
+    for i in 0..p.n {
+        assert!(
+            lb[i] <= r.z[i] && r.z[i] <= ub[i],
+            "{}: z[{i}] out of bounds",
+            p.name
+        );
+    }
+}
+
+#[test]
+fn hock_schittkowski_problems_reach_their_published_optima() {
+    for p in testing::hock_schittkowski() {
+        let r = solve(&p);
+        assert_optimal(&p, &r);
+        assert!(r.converged(), "{}: {:?}", p.name, r.status);
+        assert!(
+            r.max_residual <= 1e-10,
+            "{}: residual {}",
+            p.name,
+            r.max_residual
+        );
+        // HS49's optimum is flat to fourth order, so x is checked loosely.
+        for (i, (z, x)) in r.z.iter().zip(&p.x_star).enumerate() {
+            assert!(
+                (z - x).abs() <= 1e-4 * (1.0 + x.abs()),
+                "{}: z[{i}] = {z}, x* = {x}",
+                p.name
+            );
+        }
+        assert!(r.gradient_evaluations >= r.iterations, "{}", p.name);
+    }
+}
+
+#[test]
+fn an_active_bound_is_held_exactly() {
+    // HS41's optimum has x4 on its upper bound 2.
+    let p = testing::hs41();
+    let r = solve(&p);
+    assert_optimal(&p, &r);
+    assert_eq!(r.z[3], 2.0);
+}
+
+#[test]
+fn rosenbrock_on_the_circle() {
+    let p = testing::rosenbrock_circle();
+    // From the right half of the circle SQP finds the global optimum ...
+    let r = Sqp::default().minimise(&p, &[0.5, 0.5], 0);
+    assert_optimal(&p, &r);
+    assert!(r.converged());
+    // ... from the published start it converges to the local one on the left.
+    let r = solve(&p);
+    assert!(r.converged());
+    assert!(
+        r.z[0] < 0.0 && (r.f - 3.186_378_995_5).abs() < 1e-8,
+        "{r:?}"
+    );
+}
+
+#[test]
+fn a_start_that_cannot_be_evaluated_is_reported() {
+    struct Broken;
+    impl Nlp for Broken {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn constraint_count(&self) -> usize {
+            0
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            (vec![-1.0], vec![1.0])
+        }
+        fn eval(&self, _: &[f64], _: &mut [f64]) -> Result<f64, equifinal_core::NlpError> {
+            Err(equifinal_core::NlpError("no".into()))
+        }
+        fn eval_with_gradient(
+            &self,
+            z: &[f64],
+            c: &mut [f64],
+            _: &mut [f64],
+            _: &mut [f64],
+        ) -> Result<f64, equifinal_core::NlpError> {
+            self.eval(z, c)
+        }
+    }
+    let r = Sqp::default().minimise(&Broken, &[5.0], 0);
+    assert_eq!(r.status, Status::EvaluationFailed);
+    assert_eq!(r.z, vec![1.0]);
+    assert_eq!(r.gradient_evaluations, 1);
+}
+
+#[test]
+fn failed_trial_points_are_backtracked_over() {
+    // f = (z − 3)² on [−10, 10], undefined above z = 1.5: the optimum is
+    // the edge of the defined region, approached from below.
+    struct Cliff;
+    impl Nlp for Cliff {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn constraint_count(&self) -> usize {
+            0
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            (vec![-10.0], vec![10.0])
+        }
+        fn eval(&self, z: &[f64], _: &mut [f64]) -> Result<f64, equifinal_core::NlpError> {
+            if z[0] > 1.5 {
+                Err(equifinal_core::NlpError("cliff".into()))
+            } else {
+                Ok((z[0] - 3.0).powi(2))
+            }
+        }
+        fn eval_with_gradient(
+            &self,
+            z: &[f64],
+            c: &mut [f64],
+            g: &mut [f64],
+            _: &mut [f64],
+        ) -> Result<f64, equifinal_core::NlpError> {
+            g[0] = 2.0 * (z[0] - 3.0);
+            self.eval(z, c)
+        }
+    }
+    let r = Sqp::default().minimise(&Cliff, &[0.0], 0);
+    assert!(r.z[0] <= 1.5 && r.z[0] > 1.4, "{r:?}");
+    assert!(r.f.is_finite());
+}
+
+#[test]
+fn settings_are_validated_by_name() {
+    let bad = Sqp {
+        armijo: 0.7,
+        ..Sqp::default()
+    };
+    assert!(bad.validate().unwrap_err().contains("armijo = 0.7"));
+    let bad = Sqp {
+        polish: Polish {
+            tolerance: -1.0,
+            ..Polish::default()
+        },
+        ..Sqp::default()
+    };
+    assert!(bad.validate().unwrap_err().contains("polish.tolerance"));
+    assert!(Sqp::default().validate().is_ok());
+}
+
+#[test]
+fn is_send_and_sync() {
+    fn check<T: Send + Sync>() {}
+    check::<Sqp>();
+}
+
+#[test]
+#[ignore]
+fn debug_print() {
+    let mut all = testing::hock_schittkowski();
+    all.push(testing::rosenbrock_circle());
+    for p in all {
+        let r = solve(&p);
+        println!(
+            "{:8} f={:.12e} f*={:.12e} res={:.2e} {:?} it={} ev={} gev={} z={:?}",
+            p.name,
+            r.f,
+            p.f_star,
+            r.max_residual,
+            r.status,
+            r.iterations,
+            r.evaluations,
+            r.gradient_evaluations,
+            r.z
+        );
+    }
+}
