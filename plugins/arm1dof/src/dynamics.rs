@@ -215,10 +215,14 @@ impl Model {
                 Mode::Stuck => {
                     state.omega = S::cst(0.0);
                     let t0 = self.gain * u.re();
-                    if self.sticks(t0) {
+                    // Break away only if the regime really accelerates
+                    // the arm in direction sign(T); a tie that rounds
+                    // otherwise sticks.
+                    let s0 = sign(t0);
+                    if self.sticks(t0) || s0 * self.regime(u, s0, s0).1.re() <= 0.0 {
                         return Ok(StepEnd::Rest { after: elapsed });
                     }
-                    (sign(t0), None)
+                    (s0, None)
                 }
                 Mode::Moving { s, sigma } => (s, sigma),
             };
@@ -229,6 +233,14 @@ impl Model {
             let (regime, a) = self.regime(u, s, sigma);
             let b = regime.b;
             let accel0 = a + state.omega * b;
+            if !through_stops && s * state.omega.re() <= 0.0 && s * accel0.re() <= 0.0 {
+                // At zero speed (an arc that ended on the stop) and not pushed
+                // on in direction s: this is a stop, now.
+                state.omega = S::cst(0.0);
+                state.stops += 1;
+                state.mode = Mode::Stuck;
+                continue;
+            }
 
             // Speed is monotone within a regime, so an event happens before
             // the end of a finite step exactly when the speed at its end lies
