@@ -6,8 +6,12 @@
 //!
 //! - [`core`]: the traits (plant, actuator, parameterisation, objective,
 //!   solver) and the problem they assemble;
+//! - [`solvers`]: SQP, Nelder–Mead, CMA-ES and multi-start;
+//! - [`recipe`]: TOML recipes, runs and results files;
 //! - [`arm1dof`]: the paper's one-DOF arm with its exact simulation.
 #![warn(missing_docs)]
 
 pub use equifinal_arm1dof as arm1dof;
 pub use equifinal_core as core;
+pub use equifinal_recipe as recipe;
+pub use equifinal_solvers as solvers;

@@ -4,7 +4,7 @@ use std::fmt::Debug;
 
 use serde::{Deserialize, Serialize};
 
-use crate::Signal;
+use crate::{Signal, Task};
 
 /// Maps a decision vector `z` to a command [`Signal`] over the stroke.
 ///
@@ -19,6 +19,17 @@ pub trait Parameterisation: Debug + Send + Sync {
     /// Bounds on `z` that keep the whole command within `±limit`.
     fn bounds(&self, limit: f64) -> (Vec<f64>, Vec<f64>) {
         (vec![-limit; self.dim()], vec![limit; self.dim()])
+    }
+    /// A deterministic first guess for a rest-to-rest `task` within `±limit`:
+    /// by default the decision variables sampled from the half cosine
+    /// `(limit/2)·cos(π·(k + ½)/n)`, which pushes towards the goal and then
+    /// brakes, signed by the direction of travel.
+    fn initial_guess(&self, limit: f64, task: &Task) -> Vec<f64> {
+        let n = self.dim();
+        let s = if task.goal >= task.start { 1.0 } else { -1.0 };
+        (0..n)
+            .map(|k| s * 0.5 * limit * (std::f64::consts::PI * (k as f64 + 0.5) / n as f64).cos())
+            .collect()
     }
     /// Pulls a gradient with respect to the signal's coefficients back to
     /// one with respect to `z` (multiplies by the transposed Jacobian).

@@ -1,0 +1,44 @@
+//! Errors of loading, validating and running recipes.
+
+use std::path::PathBuf;
+
+/// What went wrong with a recipe or a results file; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecipeError {
+    /// Occurs when a file cannot be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Occurs when the TOML is malformed or does not match the recipe's
+    /// shape (unknown field, unknown `type`, wrong value type, ...).
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message, with line and field.
+        message: String,
+    },
+    /// Occurs when a value is out of range or inconsistent with another.
+    #[error("{path}: {field}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The field's path in the recipe, e.g. `parameterisation.segments`.
+        field: String,
+        /// What is wrong, with the value.
+        message: String,
+    },
+    /// Occurs when a results file is malformed or does not fit the request.
+    #[error("{path}: {message}")]
+    Results {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}

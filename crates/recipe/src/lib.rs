@@ -1,0 +1,52 @@
+//! Experiment recipes: a TOML file names plant, actuator, task,
+//! parameterisation, objective, solver, seed and study; this crate loads and
+//! validates it (strictly: unknown fields and types are refused, every value
+//! is checked, errors name the file and field), runs every case, and writes
+//! a results file that embeds the recipe so it reproduces itself.
+//!
+//! Plugins are typetag objects: linking a plugin crate registers its types,
+//! and a recipe names them with `type = "..."`.
+#![warn(missing_docs)]
+
+mod error;
+mod recipe;
+mod results;
+mod run;
+mod study;
+
+pub use error::RecipeError;
+pub use recipe::{LoadedRecipe, Recipe, Reference, Search, copy};
+pub use results::{
+    CaseResult, FORMAT, NominalResult, Results, SolverStats, StartStats, TableRow, Timing,
+    VariantResult,
+};
+pub use run::{Progress, case_seed};
+pub use study::{Case, ParameterGroup, Study, direction_word};
+
+/// The `type` names registered for a plugin trait, e.g.
+/// `registered::<dyn equifinal_core::Plant>()`, sorted.
+///
+/// typetag keeps no public list, so this asks its deserializer for an
+/// unknown name and reads the expected ones from the answer.
+pub fn registered<T: ?Sized>() -> Vec<String>
+where
+    Box<T>: serde::de::DeserializeOwned,
+{
+    let err = match serde_json::from_str::<Box<T>>(r#"{"type":"\u0001"}"#) {
+        Ok(_) => return vec![],
+        Err(e) => e.to_string(),
+    };
+    let list = err
+        .split_once("expected one of ")
+        .or_else(|| err.split_once("expected "))
+        .map(|(_, rest)| rest)
+        .unwrap_or("");
+    let mut names: Vec<String> = list
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .map(str::to_string)
+        .collect();
+    names.sort();
+    names
+}

@@ -1,0 +1,352 @@
+//! The recipe: a TOML file naming every component of an experiment.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use equifinal_core::{Actuator, Objective, Parameterisation, Plant, Problem, Solver, Task};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::RecipeError;
+use crate::study::{ParameterGroup, Study};
+
+/// How the solver is started: how many seeded starts, from which first guess.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Search {
+    /// Number of starts per case (default `16`); start 0 is `initial_guess`,
+    /// the others uniform in the bounds, seeded.
+    pub starts: usize,
+    /// Start 0, one value per decision variable (default: the
+    /// parameterisation's own deterministic guess).
+    pub initial_guess: Option<Vec<f64>>,
+    /// Largest nominal residual (rad, rad/s) a start may end with and count
+    /// as feasible (default `1e-9`).
+    pub feasibility_tolerance: f64,
+}
+
+impl Default for Search {
+    fn default() -> Self {
+        Search {
+            starts: 16,
+            initial_guess: None,
+            feasibility_tolerance: 1e-9,
+        }
+    }
+}
+
+/// Published values to print beside a study's results (e.g. the paper's Table II).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reference {
+    /// The parameter group's label, e.g. `coulomb_friction`.
+    pub parameter: String,
+    /// Published minimised objective.
+    pub e_min: Option<f64>,
+    /// Published maximised objective.
+    pub e_max: Option<f64>,
+    /// Published factor of improvement `1 − e_min/e_max`.
+    pub f: Option<f64>,
+    /// Where the numbers come from, e.g. `paper Table II`.
+    #[serde(default)]
+    pub source: String,
+}
+
+/// An experiment: plant, actuator, task, parameterisation, objective,
+/// solver and study, plus the seed that makes it repeatable.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Recipe {
+    /// Short name; the results file is `NAME.json`.
+    pub name: String,
+    /// One line on what the recipe reproduces.
+    #[serde(default)]
+    pub description: String,
+    /// Seed of every random choice (multi-start points, stochastic solvers).
+    pub seed: u64,
+    /// The model (`type = "arm1dof"`, ...).
+    pub plant: Box<dyn Plant>,
+    /// The drive (`type = "current"` or `"voltage"`).
+    pub actuator: Box<dyn Actuator>,
+    /// Start, goal, stroke time and run-out limit (defaults: 0 → 1 rad in 1 s).
+    #[serde(default)]
+    pub task: Task,
+    /// Decision vector → command (`type = "piecewise_constant"`, ...).
+    pub parameterisation: Box<dyn Parameterisation>,
+    /// Variants and their scoring (`type = "rms"`, `"worst_case"`, `"multi_parameter"`).
+    pub objective: Box<dyn Objective>,
+    /// The local solver run from every start (`type = "sqp"`, ...).
+    pub solver: Box<dyn Solver>,
+    /// Multi-start settings.
+    #[serde(default)]
+    pub search: Search,
+    /// Parameters and directions.
+    pub study: Study,
+    /// Published values to print beside the results.
+    #[serde(default)]
+    pub reference: Vec<Reference>,
+}
+
+/// A recipe with where it came from: the file and its exact text.
+#[derive(Debug)]
+pub struct LoadedRecipe {
+    /// The parsed recipe.
+    pub recipe: Recipe,
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// The file's text, embedded in results so they reproduce themselves.
+    pub text: String,
+}
+
+impl LoadedRecipe {
+    /// Reads, parses and validates a recipe file.
+    ///
+    /// # Errors
+    /// If the file cannot be read, does not parse, or any value is invalid;
+    /// the error names the file and the field.
+    pub fn load(path: &Path) -> Result<Self, RecipeError> {
+        let text = std::fs::read_to_string(path).map_err(|source| RecipeError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_text(path, text)
+    }
+
+    /// Parses and validates recipe `text` that came from `path`.
+    ///
+    /// # Errors
+    /// As [`LoadedRecipe::load`], without the I/O.
+    pub fn from_text(path: &Path, text: String) -> Result<Self, RecipeError> {
+        let recipe: Recipe = toml::from_str(&text).map_err(|e| RecipeError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let loaded = LoadedRecipe {
+            recipe,
+            path: path.to_path_buf(),
+            text,
+        };
+        loaded.validate()?;
+        Ok(loaded)
+    }
+
+    fn invalid(&self, field: impl Into<String>, message: impl Into<String>) -> RecipeError {
+        RecipeError::Invalid {
+            path: self.path.clone(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// An error from a component's `validate`, whose message starts with
+    /// `field = value`: the field joins the section's path.
+    fn component(&self, section: &str, message: String) -> RecipeError {
+        let is_path = |s: &str| {
+            !s.is_empty()
+                && s.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '[' | ']'))
+        };
+        match message.split_once(" = ") {
+            Some((field, rest)) if is_path(field) => {
+                self.invalid(format!("{section}.{field}"), rest.to_string())
+            }
+            _ => self.invalid(section, message),
+        }
+    }
+
+    /// Checks every value and that the study fits the plant.
+    ///
+    /// # Errors
+    /// The first problem found, naming the file and field.
+    pub fn validate(&self) -> Result<(), RecipeError> {
+        let r = &self.recipe;
+        if r.name.trim().is_empty() || r.name.contains(['/', '\\']) {
+            return Err(self.invalid(
+                "name",
+                format!("{:?} must be a non-empty file name", r.name),
+            ));
+        }
+        r.task.validate().map_err(|m| self.component("task", m))?;
+        r.plant.validate().map_err(|m| self.component("plant", m))?;
+        r.actuator
+            .validate()
+            .map_err(|m| self.component("actuator", m))?;
+        r.parameterisation
+            .validate()
+            .map_err(|m| self.component("parameterisation", m))?;
+        r.objective
+            .validate()
+            .map_err(|m| self.component("objective", m))?;
+        r.solver
+            .validate()
+            .map_err(|m| self.component("solver", m))?;
+        self.validate_search()?;
+        self.validate_study()?;
+        self.validate_references()
+    }
+
+    fn validate_search(&self) -> Result<(), RecipeError> {
+        let s = &self.recipe.search;
+        if s.starts == 0 {
+            return Err(self.invalid("search.starts", "0; must be at least 1"));
+        }
+        let tol = s.feasibility_tolerance;
+        if !(tol.is_finite() && tol > 0.0) {
+            return Err(self.invalid(
+                "search.feasibility_tolerance",
+                format!("{tol} must be finite and > 0"),
+            ));
+        }
+        if let Some(g) = &s.initial_guess {
+            let n = self.recipe.parameterisation.dim();
+            if g.len() != n {
+                return Err(self.invalid(
+                    "search.initial_guess",
+                    format!(
+                        "has {} values; the parameterisation has {n} variables",
+                        g.len()
+                    ),
+                ));
+            }
+            let limit = self.recipe.actuator.limit();
+            if let Some((i, v)) = g
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && v.abs() <= limit))
+            {
+                return Err(self.invalid(
+                    format!("search.initial_guess[{i}]"),
+                    format!("{v} must be finite and within ±{limit} (the actuator limit)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_study(&self) -> Result<(), RecipeError> {
+        let study = &self.recipe.study;
+        if study.parameters.is_empty() {
+            return Err(self.invalid("study.parameters", "is empty; name at least one parameter"));
+        }
+        if study.directions.is_empty() {
+            return Err(self.invalid("study.directions", "is empty; use minimise and/or maximise"));
+        }
+        let params = self.recipe.plant.parameters();
+        let known = params
+            .iter()
+            .map(|p| p.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
+        let mut seen = HashSet::new();
+        for (i, group) in study.parameters.iter().enumerate() {
+            let field = format!("study.parameters[{i}]");
+            let names = group.names();
+            if names.is_empty() {
+                return Err(self.invalid(field, "is an empty group"));
+            }
+            let mut inner = HashSet::new();
+            for name in &names {
+                match params.iter().find(|p| p.name == *name) {
+                    None => {
+                        return Err(self.invalid(
+                            field,
+                            format!("unknown parameter `{name}`; the plant has: {known}"),
+                        ));
+                    }
+                    Some(p) if !p.may_vary => {
+                        return Err(
+                            self.invalid(field, format!("parameter `{name}` may not be varied"))
+                        );
+                    }
+                    Some(_) => {}
+                }
+                if !inner.insert(*name) {
+                    return Err(self.invalid(field, format!("names `{name}` twice")));
+                }
+            }
+            if !seen.insert(group.label()) {
+                return Err(self.invalid(field, format!("`{}` is studied twice", group.label())));
+            }
+            if let ParameterGroup::Together(_) = group {
+                // The objective decides how a group is sampled; check it accepts it.
+                let idx: Vec<usize> = names
+                    .iter()
+                    .map(|n| params.iter().position(|p| p.name == *n).unwrap_or(0))
+                    .collect();
+                self.recipe
+                    .objective
+                    .variants(&idx, &params)
+                    .map_err(|m| self.invalid("objective", m))?;
+            }
+        }
+        let mut dirs = HashSet::new();
+        for d in &study.directions {
+            if !dirs.insert(*d) {
+                return Err(self.invalid("study.directions", format!("lists {d:?} twice")));
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_references(&self) -> Result<(), RecipeError> {
+        let labels: Vec<String> = self
+            .recipe
+            .study
+            .parameters
+            .iter()
+            .map(ParameterGroup::label)
+            .collect();
+        for (i, r) in self.recipe.reference.iter().enumerate() {
+            if !labels.contains(&r.parameter) {
+                return Err(self.invalid(
+                    format!("reference[{i}].parameter"),
+                    format!("`{}` is not in study.parameters", r.parameter),
+                ));
+            }
+            for (name, v) in [("e_min", r.e_min), ("e_max", r.e_max), ("f", r.f)] {
+                if let Some(v) = v.filter(|v| !v.is_finite()) {
+                    return Err(self.invalid(
+                        format!("reference[{i}].{name}"),
+                        format!("{v} must be finite"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Builds the problem of one parameter group (components are copied, so
+    /// the recipe can build every case).
+    ///
+    /// # Errors
+    /// If the problem cannot be assembled (it can, once `validate` passed).
+    pub fn problem(&self, group: &ParameterGroup) -> Result<Problem, RecipeError> {
+        let r = &self.recipe;
+        Problem::new(
+            r.task.clone(),
+            copy(&r.plant),
+            copy(&r.actuator),
+            copy(&r.parameterisation),
+            copy(&r.objective),
+            &group.names(),
+        )
+        .map_err(|e| {
+            self.invalid(
+                format!("study.parameters ({})", group.label()),
+                e.to_string(),
+            )
+        })
+    }
+}
+
+/// A copy of a trait object through its serialised form.
+///
+/// # Panics
+/// If the object does not round-trip through serde (a plugin bug).
+pub fn copy<T: ?Sized>(b: &Box<T>) -> Box<T>
+where
+    Box<T>: Serialize + DeserializeOwned,
+{
+    let v = serde_json::to_value(b).expect("component serialises");
+    serde_json::from_value(v).expect("component deserialises from its own serialisation")
+}

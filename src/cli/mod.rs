@@ -1,0 +1,82 @@
+//! Command-line glue: clap arguments, then the recipe and results crates.
+
+mod list;
+mod progress;
+mod run;
+mod simulate;
+mod table;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+// Link every plugin so its typetag registrations exist.
+use equifinal::arm1dof as _;
+use equifinal::solvers as _;
+
+/// Robust feedforward control: command signals whose final position ignores model errors.
+#[derive(Debug, Parser)]
+#[command(name = "equifinal", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a recipe: every case's multi-start, then print the table and write DIR/NAME.json.
+    Run {
+        /// The recipe (TOML).
+        recipe: PathBuf,
+        /// Directory for the results file.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Validate a recipe without running it.
+    Check {
+        /// The recipe (TOML).
+        recipe: PathBuf,
+    },
+    /// List the registered plants, actuators, parameterisations, objectives and solvers.
+    List,
+    /// Re-simulate a stored case and print every variant's final position.
+    Simulate {
+        /// A results file written by `equifinal run`.
+        results: PathBuf,
+        /// The case, e.g. `coulomb_friction/minimise`.
+        #[arg(long)]
+        case: String,
+    },
+}
+
+/// Parses the command line and runs the command.
+pub fn run() -> anyhow::Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            recipe,
+            out,
+            threads,
+        } => run::run(&recipe, &out, threads),
+        Command::Check { recipe } => {
+            let loaded = equifinal::recipe::LoadedRecipe::load(&recipe)?;
+            let cases = loaded.recipe.study.cases().len();
+            println!(
+                "{}: ok ({} cases × {} starts)",
+                recipe.display(),
+                cases,
+                loaded.recipe.search.starts
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::List => {
+            list::print();
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Simulate { results, case } => simulate::run(&results, &case),
+    }
+}

@@ -1,0 +1,69 @@
+//! `equifinal simulate`: re-simulate a stored case from its recipe.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use equifinal::recipe::{LoadedRecipe, ParameterGroup, Results};
+
+/// Rebuilds the case's problem from the embedded recipe, simulates the stored
+/// decision vector, and prints each variant's final position beside the
+/// stored one. Exits with 1 if any differs by more than 1e-12 rad.
+pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
+    let res = Results::read(results)?;
+    let stored = res.case(case).with_context(|| {
+        let names: Vec<&str> = res.cases.iter().map(|c| c.name.as_str()).collect();
+        format!(
+            "{}: no case `{case}`; it has: {}",
+            results.display(),
+            names.join(", ")
+        )
+    })?;
+    let recipe = LoadedRecipe::from_text(Path::new(&res.recipe_file), res.recipe_text.clone())
+        .with_context(|| format!("{}: the embedded recipe", results.display()))?;
+    let group = match stored.parameters.as_slice() {
+        [one] => ParameterGroup::One(one.clone()),
+        many => ParameterGroup::Together(many.to_vec()),
+    };
+    let problem = recipe.problem(&group)?;
+    let eval = problem.evaluate(&stored.z)?;
+    let params = problem.parameters();
+    println!(
+        "case {case}: objective {:.9} (stored {:.9})",
+        eval.value, stored.objective
+    );
+    let [dp, dw] = eval.stroke_residuals(problem.task());
+    println!("nominal: θ(t_f) − goal = {dp:.3e} rad, ω(t_f) = {dw:.3e} rad/s");
+    println!(
+        "{:<40}  {:>14}  {:>14}  {:>10}",
+        "variant", "θ_final/rad", "stored/rad", "diff"
+    );
+    let mut worst: f64 = (eval.value - stored.objective).abs();
+    for ((v, o), s) in problem
+        .variants()
+        .iter()
+        .zip(&eval.outcomes)
+        .zip(&stored.variants)
+    {
+        let label: Vec<String> = v
+            .changes
+            .iter()
+            .map(|&(i, c)| format!("{} {:+}%", params[i].name, c * 100.0))
+            .collect();
+        let diff = o.rest_position - s.final_position;
+        worst = worst.max(diff.abs());
+        println!(
+            "{:<40}  {:>14.9}  {:>14.9}  {:>10.1e}",
+            label.join(", "),
+            o.rest_position,
+            s.final_position,
+            diff
+        );
+    }
+    Ok(if worst <= 1e-12 {
+        ExitCode::SUCCESS
+    } else {
+        eprintln!("re-simulation differs from the stored results by {worst:.3e}");
+        ExitCode::from(1)
+    })
+}
