@@ -35,6 +35,18 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Run only shard K of N (0 ≤ K < N) and write DIR/NAME.shard-K-of-N.json.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<equifinal::recipe::Shard>,
+    },
+    /// Merge the shards of one run into the results file an unsharded run writes.
+    Merge {
+        /// The partial results files, one per shard.
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// The merged results file.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Validate a recipe without running it.
     Check {
@@ -61,10 +73,12 @@ pub fn run() -> anyhow::Result<ExitCode> {
             recipe,
             out,
             threads,
-        } => run::run(&recipe, &out, threads),
+            shard,
+        } => run::run(&recipe, &out, threads, shard),
+        Command::Merge { parts, out } => run::merge(&parts, &out),
         Command::Check { recipe } => {
             let loaded = equifinal::recipe::LoadedRecipe::load(&recipe)?;
-            let cases = loaded.recipe.study.cases().len();
+            let cases = loaded.plan()?.cases.len();
             println!(
                 "{}: ok ({} cases × {} starts)",
                 recipe.display(),

@@ -1,16 +1,22 @@
-//! `equifinal run`: run a recipe, print its table and timing, write results.
+//! `equifinal run` and `equifinal merge`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use equifinal::recipe::LoadedRecipe;
+use equifinal::recipe::{LoadedRecipe, Results, Shard, merge as merge_parts};
 
 use super::progress::Bar;
 use super::table;
 
-/// Runs `recipe` on `threads` threads and writes `out/NAME.json`.
-pub fn run(recipe: &Path, out: &Path, threads: Option<usize>) -> anyhow::Result<ExitCode> {
+/// Runs `recipe` (or one shard of it) on `threads` threads and writes the
+/// results into `out`.
+pub fn run(
+    recipe: &Path,
+    out: &Path,
+    threads: Option<usize>,
+    shard: Option<Shard>,
+) -> anyhow::Result<ExitCode> {
     let loaded = LoadedRecipe::load(recipe)?;
     let threads = match threads {
         Some(0) => anyhow::bail!("--threads 0: need at least one thread"),
@@ -18,15 +24,36 @@ pub fn run(recipe: &Path, out: &Path, threads: Option<usize>) -> anyhow::Result<
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let bar = Bar::new();
-    let results = loaded.run(threads, &bar);
+    let results = loaded.run(threads, shard, &bar);
     bar.finish();
     let results = results?;
     print!("{}", table::render(&results));
     print!("{}", table::timing(&results));
-    let path = out.join(format!("{}.json", loaded.recipe.name));
+    let name = match shard {
+        Some(s) => format!(
+            "{}.shard-{}-of-{}.json",
+            loaded.recipe.name, s.index, s.count
+        ),
+        None => format!("{}.json", loaded.recipe.name),
+    };
+    write(&results, &out.join(name))
+}
+
+fn write(results: &Results, path: &Path) -> anyhow::Result<ExitCode> {
     results
-        .write_atomic(&path)
+        .write_atomic(path)
         .with_context(|| format!("writing {}", path.display()))?;
     println!("results: {}", path.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// Merges shard files into `out`.
+pub fn merge(parts: &[PathBuf], out: &Path) -> anyhow::Result<ExitCode> {
+    let read = parts
+        .iter()
+        .map(|p| Results::read(p).map(|r| (p.clone(), r)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let merged = merge_parts(&read)?;
+    print!("{}", table::render(&merged));
+    write(&merged, out)
 }

@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use equifinal::recipe::{LoadedRecipe, ParameterGroup, Results};
+use equifinal::recipe::{LoadedRecipe, Results};
 
 /// Rebuilds the case's problem from the embedded recipe, simulates the stored
 /// decision vector, and prints each variant's final position beside the
@@ -21,11 +21,13 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
     })?;
     let recipe = LoadedRecipe::from_text(Path::new(&res.recipe_file), res.recipe_text.clone())
         .with_context(|| format!("{}: the embedded recipe", results.display()))?;
-    let group = match stored.parameters.as_slice() {
-        [one] => ParameterGroup::One(one.clone()),
-        many => ParameterGroup::Together(many.to_vec()),
-    };
-    let problem = recipe.problem(&group)?;
+    let plan = recipe.plan()?;
+    let planned = plan
+        .cases
+        .iter()
+        .find(|c| c.case.name == case)
+        .with_context(|| format!("case `{case}` is not in the embedded recipe's plan"))?;
+    let problem = plan.recipes[planned.recipe].problem(&planned.case.group)?;
     let eval = problem.evaluate(&stored.z)?;
     let params = problem.parameters();
     println!(

@@ -2,23 +2,55 @@
 
 use std::fmt::Write;
 
-use equifinal::recipe::Results;
+use equifinal::recipe::{Results, SweepTable, TableRow};
 
 fn num(v: Option<f64>) -> String {
     v.map_or_else(|| "—".to_string(), |x| format!("{x:.6}"))
 }
 
-/// The summary table: parameter, E_min, E_max, f, and the reference beside.
+/// The summary table(s): parameter, E_min, E_max, f, and the reference
+/// beside; for a sweep, f per parameter at every value.
 pub fn render(results: &Results) -> String {
+    if let Some(sweep) = &results.sweep {
+        return render_sweep(sweep);
+    }
+    render_rows(&results.table)
+}
+
+fn render_sweep(sweep: &SweepTable) -> String {
     let mut s = String::new();
-    let has_ref = results.table.iter().any(|r| r.reference.is_some());
-    let source = results
-        .table
+    let params: Vec<&str> = sweep
+        .points
+        .first()
+        .map(|p| p.table.iter().map(|r| r.parameter.as_str()).collect())
+        .unwrap_or_default();
+    let _ = write!(s, "f by {:<20}", sweep.field);
+    for p in &params {
+        let _ = write!(s, "  {:>16}", p);
+    }
+    s.push('\n');
+    for point in &sweep.points {
+        let _ = write!(s, "     {:<20}", point.text);
+        for row in &point.table {
+            let _ = write!(
+                s,
+                "  {:>16}",
+                row.f.map_or("—".into(), |f| format!("{f:.4}"))
+            );
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn render_rows(table: &[TableRow]) -> String {
+    let mut s = String::new();
+    let has_ref = table.iter().any(|r| r.reference.is_some());
+    let source = table
         .iter()
         .find_map(|r| r.reference.as_ref().map(|x| x.source.clone()))
         .unwrap_or_default();
-    let w = results
-        .table
+    let w = table
         .iter()
         .map(|r| r.parameter.len())
         .max()
@@ -37,7 +69,7 @@ pub fn render(results: &Results) -> String {
         );
     }
     s.push('\n');
-    for row in &results.table {
+    for row in table {
         let _ = write!(
             s,
             "{:<w$}  {:>10}  {:>10}  {:>8}",

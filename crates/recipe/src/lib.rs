@@ -13,15 +13,17 @@ mod recipe;
 mod results;
 mod run;
 mod study;
+mod sweep;
 
 pub use error::RecipeError;
 pub use recipe::{LoadedRecipe, Recipe, Reference, Search, copy};
 pub use results::{
-    CaseResult, FORMAT, NominalResult, Results, SolverStats, StartStats, TableRow, Timing,
-    VariantResult,
+    CaseResult, FORMAT, NominalResult, Results, Shard, SolverStats, StartStats, SweepRow,
+    SweepTable, TableRow, Timing, VariantResult,
 };
-pub use run::{Progress, case_seed};
+pub use run::{Plan, PlannedCase, Progress, case_seed, merge};
 pub use study::{Case, ParameterGroup, Study, direction_word};
+pub use sweep::{Sweep, SweepPoint};
 
 /// The `type` names registered for a plugin trait, e.g.
 /// `registered::<dyn equifinal_core::Plant>()`, sorted.

@@ -85,6 +85,9 @@ pub struct Recipe {
     /// Published values to print beside the results.
     #[serde(default)]
     pub reference: Vec<Reference>,
+    /// Optional: run the study at each value of one numeric field.
+    #[serde(default)]
+    pub sweep: Option<crate::Sweep>,
 }
 
 /// A recipe with where it came from: the file and its exact text.
@@ -182,7 +185,8 @@ impl LoadedRecipe {
             .map_err(|m| self.component("solver", m))?;
         self.validate_search()?;
         self.validate_study()?;
-        self.validate_references()
+        self.validate_references()?;
+        self.validate_sweep()
     }
 
     fn validate_search(&self) -> Result<(), RecipeError> {

@@ -30,10 +30,16 @@ pub struct Results {
     pub recipe_text: String,
     /// The recipe's seed.
     pub seed: u64,
-    /// One entry per case, in study order.
+    /// Which share of the cases this file holds, if the run was sharded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<Shard>,
+    /// One entry per case, in canonical order.
     pub cases: Vec<CaseResult>,
-    /// One row per parameter group: E minimised, E maximised, f.
+    /// One row per parameter group: E minimised, E maximised, f (empty for sweeps).
     pub table: Vec<TableRow>,
+    /// The table at every point of a sweep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<SweepTable>,
     /// How long it took and on how many threads (varies run to run).
     pub timing: Timing,
 }
@@ -42,8 +48,11 @@ pub struct Results {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CaseResult {
-    /// `label/direction`.
+    /// `label/direction`, after `field=value/` in a sweep.
     pub name: String,
+    /// The swept field's value, in a sweep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_value: Option<f64>,
     /// The varied parameters.
     pub parameters: Vec<String>,
     /// Minimise or maximise.
@@ -135,6 +144,57 @@ pub struct TableRow {
     pub f: Option<f64>,
     /// The recipe's reference values for this group.
     pub reference: Option<Reference>,
+}
+
+/// A share of a run's cases: those whose canonical index `i` has
+/// `i % count == index`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shard {
+    /// This shard, `0 ≤ index < count`.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    /// Parses `K/N` with `0 ≤ K < N`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("shard {s:?} must be K/N with 0 <= K < N, e.g. 0/4");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            k.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// The summary table at every value of a swept field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepTable {
+    /// The swept field's path.
+    pub field: String,
+    /// One row set per value, in sweep order.
+    pub points: Vec<SweepRow>,
+}
+
+/// The summary table at one value of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepRow {
+    /// The value.
+    pub value: f64,
+    /// The value as written in the recipe.
+    pub text: String,
+    /// E minimised, E maximised and f per parameter group.
+    pub table: Vec<TableRow>,
 }
 
 /// Run-dependent numbers, kept apart so the rest of the file is reproducible.

@@ -1,16 +1,19 @@
-//! Running a recipe: every case's multi-start, then the summary table.
+//! Running a recipe: plan the cases (sweep points × parameter groups ×
+//! directions), run this shard's share of them, assemble the results.
 
+use std::path::Path;
 use std::time::Instant;
 
 use equifinal_core::{Direction, Problem};
 use equifinal_solvers::MultiStart;
 
 use crate::results::{
-    CaseResult, FORMAT, NominalResult, Results, SolverStats, StartStats, TableRow, Timing,
-    VariantResult,
+    CaseResult, FORMAT, NominalResult, Results, Shard, SolverStats, StartStats, SweepRow,
+    SweepTable, TableRow, Timing, VariantResult,
 };
 use crate::study::{Case, ParameterGroup};
-use crate::{LoadedRecipe, RecipeError, copy};
+use crate::sweep::SweepPoint;
+use crate::{LoadedRecipe, RecipeError, Reference, copy};
 
 /// Hooks a caller (the CLI's progress bar) is told about as a run proceeds.
 /// Every method has a no-op default; `()` ignores everything.
@@ -48,6 +51,27 @@ pub fn case_seed(seed: u64, case_name: &str) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Every case a recipe runs, in canonical order, with the recipe each needs.
+#[derive(Debug)]
+pub struct Plan {
+    /// One recipe per sweep point (just the recipe itself without a sweep).
+    pub recipes: Vec<LoadedRecipe>,
+    /// The cases in canonical order: sweep point, then group, then direction.
+    pub cases: Vec<PlannedCase>,
+}
+
+/// One case of a plan.
+#[derive(Debug, Clone)]
+pub struct PlannedCase {
+    /// Index into [`Plan::recipes`].
+    pub recipe: usize,
+    /// The sweep point, if the recipe sweeps.
+    pub point: Option<SweepPoint>,
+    /// The case; its name starts with the sweep point, e.g.
+    /// `task.stroke_time=0.5/inertia/minimise`.
+    pub case: Case,
+}
+
 impl LoadedRecipe {
     /// Start 0 of every case: the recipe's `search.initial_guess`, or the
     /// parameterisation's deterministic guess for this task.
@@ -59,13 +83,44 @@ impl LoadedRecipe {
         })
     }
 
-    /// Runs one case.
+    /// The recipe's cases in canonical order.
+    ///
+    /// # Errors
+    /// If a sweep point's recipe is invalid.
+    pub fn plan(&self) -> Result<Plan, RecipeError> {
+        let points = self.sweep_points();
+        let recipes = if points.is_empty() {
+            vec![LoadedRecipe::from_text(&self.path, self.text.clone())?]
+        } else {
+            (0..points.len())
+                .map(|i| self.at_point(i))
+                .collect::<Result<_, _>>()?
+        };
+        let mut cases = vec![];
+        for (ri, recipe) in recipes.iter().enumerate() {
+            let point = points.get(ri).cloned();
+            for mut case in recipe.recipe.study.cases() {
+                if let Some(p) = &point {
+                    case.name = format!("{p}/{}", case.name);
+                }
+                cases.push(PlannedCase {
+                    recipe: ri,
+                    point: point.clone(),
+                    case,
+                });
+            }
+        }
+        Ok(Plan { recipes, cases })
+    }
+
+    /// Runs one case of this (point) recipe.
     ///
     /// # Errors
     /// If the problem cannot be built or its best point cannot be evaluated.
     pub fn run_case(
         &self,
         case: &Case,
+        sweep_value: Option<f64>,
         progress: &dyn Progress,
     ) -> Result<CaseResult, RecipeError> {
         let started = Instant::now();
@@ -81,37 +136,38 @@ impl LoadedRecipe {
         for _ in 0..r.search.starts {
             progress.start_finished();
         }
-        let result = self.describe(case, &problem, &report.best.z, started)?;
-        Ok(CaseResult {
-            solver: SolverStats {
-                best_start: report.best_start,
-                evaluations: report.starts.iter().map(|s| s.evaluations).sum(),
-                gradient_evaluations: report.starts.iter().map(|s| s.gradient_evaluations).sum(),
-                starts: report
-                    .starts
-                    .iter()
-                    .map(|s| StartStats {
-                        status: s.status.clone(),
-                        f: s.f,
-                        max_residual: s.max_residual,
-                        iterations: s.iterations,
-                        evaluations: s.evaluations,
-                        gradient_evaluations: s.gradient_evaluations,
-                    })
-                    .collect(),
-            },
-            wall_time_s: started.elapsed().as_secs_f64(),
-            ..result
-        })
+        let mut result = self.describe(case, &problem, &report.best.z)?;
+        result.sweep_value = sweep_value;
+        result.solver = SolverStats {
+            best_start: report.best_start,
+            evaluations: report.starts.iter().map(|s| s.evaluations).sum(),
+            gradient_evaluations: report.starts.iter().map(|s| s.gradient_evaluations).sum(),
+            starts: report
+                .starts
+                .iter()
+                .map(|s| StartStats {
+                    status: s.status.clone(),
+                    f: s.f,
+                    max_residual: s.max_residual,
+                    iterations: s.iterations,
+                    evaluations: s.evaluations,
+                    gradient_evaluations: s.gradient_evaluations,
+                })
+                .collect(),
+        };
+        result.wall_time_s = started.elapsed().as_secs_f64();
+        Ok(result)
     }
 
     /// Evaluates `z` for a case and records every variant's final position.
-    fn describe(
+    ///
+    /// # Errors
+    /// If `z` cannot be simulated.
+    pub fn describe(
         &self,
         case: &Case,
         problem: &Problem,
         z: &[f64],
-        started: Instant,
     ) -> Result<CaseResult, RecipeError> {
         let eval = problem.evaluate(z).map_err(|e| RecipeError::Invalid {
             path: self.path.clone(),
@@ -136,6 +192,7 @@ impl LoadedRecipe {
         let [dp, dw] = eval.stroke_residuals(problem.task());
         Ok(CaseResult {
             name: case.name.clone(),
+            sweep_value: None,
             parameters: case.group.names().iter().map(|s| s.to_string()).collect(),
             direction: case.direction,
             z: z.to_vec(),
@@ -152,16 +209,21 @@ impl LoadedRecipe {
                 gradient_evaluations: 0,
                 starts: vec![],
             },
-            wall_time_s: started.elapsed().as_secs_f64(),
+            wall_time_s: 0.0,
         })
     }
 
-    /// Runs every case of the study on `threads` worker threads.
+    /// Runs this shard's cases (all cases without a shard) on `threads`
+    /// worker threads.
     ///
     /// # Errors
-    /// If a case fails (see [`LoadedRecipe::run_case`]) or the thread pool
-    /// cannot be built.
-    pub fn run(&self, threads: usize, progress: &dyn Progress) -> Result<Results, RecipeError> {
+    /// If the plan or a case fails, or the thread pool cannot be built.
+    pub fn run(
+        &self,
+        threads: usize,
+        shard: Option<Shard>,
+        progress: &dyn Progress,
+    ) -> Result<Results, RecipeError> {
         let started = Instant::now();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -171,35 +233,65 @@ impl LoadedRecipe {
                 field: "threads".into(),
                 message: e.to_string(),
             })?;
-        let cases = self.recipe.study.cases();
-        progress.begin(cases.len(), self.recipe.search.starts);
+        let plan = self.plan()?;
+        let mine: Vec<&PlannedCase> = plan
+            .cases
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| shard.is_none_or(|s| i % s.count == s.index))
+            .map(|(_, c)| c)
+            .collect();
+        progress.begin(mine.len(), self.recipe.search.starts);
         let results = pool.install(|| {
-            cases
-                .iter()
-                .map(|case| {
-                    progress.case_started(case);
-                    let r = self.run_case(case, progress)?;
+            mine.iter()
+                .map(|pc| {
+                    progress.case_started(&pc.case);
+                    let value = pc.point.as_ref().map(|p| p.value);
+                    let r = plan.recipes[pc.recipe].run_case(&pc.case, value, progress)?;
                     progress.case_finished(&r);
                     Ok(r)
                 })
                 .collect::<Result<Vec<_>, RecipeError>>()
         })?;
-        Ok(self.assemble(
-            results,
-            pool.current_num_threads(),
-            started.elapsed().as_secs_f64(),
-        ))
+        let timing = Timing {
+            total_wall_s: started.elapsed().as_secs_f64(),
+            threads: pool.current_num_threads(),
+        };
+        Ok(self.assemble(&plan, results, shard, timing))
     }
 
-    /// Puts case results together with the summary table.
-    pub fn assemble(&self, cases: Vec<CaseResult>, threads: usize, total_wall_s: f64) -> Results {
+    /// Puts case results together with the summary tables.
+    pub fn assemble(
+        &self,
+        plan: &Plan,
+        cases: Vec<CaseResult>,
+        shard: Option<Shard>,
+        timing: Timing,
+    ) -> Results {
         let r = &self.recipe;
-        let table = r
-            .study
-            .parameters
-            .iter()
-            .map(|g| table_row(g, &cases, &r.reference))
-            .collect();
+        let sweep = r.sweep.as_ref().map(|s| SweepTable {
+            field: s.field.clone(),
+            points: plan
+                .recipes
+                .iter()
+                .zip(self.sweep_points())
+                .map(|(pr, p)| SweepRow {
+                    value: p.value,
+                    text: p.text.clone(),
+                    table: table(
+                        &pr.recipe.study.parameters,
+                        &cases,
+                        &r.reference,
+                        Some(p.value),
+                    ),
+                })
+                .collect(),
+        });
+        let table = if sweep.is_some() {
+            vec![]
+        } else {
+            table(&r.study.parameters, &cases, &r.reference, None)
+        };
         Results {
             format: FORMAT,
             equifinal_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -207,30 +299,141 @@ impl LoadedRecipe {
             recipe_file: self.path.display().to_string(),
             recipe_text: self.text.clone(),
             seed: r.seed,
+            shard,
             cases,
             table,
-            timing: Timing {
-                total_wall_s,
-                threads,
-            },
+            sweep,
+            timing,
         }
     }
 }
 
-fn table_row(group: &ParameterGroup, cases: &[CaseResult], refs: &[crate::Reference]) -> TableRow {
-    let label = group.label();
-    let find = |d: Direction| {
-        cases
-            .iter()
-            .find(|c| c.direction == d && c.parameters.join("+") == label)
-            .map(|c| c.objective)
+fn table(
+    groups: &[ParameterGroup],
+    cases: &[CaseResult],
+    refs: &[Reference],
+    point: Option<f64>,
+) -> Vec<TableRow> {
+    groups
+        .iter()
+        .map(|g| {
+            let label = g.label();
+            let find = |d: Direction| {
+                cases
+                    .iter()
+                    .find(|c| {
+                        c.direction == d
+                            && c.parameters.join("+") == label
+                            && c.sweep_value == point
+                    })
+                    .map(|c| c.objective)
+            };
+            let (e_min, e_max) = (find(Direction::Minimise), find(Direction::Maximise));
+            TableRow {
+                f: e_min.zip(e_max).map(|(a, b)| 1.0 - a / b),
+                e_min,
+                e_max,
+                reference: refs.iter().find(|r| r.parameter == label).cloned(),
+                parameter: label,
+            }
+        })
+        .collect()
+}
+
+/// Merges the partial results of every shard of one run into the file an
+/// unsharded run would write (timing aside: wall times add up, threads is the
+/// largest).
+///
+/// # Errors
+/// If the parts are not shards of one recipe, seed and version, if a shard
+/// is missing or doubled, or if a case is missing or doubled.
+pub fn merge(parts: &[(std::path::PathBuf, Results)]) -> Result<Results, RecipeError> {
+    let err = |path: &Path, message: String| RecipeError::Results {
+        path: path.to_path_buf(),
+        message,
     };
-    let (e_min, e_max) = (find(Direction::Minimise), find(Direction::Maximise));
-    TableRow {
-        f: e_min.zip(e_max).map(|(a, b)| 1.0 - a / b),
-        e_min,
-        e_max,
-        reference: refs.iter().find(|r| r.parameter == label).cloned(),
-        parameter: label,
+    let (first_path, first) = parts
+        .first()
+        .ok_or_else(|| err(Path::new("-"), "no parts to merge".into()))?;
+    let count = first
+        .shard
+        .ok_or_else(|| err(first_path, "is not a shard (it has no `shard`)".into()))?
+        .count;
+    let mut seen = vec![None; count];
+    for (path, part) in parts {
+        let same = part.recipe_text == first.recipe_text
+            && part.seed == first.seed
+            && part.equifinal_version == first.equifinal_version
+            && part.format == first.format;
+        if !same {
+            return Err(err(
+                path,
+                format!(
+                    "is not from the same recipe, seed and version as {}",
+                    first_path.display()
+                ),
+            ));
+        }
+        let s = part
+            .shard
+            .ok_or_else(|| err(path, "is not a shard".into()))?;
+        if s.count != count || s.index >= count {
+            return Err(err(
+                path,
+                format!("is shard {}/{}, expected one of {count}", s.index, s.count),
+            ));
+        }
+        if let Some(other) = &seen[s.index] {
+            return Err(err(
+                path,
+                format!("shard {}/{count} is also in {}", s.index, other),
+            ));
+        }
+        seen[s.index] = Some(path.display().to_string());
     }
+    if let Some(missing) = seen.iter().position(Option::is_none) {
+        return Err(err(
+            first_path,
+            format!("shard {missing}/{count} is missing"),
+        ));
+    }
+    let recipe = LoadedRecipe::from_text(Path::new(&first.recipe_file), first.recipe_text.clone())?;
+    let plan = recipe.plan()?;
+    let mut all: Vec<&CaseResult> = parts.iter().flat_map(|(_, p)| &p.cases).collect();
+    let mut cases = Vec::with_capacity(plan.cases.len());
+    for pc in &plan.cases {
+        let hits: Vec<usize> = (0..all.len())
+            .filter(|&i| all[i].name == pc.case.name)
+            .collect();
+        match hits.as_slice() {
+            [i] => cases.push(all.remove(*i).clone()),
+            [] => {
+                return Err(err(
+                    first_path,
+                    format!("case {} is missing from every shard", pc.case.name),
+                ));
+            }
+            _ => {
+                return Err(err(
+                    first_path,
+                    format!("case {} is in more than one shard", pc.case.name),
+                ));
+            }
+        }
+    }
+    if let Some(extra) = all.first() {
+        return Err(err(
+            first_path,
+            format!("case {} is not in the recipe's plan", extra.name),
+        ));
+    }
+    let timing = Timing {
+        total_wall_s: parts.iter().map(|(_, p)| p.timing.total_wall_s).sum(),
+        threads: parts
+            .iter()
+            .map(|(_, p)| p.timing.threads)
+            .max()
+            .unwrap_or(1),
+    };
+    Ok(recipe.assemble(&plan, cases, None, timing))
 }

@@ -6,6 +6,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Parameter, Variant};
 
+mod multi;
+
+pub use multi::{Design, MultiParameter, Reduction};
+
 /// The paper's relative variations: −20 %, −10 %, +10 %, +20 %.
 pub const PAPER_VARIATIONS: [f64; 4] = [-0.2, -0.1, 0.1, 0.2];
 
