@@ -32,11 +32,7 @@ fn render_sweep(sweep: &SweepTable) -> String {
     for point in &sweep.points {
         let _ = write!(s, "     {:<20}", point.text);
         for row in &point.table {
-            let _ = write!(
-                s,
-                "  {:>16}",
-                row.f.map_or("—".into(), |f| format!("{f:.4}"))
-            );
+            let _ = write!(s, "  {:>16}", f_cell(row));
         }
         s.push('\n');
     }
@@ -76,7 +72,7 @@ fn render_rows(table: &[TableRow]) -> String {
             row.parameter,
             num(row.e_min),
             num(row.e_max),
-            row.f.map_or("—".into(), |f| format!("{f:.4}"))
+            f_cell(row)
         );
         if let Some(r) = &row.reference {
             let _ = write!(
@@ -125,4 +121,13 @@ pub fn timing(results: &Results) -> String {
         results.timing.total_wall_s, results.timing.threads
     );
     s
+}
+
+/// `f` to four decimals, `infeasible` when a case found no feasible command.
+fn f_cell(row: &TableRow) -> String {
+    match row.f {
+        Some(f) => format!("{f:.4}"),
+        None if !row.feasible => "infeasible".into(),
+        None => "—".into(),
+    }
 }

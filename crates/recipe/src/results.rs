@@ -61,6 +61,10 @@ pub struct CaseResult {
     pub z: Vec<f64>,
     /// The objective (e.g. eq. 5's E) at `z`, rad.
     pub objective: f64,
+    /// Whether `z` meets the nominal constraints within
+    /// `search.feasibility_tolerance`; if not, the task is out of reach
+    /// (or the solver failed) and `objective` means little.
+    pub feasible: bool,
     /// Final position of every variant after the run-out, rad.
     pub variants: Vec<VariantResult>,
     /// The nominal model at `z`.
@@ -140,8 +144,11 @@ pub struct TableRow {
     pub e_min: Option<f64>,
     /// Maximised objective, if the study maximised.
     pub e_max: Option<f64>,
-    /// Factor of improvement `1 − e_min/e_max` (paper eq. 10), when both exist.
+    /// Factor of improvement `1 − e_min/e_max` (paper eq. 10), when both
+    /// exist and are feasible.
     pub f: Option<f64>,
+    /// Whether every case of this row found a feasible command.
+    pub feasible: bool,
     /// The recipe's reference values for this group.
     pub reference: Option<Reference>,
 }

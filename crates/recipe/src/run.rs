@@ -190,7 +190,9 @@ impl LoadedRecipe {
             })
             .collect();
         let [dp, dw] = eval.stroke_residuals(problem.task());
+        let max_residual = dp.abs().max(dw.abs());
         Ok(CaseResult {
+            feasible: max_residual <= self.recipe.search.feasibility_tolerance,
             name: case.name.clone(),
             sweep_value: None,
             parameters: case.group.names().iter().map(|s| s.to_string()).collect(),
@@ -201,7 +203,7 @@ impl LoadedRecipe {
             nominal: NominalResult {
                 position: eval.nominal.end_of_stroke.position,
                 speed: eval.nominal.end_of_stroke.speed,
-                max_residual: dp.abs().max(dw.abs()),
+                max_residual,
             },
             solver: SolverStats {
                 best_start: 0,
@@ -319,18 +321,19 @@ fn table(
         .map(|g| {
             let label = g.label();
             let find = |d: Direction| {
-                cases
-                    .iter()
-                    .find(|c| {
-                        c.direction == d
-                            && c.parameters.join("+") == label
-                            && c.sweep_value == point
-                    })
-                    .map(|c| c.objective)
+                cases.iter().find(|c| {
+                    c.direction == d && c.parameters.join("+") == label && c.sweep_value == point
+                })
             };
-            let (e_min, e_max) = (find(Direction::Minimise), find(Direction::Maximise));
+            let (min, max) = (find(Direction::Minimise), find(Direction::Maximise));
+            let feasible = min.into_iter().chain(max).all(|c| c.feasible);
+            let (e_min, e_max) = (min.map(|c| c.objective), max.map(|c| c.objective));
             TableRow {
-                f: e_min.zip(e_max).map(|(a, b)| 1.0 - a / b),
+                f: e_min
+                    .zip(e_max)
+                    .filter(|_| feasible)
+                    .map(|(a, b)| 1.0 - a / b),
+                feasible,
                 e_min,
                 e_max,
                 reference: refs.iter().find(|r| r.parameter == label).cloned(),
