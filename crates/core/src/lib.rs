@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod actuator;
+pub mod actuators;
 pub mod autodiff;
 pub mod objective;
 pub mod parameter;
@@ -30,6 +31,7 @@ pub mod solver;
 pub mod task;
 
 pub use actuator::{Actuator, MotorConstants, TorqueLaw};
+pub use actuators::{Current, Voltage};
 pub use objective::{Objective, PAPER_VARIATIONS, Rms, WorstCase};
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant};

@@ -8,11 +8,11 @@
 //! drive — the torque crossing zero. Sticking is a state with ω exactly 0.
 #![warn(missing_docs)]
 
-mod actuators;
 mod dynamics;
 mod simulate;
 
-pub use actuators::{Current, Voltage};
+/// The DC-motor drives, re-exported from `equifinal-core` where they live.
+pub use equifinal_core::{Current, Voltage};
 
 use equifinal_core::{
     Actuator, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal, SimError, State,

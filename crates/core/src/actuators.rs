@@ -1,6 +1,7 @@
-//! DC-motor drives for the arm: a current drive and a voltage drive.
+//! DC-motor drives: a current drive and a voltage drive. They suit any
+//! plant driven by a geared DC motor, so they live here, not in a plant's crate.
 
-use equifinal_core::{Actuator, MotorConstants, TorqueLaw};
+use crate::{Actuator, MotorConstants, TorqueLaw};
 use serde::{Deserialize, Serialize};
 
 fn positive(name: &str, v: f64) -> Result<(), String> {
