@@ -7,9 +7,13 @@
 //! derivatives, so solvers fall back to finite differences.
 #![warn(missing_docs)]
 
+mod objective;
+
+pub use objective::MeanAbsolute;
+
 use equifinal_core::autodiff::{phi1, phi2};
 use equifinal_core::{
-    Actuator, MotorConstants, Outcome, Parameter, Plant, SimError, Signal, State, Task,
+    Actuator, MotorConstants, Outcome, Parameter, Plant, Signal, SimError, State, Task,
 };
 use serde::{Deserialize, Serialize};
 
@@ -69,14 +73,22 @@ impl Model {
                 return None;
             }
             // v' = a + b·v on this branch (direction fixed).
-            let dir = if s.v != 0.0 { s.v.signum() } else { force.signum() };
+            let dir = if s.v != 0.0 {
+                s.v.signum()
+            } else {
+                force.signum()
+            };
             let a = (force - dir * self.friction) / self.mass;
             let b = -self.damping / self.mass;
             let accel = a + b * s.v;
             // Time to reach v = 0, if the mass is decelerating towards it.
             let stop = if s.v != 0.0 && accel * s.v < 0.0 {
                 let delta = -s.v / accel;
-                Some(if b == 0.0 { delta } else { (b * delta).ln_1p() / b })
+                Some(if b == 0.0 {
+                    delta
+                } else {
+                    (b * delta).ln_1p() / b
+                })
             } else {
                 None
             };
@@ -219,10 +231,16 @@ impl Plant for SlidingMass {
             return Err(format!("mass = {} must be finite and > 0", self.mass));
         }
         if !(self.friction_force.is_finite() && self.friction_force >= 0.0) {
-            return Err(format!("friction_force = {} must be finite and ≥ 0", self.friction_force));
+            return Err(format!(
+                "friction_force = {} must be finite and ≥ 0",
+                self.friction_force
+            ));
         }
         if !self.force_constant.is_finite() || self.force_constant <= 0.0 {
-            return Err(format!("force_constant = {} must be finite and > 0", self.force_constant));
+            return Err(format!(
+                "force_constant = {} must be finite and > 0",
+                self.force_constant
+            ));
         }
         Ok(())
     }

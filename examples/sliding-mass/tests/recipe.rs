@@ -17,7 +17,9 @@ fn constant_push_then_coast_matches_hand_computation() {
     // 1 A for 0.5 s: F = 5 N against 1.5 N friction on 2 kg.
     let signal = Signal::piecewise_constant(0.5, &[1.0]);
     let drive = Current { max_current: 2.0 };
-    let o = plant.simulate(&values, &drive, &signal, &Task::default()).unwrap();
+    let o = plant
+        .simulate(&values, &drive, &signal, &Task::default())
+        .unwrap();
     let a = (5.0 - 1.5) / 2.0;
     let v = a * 0.5;
     let x = 0.5 * a * 0.25;
@@ -45,7 +47,8 @@ goal = 0.5
 type = "piecewise_constant"
 segments = 6
 [objective]
-type = "rms"
+type = "mean_absolute"
+variations = [-0.2, 0.2]
 [solver]
 type = "sqp"
 [search]
@@ -56,7 +59,10 @@ parameters = ["friction_force"]
     let recipe = LoadedRecipe::from_text(Path::new("sliding.toml"), text.into()).unwrap();
     let results = recipe.run(1, None, &()).unwrap();
     let row = &results.table[0];
-    assert!(results.cases.iter().all(|c| c.feasible), "nominal constraints met");
+    assert!(
+        results.cases.iter().all(|c| c.feasible),
+        "nominal constraints met"
+    );
     let (lo, hi) = (row.e_min.unwrap(), row.e_max.unwrap());
     assert!(lo < hi, "E_min {lo} < E_max {hi}");
 }

@@ -1,0 +1,78 @@
+//! The book's example objective: the mean absolute final-position error.
+
+use equifinal_core::{Objective, Parameter, Variant};
+use serde::{Deserialize, Serialize};
+
+/// Mean of `|θ_i − goal|` over each studied parameter changed on its own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeanAbsolute {
+    /// Relative changes applied to each studied parameter on its own.
+    pub variations: Vec<f64>,
+}
+
+/// The surrogate's smoothing: `sqrt(e² + ε²)` with ε = 1 µrad.
+const EPS2: f64 = 1e-12;
+
+#[typetag::serde(name = "mean_absolute")]
+impl Objective for MeanAbsolute {
+    fn variants(&self, studied: &[usize], _: &[Parameter]) -> Result<Vec<Variant>, String> {
+        Ok(studied
+            .iter()
+            .flat_map(|&p| self.variations.iter().map(move |&c| Variant::single(p, c)))
+            .collect())
+    }
+
+    fn value(&self, e: &[f64]) -> f64 {
+        e.iter().map(|x| x.abs()).sum::<f64>() / e.len() as f64
+    }
+
+    /// A smooth stand-in for the value: the mean of `sqrt(e² + ε²)`.
+    fn surrogate(&self, e: &[f64], g: &mut [f64]) -> f64 {
+        let n = e.len() as f64;
+        for (gi, x) in g.iter_mut().zip(e) {
+            *gi = x / (x * x + EPS2).sqrt() / n;
+        }
+        e.iter().map(|x| (x * x + EPS2).sqrt()).sum::<f64>() / n
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.variations.is_empty() {
+            return Err("variations must not be empty".into());
+        }
+        if let Some(v) = self
+            .variations
+            .iter()
+            .find(|v| !(v.is_finite() && **v > -1.0 && **v != 0.0))
+        {
+            return Err(format!("variations = {v} must be finite, > -1 and not 0"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn value_and_surrogate_agree_away_from_zero() {
+        let o = MeanAbsolute {
+            variations: vec![-0.1, 0.1],
+        };
+        let e = [0.01, -0.03];
+        let mut g = [0.0; 2];
+        let s = o.surrogate(&e, &mut g);
+        assert!((o.value(&e) - 0.02).abs() < 1e-15);
+        assert!((s - 0.02).abs() < 1e-9);
+        assert!((g[0] - 0.5).abs() < 1e-6 && (g[1] + 0.5).abs() < 1e-6);
+        assert_eq!(o.variants(&[1], &[]).unwrap().len(), 2);
+        assert!(
+            MeanAbsolute {
+                variations: vec![0.0]
+            }
+            .validate()
+            .is_err()
+        );
+    }
+}
