@@ -1,0 +1,63 @@
+//! Replay of command profiles on a real one-DOF arm: a Maxon EPOS2 current
+//! drive spoken to over its serial protocol, the plugin's safety rules, and
+//! an emulated drive with the arm's physics for testing without hardware.
+//!
+//! - [`protocol`]: frames, CRC-16/XMODEM over words, RS232 ('O'/'F'
+//!   handshake) and USB (DLE/STX, stuffing) framings, object dictionary.
+//! - [`transport`] and [`link`]: bytes over a serial port, a pty or an
+//!   in-memory pipe; one request/answer exchange with reply timeouts.
+//! - [`Epos2`]: the driver (CiA 402 state machine, Current Mode −3, set
+//!   points in 0x2030, the drive's own limit 0x6410-02), behind [`Rig`].
+//! - [`replay()`]: connect, configure, enable, play with host timestamps,
+//!   run out to rest, read the final position, disable — a [`Measurement`].
+//! - [`emulator`]: a fake EPOS2 on a pty or pipe, with encoder
+//!   quantisation, backlash, current-loop lag, I²t, seeded noise, Table III's
+//!   extra friction and inertia, and fault injection.
+//! - [`cli`]: the functions behind `equifinal replay` and `equifinal rig emulate`.
+//!
+//! # Safety rules (the plugin's, not the caller's)
+//!
+//! - **Current:** a profile with any |I| > I_max is *refused* (never
+//!   clipped) before the port is touched; the driver's single 0x2030 writer
+//!   refuses any value beyond the configured limit; the drive's output
+//!   current limit 0x6410-02 is set to I_max and read back before enabling.
+//! - **Envelope:** position (relative to the start) and speed are checked on
+//!   every sample.
+//! - **Timing:** a set point acknowledged more than `late_margin` after its
+//!   time aborts the replay; the real driver paces by the wall clock.
+//! - **Safe stop** (0 mA, then disable voltage, then read the state) on every
+//!   error after connecting, on drop of the driver while it may be powered,
+//!   and on Ctrl-C (an [`Interrupt`] flag checked every sample period).
+//! - **Actual current** is read at every sample, so an I²t clamp shows in
+//!   the log and, beyond `current_tolerance`, aborts the replay.
+//!
+//! # Clocks
+//!
+//! Everything is timed by a [`Clock`]. The real driver uses [`WallClock`].
+//! Tests and dry runs use [`FastClock`], shared with the emulator: waiting is
+//! skipped (the emulator integrates over the skipped time when the next
+//! request arrives) while serial I/O and timeouts still cost real time.
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod clock;
+pub mod emulator;
+mod epos2;
+mod error;
+pub mod link;
+pub mod protocol;
+mod replay;
+mod rig;
+pub mod transport;
+
+pub use clock::{Clock, FastClock, WallClock};
+pub use emulator::{Emulator, EmulatorConfig, EmulatorHandle, EmulatorLog, FaultKind, FaultPlan};
+pub use epos2::{Epos2, Epos2Config};
+pub use error::RigError;
+pub use link::{LinkConfig, LinkError, LinkStats};
+pub use protocol::{Frame, Framing};
+pub use replay::{
+    FaultRecord, Interrupt, MEASUREMENT_FORMAT, Measurement, ReplayOptions, SafeStopRecord, Sample,
+    SetpointRecord, check_profile, replay,
+};
+pub use rig::{DriveInfo, Exchange, HARD_MAX_CURRENT, Limits, Reading, Rig, SafeStop, StopStep};
