@@ -7,22 +7,22 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use crate::RigError;
 use crate::clock::{FastClock, WallClock};
 use crate::emulator::{Emulator, EmulatorConfig, EmulatorLog};
 use crate::epos2::{Epos2, Epos2Config};
 use crate::replay::{Measurement, ReplayOptions, check_profile, replay};
-use crate::{Rig, RigError};
 
 /// Raises the returned flag on SIGINT (Ctrl-C) and SIGTERM, for
 /// [`ReplayOptions::interrupt`] and [`emulate_command`].
 ///
 /// # Errors
-/// [`RigError::File`] if the handlers cannot be installed.
+/// [`RigError::System`] if the handlers cannot be installed.
 pub fn install_interrupt() -> Result<Arc<AtomicBool>, RigError> {
     let flag = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, flag.clone()).map_err(|source| RigError::File {
-            path: "signal handler".into(),
+        signal_hook::flag::register(sig, flag.clone()).map_err(|source| RigError::System {
+            what: "installing the SIGINT/SIGTERM handler",
             source,
         })?;
     }
@@ -227,9 +227,4 @@ pub fn emulate_command(
         log.events.len()
     );
     Ok(log)
-}
-
-/// Describes a rig in one line (for the CLI's banner).
-pub fn describe(rig: &dyn Rig) -> String {
-    rig.describe()
 }

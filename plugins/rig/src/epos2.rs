@@ -82,6 +82,10 @@ impl std::fmt::Debug for Epos2 {
 impl Epos2 {
     /// Opens a serial port (8N1 at `baud`) and paces by the wall clock.
     ///
+    /// RS232 framing: 115 200 baud by default (0x2002). USB framing (the
+    /// EPOS2's own FTDI, VID 0x0403 PID 0xA8B0): 1 000 000 baud, as IRI and
+    /// mrrocpp open it.
+    ///
     /// For a USB-serial adapter set its latency timer to 1 ms
     /// (`/sys/bus/usb-serial/devices/ttyUSBx/latency_timer`): at the FTDI
     /// default of 16 ms one RS232 exchange takes ~60 ms.
@@ -270,9 +274,10 @@ impl Rig for Epos2 {
             self.maybe_powered = true;
             let stop = self.safe_stop();
             if !stop.confirmed() {
-                return Err(RigError::DriveDisabled {
+                return Err(RigError::FoundPowered {
                     state,
                     statusword: sw,
+                    stop: stop.summary(),
                 });
             }
         }

@@ -52,6 +52,19 @@ pub enum RigError {
         /// The statusword read.
         statusword: u16,
     },
+    /// Occurs when the drive is found powered at connect (a host that died
+    /// mid-run) and the safe stop cannot be confirmed.
+    #[error(
+        "the drive was found {state} (statusword 0x{statusword:04X}) at connect and could not be stopped: safe stop {stop}"
+    )]
+    FoundPowered {
+        /// The state found.
+        state: DriveState,
+        /// The statusword read.
+        statusword: u16,
+        /// The safe stop's summary.
+        stop: String,
+    },
     /// Occurs when a state transition does not happen within the state timeout.
     #[error("the drive did not reach {wanted} within {waited:.3} s; it is {got}")]
     StateTimeout {
@@ -180,6 +193,14 @@ pub enum RigError {
         /// What the OS said.
         source: std::io::Error,
     },
+    /// Occurs when the operating system refuses a thread or a signal handler.
+    #[error("{what}: {source}")]
+    System {
+        /// What was being done.
+        what: &'static str,
+        /// What the OS said.
+        source: std::io::Error,
+    },
     /// Occurs when a replay fails after it started: the cause, and the
     /// measurement with every sample taken, the fault and the safe stop.
     #[error(
@@ -221,6 +242,7 @@ impl RigError {
             RigError::DriveRefused { .. } => "drive_refused",
             RigError::DriveFault { .. } => "drive_fault",
             RigError::DriveDisabled { .. } => "drive_disabled",
+            RigError::FoundPowered { .. } => "found_powered",
             RigError::StateTimeout { .. } => "state_timeout",
             RigError::NotAccepted { .. } => "not_accepted",
             RigError::ProfileRefused { .. } => "profile_refused",
@@ -234,6 +256,7 @@ impl RigError {
             RigError::NoRest { .. } => "no_rest",
             RigError::Interrupted => "interrupted",
             RigError::File { .. } => "file",
+            RigError::System { .. } => "system",
             RigError::Aborted { cause, .. } => cause.kind(),
         }
     }

@@ -5,10 +5,12 @@ use std::io::Write;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
 use crate::RigError;
+use crate::clock::Clock;
 use crate::link::LinkStats;
 use crate::protocol::objects::DriveState;
 use crate::rig::{DriveInfo, Limits, Reading, Rig, SafeStop, StopStep};
@@ -489,6 +491,20 @@ fn check_interrupt(options: &ReplayOptions) -> Result<(), RigError> {
     }
 }
 
+/// Sleeps until clock time `until` (s), looking at the interrupt flag at
+/// least every quarter sample period.
+fn sleep_checked(clock: &dyn Clock, until: f64, options: &ReplayOptions) -> Result<(), RigError> {
+    let slice = options.sample_period / 4.0;
+    loop {
+        check_interrupt(options)?;
+        let now = clock.seconds();
+        if now >= until {
+            return Ok(());
+        }
+        clock.sleep_until(Duration::from_secs_f64(until.min(now + slice).max(0.0)));
+    }
+}
+
 /// The checks run on every sample.
 struct Guard {
     commanded: f64,
@@ -617,8 +633,7 @@ pub(crate) fn play_profile<R: Rig + ?Sized>(
         let tk = t0 + stroke_time * k as f64 / n as f64;
         // Sample while there is room before the set point.
         while next_sample + guard.budget(detect) <= tk {
-            check_interrupt(options)?;
-            clock.sleep_until(std::time::Duration::from_secs_f64(next_sample.max(0.0)));
+            sleep_checked(clock.as_ref(), next_sample, options)?;
             guard.sample(rig, options, m)?;
             next_sample += period;
             while next_sample < clock.seconds() {
@@ -626,8 +641,7 @@ pub(crate) fn play_profile<R: Rig + ?Sized>(
                 m.skipped_samples += 1;
             }
         }
-        check_interrupt(options)?;
-        clock.sleep_until(std::time::Duration::from_secs_f64(tk.max(0.0)));
+        sleep_checked(clock.as_ref(), tk, options)?;
         let late = clock.seconds() - tk;
         if late > margin {
             return Err(RigError::LateSetpoint {
@@ -678,8 +692,7 @@ pub(crate) fn sample_until_rest<R: Rig + ?Sized>(
     let mut still: Option<Sample> = None;
     let mut next = clock.seconds();
     loop {
-        check_interrupt(options)?;
-        clock.sleep_until(std::time::Duration::from_secs_f64(next.max(0.0)));
+        sleep_checked(clock.as_ref(), next, options)?;
         let s = guard.sample(rig, options, m)?;
         match &still {
             Some(first) if (s.position - first.position).abs() <= options.rest_tolerance => {

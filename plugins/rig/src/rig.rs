@@ -281,7 +281,7 @@ pub trait Rig {
     /// If an exchange fails.
     fn sample(&mut self) -> Result<Reading, RigError>;
 
-    /// Reads the joint position alone, rad.
+    /// Reads the joint position alone: `(encoder counts, rad)`.
     ///
     /// # Errors
     /// If the exchange fails.

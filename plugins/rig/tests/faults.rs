@@ -270,7 +270,7 @@ fn a_slow_drive_makes_a_set_point_late_and_aborts() {
         "{cause}"
     );
     keeps_every_sample(&m, &log);
-    let d = safe_within_a_period(&m, &log, opts.sample_period + 0.015 * 2.0);
+    let d = safe_within_a_period(&m, &log, opts.sample_period);
     report("slow drive (rs232, memory)", &cause, &m, Some(d));
 }
 
@@ -485,4 +485,23 @@ fn a_drive_left_enabled_is_stopped_at_connect() {
     assert_eq!(handle.state(), DriveState::SwitchOnDisabled);
     let t = handle.log().setpoints().iter().rev().nth(1).unwrap().0;
     assert!(handle.log().safe_stop_after(t + 1e-12).is_some());
+}
+
+#[test]
+fn overspeed_stops_safely() {
+    let _g = serial();
+    let opts = ReplayOptions {
+        limits: Limits {
+            max_speed: 0.5,
+            ..Limits::default()
+        },
+        ..options()
+    };
+    let (handle, mut r, _) = rig(EmulatorConfig::default(), Wire::Memory, REPLY_TIMEOUT);
+    let err = replay(&mut r, &PROFILE, 1.0, &opts).expect_err("too fast");
+    assert_eq!(err.kind(), "overspeed", "{err}");
+    let m = err.measurement().unwrap();
+    let t = m.epoch + m.samples.last().unwrap().t;
+    let (_, off) = handle.log().safe_stop_after(t).unwrap();
+    assert!(off - t <= opts.sample_period);
 }

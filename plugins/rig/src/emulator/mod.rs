@@ -352,8 +352,8 @@ impl Emulator {
         let thread = std::thread::Builder::new()
             .name("epos2-emulator".into())
             .spawn(move || server.run())
-            .map_err(|source| RigError::File {
-                path: "epos2-emulator thread".into(),
+            .map_err(|source| RigError::System {
+                what: "starting the emulator thread",
                 source,
             })?;
         Ok(EmulatorHandle {
