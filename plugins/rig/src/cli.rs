@@ -11,7 +11,8 @@ use crate::RigError;
 use crate::clock::{FastClock, WallClock};
 use crate::emulator::{Emulator, EmulatorConfig, EmulatorLog};
 use crate::epos2::{Epos2, Epos2Config};
-use crate::replay::{Measurement, ReplayOptions, check_profile, replay};
+use crate::measurement::Measurement;
+use crate::replay::{ReplayOptions, check_profile, replay};
 
 /// Raises the returned flag on SIGINT (Ctrl-C) and SIGTERM, for
 /// [`ReplayOptions::interrupt`] and [`emulate_command`].

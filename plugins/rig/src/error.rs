@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use crate::link::LinkError;
+use crate::measurement::Measurement;
 use crate::protocol::objects::DriveState;
-use crate::replay::Measurement;
 
 /// Why a rig operation or a replay failed.
 #[derive(Debug, thiserror::Error)]

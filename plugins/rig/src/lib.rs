@@ -45,6 +45,7 @@ pub mod emulator;
 mod epos2;
 mod error;
 pub mod link;
+mod measurement;
 pub mod protocol;
 mod replay;
 mod rig;
@@ -55,9 +56,9 @@ pub use emulator::{Emulator, EmulatorConfig, EmulatorHandle, EmulatorLog, FaultK
 pub use epos2::{Epos2, Epos2Config};
 pub use error::RigError;
 pub use link::{LinkConfig, LinkError, LinkStats};
-pub use protocol::{Frame, Framing};
-pub use replay::{
-    FaultRecord, Interrupt, MEASUREMENT_FORMAT, Measurement, ReplayOptions, SafeStopRecord, Sample,
-    SetpointRecord, check_profile, replay,
+pub use measurement::{
+    FaultRecord, MEASUREMENT_FORMAT, Measurement, SafeStopRecord, Sample, SetpointRecord,
 };
+pub use protocol::{Frame, Framing};
+pub use replay::{Interrupt, ReplayOptions, check_profile, replay};
 pub use rig::{DriveInfo, Exchange, HARD_MAX_CURRENT, Limits, Reading, Rig, SafeStop, StopStep};

@@ -6,9 +6,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::clock::Clock;
 use crate::link::LinkStats;
+use crate::measurement::Measurement;
 use crate::protocol::Framing;
 use crate::protocol::objects::DriveState;
-use crate::replay::{Measurement, ReplayOptions};
+use crate::replay::ReplayOptions;
 use crate::{RigError, replay};
 
 /// Largest current limit the plugin accepts at all, A: the peak current of

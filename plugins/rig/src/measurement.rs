@@ -1,0 +1,235 @@
+//! The record of one replay: set points, samples, faults and the safe
+//! stop, written atomically as JSON.
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::RigError;
+use crate::link::LinkStats;
+use crate::replay::ReplayOptions;
+use crate::rig::{DriveInfo, Rig, SafeStop, StopStep};
+
+/// Version of the measurement file format.
+pub const MEASUREMENT_FORMAT: u32 = 1;
+
+/// One set point as replayed. Times are s since the stroke start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SetpointRecord {
+    /// Index in the profile; the profile's length for the final 0 A.
+    pub step: usize,
+    /// The current asked for, A.
+    pub commanded: f64,
+    /// The value sent, mA.
+    pub milliamps: i16,
+    /// When it was due.
+    pub scheduled: f64,
+    /// When its request started.
+    pub sent: f64,
+    /// When the drive acknowledged it.
+    pub acked: f64,
+    /// `acked − scheduled`.
+    pub late_by: f64,
+}
+
+/// One sample. Times are s since the stroke start, positions rad from the start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Time of the position reading.
+    pub t: f64,
+    /// Encoder counts since the start.
+    pub counts: i64,
+    /// Joint position since the start, rad.
+    pub position: f64,
+    /// Actual current, A.
+    pub current: f64,
+    /// Set point in force (last acknowledged), A.
+    pub commanded: f64,
+    /// Statusword.
+    pub statusword: u16,
+    /// How long the sample's exchanges took, s.
+    pub duration: f64,
+}
+
+/// Something that went wrong, as recorded in a measurement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FaultRecord {
+    /// When it was detected, s since the stroke start.
+    pub t: f64,
+    /// Stable tag, e.g. `no_reply`, `bad_crc`, `drive_fault`.
+    pub kind: String,
+    /// The full message.
+    pub message: String,
+}
+
+/// A safe stop with its times relative to the stroke start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SafeStopRecord {
+    /// When the error that caused it was detected, s since the stroke start.
+    pub detected: f64,
+    /// The safe stop (clock times converted to s since the stroke start).
+    pub stop: SafeStop,
+}
+
+impl SafeStopRecord {
+    /// One line summary.
+    pub fn summary(&self) -> String {
+        self.stop.summary()
+    }
+
+    /// Time from detection to the disable acknowledgement, s, if acknowledged.
+    pub fn detection_to_disabled(&self) -> Option<f64> {
+        match self.stop.disable {
+            StopStep::Acknowledged { at } => Some(at - self.detected),
+            StopStep::Failed { .. } => None,
+        }
+    }
+}
+
+/// Everything one replay recorded. Written by [`Measurement::write_atomic`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Measurement {
+    /// Format version ([`MEASUREMENT_FORMAT`]).
+    pub format: u32,
+    /// Version of equifinal-rig that wrote it.
+    pub rig_version: String,
+    /// The rig, e.g. `EPOS2 node 1 on /dev/ttyUSB0 (rs232)`.
+    pub rig: String,
+    /// The clock: `wall` for a real replay, `fast` in tests and dry runs.
+    pub clock: String,
+    /// Whether this was a dry run against the emulator (no hardware touched).
+    pub dry_run: bool,
+    /// A free-form label, e.g. the case name.
+    pub label: String,
+    /// The profile asked for, A per segment.
+    pub profile: Vec<f64>,
+    /// Stroke time, s.
+    pub stroke_time: f64,
+    /// The options used.
+    pub options: ReplayOptions,
+    /// What the driver read at connect.
+    pub drive: Option<DriveInfo>,
+    /// Clock time of the stroke start, s; every other time is relative to it.
+    pub epoch: f64,
+    /// Encoder counts at the start.
+    pub start_counts: Option<i64>,
+    /// Joint position at the start, rad (absolute, as the encoder reads it).
+    pub start_position: Option<f64>,
+    /// Every set point sent, in order.
+    pub setpoints: Vec<SetpointRecord>,
+    /// Every sample taken, in order.
+    pub samples: Vec<Sample>,
+    /// Samples left out so as not to delay a set point.
+    pub skipped_samples: u64,
+    /// Time the arm came to rest, s since the stroke start.
+    pub rest_time: Option<f64>,
+    /// Final position relative to the start, rad, read after rest.
+    pub final_position: Option<f64>,
+    /// Final encoder counts relative to the start.
+    pub final_counts: Option<i64>,
+    /// Every fault, in order.
+    pub faults: Vec<FaultRecord>,
+    /// The safe stop, if one was needed.
+    pub safe_stop: Option<SafeStopRecord>,
+    /// Link statistics (exchanges, durations, stale bytes).
+    pub link: Option<LinkStats>,
+    /// Whether the replay ran to the end.
+    pub completed: bool,
+}
+
+impl Measurement {
+    /// An empty measurement for this replay.
+    pub fn new(rig: &dyn Rig, profile: &[f64], stroke_time: f64, options: &ReplayOptions) -> Self {
+        let clock = rig.clock();
+        Measurement {
+            format: MEASUREMENT_FORMAT,
+            rig_version: env!("CARGO_PKG_VERSION").to_string(),
+            rig: rig.describe(),
+            clock: clock.name().to_string(),
+            dry_run: false,
+            label: String::new(),
+            profile: profile.to_vec(),
+            stroke_time,
+            options: options.clone(),
+            drive: None,
+            epoch: clock.seconds(),
+            start_counts: None,
+            start_position: None,
+            setpoints: vec![],
+            samples: vec![],
+            skipped_samples: 0,
+            rest_time: None,
+            final_position: None,
+            final_counts: None,
+            faults: vec![],
+            safe_stop: None,
+            link: None,
+            completed: false,
+        }
+    }
+
+    /// The largest |actual − commanded| current over samples taken at least
+    /// `settle` s after their set point was acknowledged, A.
+    pub fn max_current_deviation(&self, settle: f64) -> f64 {
+        let mut worst: f64 = 0.0;
+        for s in &self.samples {
+            let ack = self
+                .setpoints
+                .iter()
+                .rev()
+                .find(|p| p.acked <= s.t)
+                .map_or(f64::NEG_INFINITY, |p| p.acked);
+            if s.t - ack >= settle {
+                worst = worst.max((s.current - s.commanded).abs());
+            }
+        }
+        worst
+    }
+
+    /// Writes the measurement as pretty JSON, atomically: a temporary file in
+    /// the same directory, synced, then renamed over `path`.
+    ///
+    /// # Errors
+    /// [`RigError::File`] if the directory or file cannot be written.
+    pub fn write_atomic(&self, path: &Path) -> Result<(), RigError> {
+        let err = |source| RigError::File {
+            path: path.to_path_buf(),
+            source,
+        };
+        let text = serde_json::to_string_pretty(self).map_err(|e| err(e.into()))? + "\n";
+        let dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::create_dir_all(dir).map_err(err)?;
+        let name = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("measurement");
+        let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+        let result = (|| {
+            let mut f = std::fs::File::create(&tmp)?;
+            f.write_all(text.as_bytes())?;
+            f.sync_all()?;
+            std::fs::rename(&tmp, path)
+        })();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        result.map_err(err)
+    }
+
+    /// Reads a measurement file.
+    ///
+    /// # Errors
+    /// [`RigError::File`] if it cannot be read or parsed.
+    pub fn read(path: &Path) -> Result<Self, RigError> {
+        let err = |source| RigError::File {
+            path: path.to_path_buf(),
+            source,
+        };
+        let text = std::fs::read_to_string(path).map_err(err)?;
+        serde_json::from_str(&text).map_err(|e| err(e.into()))
+    }
+}
