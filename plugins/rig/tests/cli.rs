@@ -71,7 +71,9 @@ fn dry_run_prints_the_frames_and_writes_nothing() {
     // There and back: the second replay plays the negated profile.
     assert_eq!(ms[1].profile[0], -1.2);
     let (a, b) = (ms[0].final_position.unwrap(), ms[1].final_position.unwrap());
-    assert!((a + b).abs() < 2e-3, "{a} then {b}");
+    // Back to about where it started (set-point timing jitter of the pipe
+    // moves each end by up to ~1 mrad per ms).
+    assert!(a > 0.2 && b < -0.2 && (a + b).abs() < 0.02, "{a} then {b}");
     assert!(!dir.exists(), "a dry run writes no files");
     let report = String::from_utf8(report).unwrap();
     assert_eq!(report.lines().count(), 2, "{report}");
@@ -152,5 +154,25 @@ fn emulate_command_serves_a_replay_through_the_pty_path_in_real_time() {
         m.link.as_ref().unwrap().mean_s() * 1e3
     );
     assert!(log.requests.len() > 100);
-    assert!((m.final_position.unwrap() - 0.3126).abs() < 1e-3);
+    // Wall-clock jitter moves the set points by up to a few ms, which moves
+    // the end by mrad: compare with the model at the times the drive applied
+    // them (configure's 0 mA comes first, the stroke's 11 set points next).
+    let sp = log.setpoints();
+    let stroke = &sp[1..=PROFILE.len() + 1];
+    assert_eq!(stroke[0].1, 1200);
+    let applied = common::signal_from(stroke);
+    let (model, _) = common::model_rest(&applied, 0.0, 0.0);
+    let arm = EmulatorConfig::default().arm;
+    let lag = common::emulated_rest(&arm, &applied)
+        - common::emulated_rest(
+            &equifinal_rig::emulator::ArmConfig {
+                current_lag: 0.0,
+                ..arm.clone()
+            },
+            &applied,
+        );
+    let tolerance = 0.5 * arm.backlash + 2.0 / arm.counts_per_rad() + lag.abs();
+    let err = m.final_position.unwrap() - model;
+    eprintln!("  vs the model at the applied timing: {err:+.3e} rad (tolerance {tolerance:.3e})");
+    assert!(err.abs() <= tolerance);
 }
