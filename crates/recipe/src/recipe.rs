@@ -328,10 +328,10 @@ impl LoadedRecipe {
         let r = &self.recipe;
         Problem::new(
             r.task.clone(),
-            copy(&r.plant),
-            copy(&r.actuator),
-            copy(&r.parameterisation),
-            copy(&r.objective),
+            copy(&*r.plant),
+            copy(&*r.actuator),
+            copy(&*r.parameterisation),
+            copy(&*r.objective),
             &group.names(),
         )
         .map_err(|e| {
@@ -347,9 +347,9 @@ impl LoadedRecipe {
 ///
 /// # Panics
 /// If the object does not round-trip through serde (a plugin bug).
-pub fn copy<T: ?Sized>(b: &Box<T>) -> Box<T>
+pub fn copy<T: ?Sized + Serialize>(b: &T) -> Box<T>
 where
-    Box<T>: Serialize + DeserializeOwned,
+    Box<T>: DeserializeOwned,
 {
     let v = serde_json::to_value(b).expect("component serialises");
     serde_json::from_value(v).expect("component deserialises from its own serialisation")

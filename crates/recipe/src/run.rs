@@ -129,7 +129,7 @@ impl LoadedRecipe {
         let nlp = problem.nlp(case.direction);
         let search = MultiStart {
             starts: r.search.starts,
-            inner: copy(&r.solver),
+            inner: copy(&*r.solver),
             feasibility_tolerance: r.search.feasibility_tolerance,
         };
         let report = search.run(&nlp, &self.initial_guess(), case_seed(r.seed, &case.name));
