@@ -2,6 +2,7 @@
 
 mod list;
 mod progress;
+mod rig;
 mod run;
 mod simulate;
 mod table;
@@ -63,6 +64,34 @@ enum Command {
         #[arg(long)]
         case: String,
     },
+    /// Replay a stored case's current profile on the EPOS2 rig and write each measurement.
+    Replay {
+        /// A results file written by `equifinal run`.
+        results: PathBuf,
+        /// The case, e.g. `coulomb_friction/minimise` (piecewise-constant current only).
+        #[arg(long)]
+        case: String,
+        /// Serial device of the EPOS2, e.g. /dev/ttyUSB0 (or the pty `rig emulate` prints).
+        #[arg(long, required_unless_present = "dry_run")]
+        port: Option<String>,
+        /// Replays, alternating the profile and its negation (there and back).
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
+        /// Print the frames against the emulator instead of touching hardware; writes nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// Serial framing of the drive (`usb` for an EPOS2 on USB or `rig emulate --framing usb`).
+        #[arg(long, value_enum, default_value = "rs232")]
+        framing: rig::FramingArg,
+        /// Directory for the measurement files CASE-K.json.
+        #[arg(long, default_value = "measurements")]
+        out: PathBuf,
+    },
+    /// The emulated rig and the paper's hardware experiment (Table IV).
+    Rig {
+        #[command(subcommand)]
+        command: rig::RigCommand,
+    },
 }
 
 /// Parses the command line and runs the command.
@@ -92,5 +121,23 @@ pub fn run() -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Simulate { results, case } => simulate::run(&results, &case),
+        Command::Replay {
+            results,
+            case,
+            port,
+            repeat,
+            dry_run,
+            framing,
+            out,
+        } => rig::replay(
+            &results,
+            &case,
+            port.as_deref(),
+            repeat,
+            dry_run,
+            framing.into(),
+            &out,
+        ),
+        Command::Rig { command } => rig::run(command),
     }
 }

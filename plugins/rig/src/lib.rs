@@ -14,6 +14,8 @@
 //!   quantisation, backlash, current-loop lag, I²t, seeded noise, Table III's
 //!   extra friction and inertia, and fault injection.
 //! - [`cli`]: the functions behind `equifinal replay` and `equifinal rig emulate`.
+//! - [`grid`]: the paper's hardware experiment (Table IV) on the emulated
+//!   rig: the grid of three-set-point profiles and their replays.
 //!
 //! # Safety rules (the plugin's, not the caller's)
 //!
@@ -44,6 +46,7 @@ pub mod clock;
 pub mod emulator;
 mod epos2;
 mod error;
+pub mod grid;
 pub mod link;
 mod measurement;
 pub mod protocol;
