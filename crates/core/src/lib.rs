@@ -34,7 +34,7 @@ pub use actuator::{Actuator, MotorConstants, TorqueLaw};
 pub use actuators::{Current, Voltage};
 pub use objective::{Objective, PAPER_VARIATIONS, Rms, WorstCase};
 pub use parameter::{Parameter, Variant};
-pub use parameterisation::{Parameterisation, PiecewiseConstant};
+pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};
 pub use plant::{Outcome, OutcomeGradient, Plant, SimError, State};
 pub use problem::{Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp};
 pub use signal::Signal;

@@ -36,6 +36,8 @@ pub(crate) struct Model {
     pub damping: f64,
     /// μc / J.
     mu_c_j: f64,
+    /// Inertia J, kg·m².
+    inertia: f64,
     /// Typical piece length, s.
     piece: f64,
     /// The two regimes, `s σ = +1` (friction grows with |T| against the
@@ -87,6 +89,7 @@ impl Model {
             gain,
             damping,
             mu_c_j: mu_c / inertia,
+            inertia,
             regimes: [plus, minus],
             piece,
         }
@@ -137,7 +140,7 @@ pub(crate) enum StepEnd {
 /// Events allowed in one call of [`Model::advance`] before it reports chattering.
 pub(crate) const MAX_EVENTS: usize = 64;
 
-fn sign(x: f64) -> f64 {
+pub(crate) fn sign(x: f64) -> f64 {
     if x < 0.0 { -1.0 } else { 1.0 }
 }
 
@@ -168,6 +171,26 @@ impl Model {
     #[cfg(test)]
     pub fn holds(&self, u: f64) -> bool {
         self.sticks(self.gain * u)
+    }
+
+    /// `(g (1 − s σ μt)/J, b)` of the regime with direction `s` and torque
+    /// sign `sigma`: `ω' = ga·u − s·μc/J + b·ω`.
+    #[inline]
+    pub(crate) fn regime_coefficients(&self, s: f64, sigma: f64) -> (f64, f64) {
+        let r = &self.regimes[usize::from(s * sigma < 0.0)];
+        (r.ga, r.b)
+    }
+
+    /// μc / J.
+    #[inline]
+    pub(crate) fn mu_c_over_j(&self) -> f64 {
+        self.mu_c_j
+    }
+
+    /// Inertia J.
+    #[inline]
+    pub(crate) fn inertia(&self) -> f64 {
+        self.inertia
     }
 
     /// The regime for direction `s` and torque sign `sigma`, and its `a`.

@@ -6,9 +6,19 @@
 //! speed reaching zero (then the arm sticks or reverses, by eq. 3's tie rule
 //! `|T| ≤ μc + μt|T|` sticks), breakaway from rest, and — with the voltage
 //! drive — the torque crossing zero. Sticking is a state with ω exactly 0.
+//!
+//! Piecewise-constant signals take that path. Piecewise-polynomial signals
+//! (splines, degree ≤ 5, any drive) take an equally exact one: the forcing
+//! is a polynomial, the closed form uses `φ_k`, and the events become a
+//! polynomial root (breakaway, and the torque sign with a current drive) or
+//! a zero of the closed form bracketed between roots of a polynomial
+//! (the speed reaching zero, the torque sign with a voltage drive), refined
+//! to machine precision; see [`polynomial`](crate::polynomial). Both paths
+//! give exact derivatives from dual numbers, event times included.
 #![warn(missing_docs)]
 
 mod dynamics;
+mod polynomial;
 mod simulate;
 
 /// The DC-motor drives, re-exported from `equifinal-core` where they live.
@@ -180,7 +190,12 @@ impl Plant for Arm1Dof {
         task: &Task,
     ) -> Result<Outcome, SimError> {
         simulate::check_signal(signal)?;
-        simulate::outcome(&Self::model(values, actuator, signal)?, signal, task)
+        let model = Self::model(values, actuator, signal)?;
+        if signal.order == 1 {
+            simulate::outcome(&model, signal, task)
+        } else {
+            simulate::outcome_poly(&model, signal, task)
+        }
     }
 
     fn simulate_with_gradient(
@@ -191,8 +206,12 @@ impl Plant for Arm1Dof {
         task: &Task,
     ) -> Result<Option<(Outcome, OutcomeGradient)>, SimError> {
         simulate::check_signal(signal)?;
-        simulate::outcome_with_gradient(&Self::model(values, actuator, signal)?, signal, task)
-            .map(Some)
+        let model = Self::model(values, actuator, signal)?;
+        if signal.order == 1 {
+            simulate::outcome_with_gradient(&model, signal, task).map(Some)
+        } else {
+            simulate::outcome_with_gradient_poly(&model, signal, task).map(Some)
+        }
     }
 
     fn sample(
@@ -204,7 +223,12 @@ impl Plant for Arm1Dof {
         times: &[f64],
     ) -> Result<Vec<State>, SimError> {
         simulate::check_signal(signal)?;
-        simulate::sample(&Self::model(values, actuator, signal)?, signal, task, times)
+        let model = Self::model(values, actuator, signal)?;
+        if signal.order == 1 {
+            simulate::sample(&model, signal, task, times)
+        } else {
+            simulate::sample_poly(&model, signal, task, times)
+        }
     }
 
     fn validate(&self) -> Result<(), String> {

@@ -1,0 +1,831 @@
+//! Exact motion under piecewise-polynomial commands (splines), generic over
+//! the scalar so the same code gives values (`f64`) and exact derivatives
+//! (`Dual`).
+//!
+//! # Closed form between events
+//!
+//! Within one piece the command is a polynomial `u(τ)` in the piece's local
+//! time. With the direction `s = sign ω` and the torque sign `σ` fixed, the
+//! arm obeys `ω' = b ω + c(t)` with `b` as for constant commands (see
+//! [`dynamics`](crate::dynamics)) and the polynomial forcing
+//! `c(t) = ga·u(τ₀ + t) − s μc/J`, `ga = g (1 − s σ μt)/J`. With
+//! `φ_k(x) = Σ_j x^j/(j + k)!` and `∫₀ᵗ e^{b(t−r)} r^j dr = j! t^{j+1}
+//! φ_{j+1}(bt)`, an arc that starts at `(θ₀, ω₀)` with the forcing re-expanded
+//! around its start, `c(t) = Σ_j c_j t^j`, is
+//!
+//! ```text
+//! ω(t) = ω₀ + Σ_j γ_j j! t^{j+1} φ_{j+1}(bt),
+//! θ(t) = θ₀ + ω₀ t + Σ_j γ_j j! t^{j+2} φ_{j+2}(bt),     γ₀ = c₀ + b ω₀, γ_j = c_j.
+//! ```
+//!
+//! `φ_k` is summed as a series for `|bt| ≤ 3` (its top index, then the stable
+//! downward recurrence `φ_k = 1/k! + x φ_{k+1}`) and by the upward recurrence
+//! from `φ₁ = (eˣ − 1)/x` beyond, so it is accurate to a few ulps everywhere.
+//! No step size or integration tolerance is involved.
+//!
+//! # Events
+//!
+//! * **Breakaway** (stuck, ω = 0): the first time the torque at rest
+//!   `T = g u(τ)` breaks eq. 3's stick test, `|T| > μc + μt |T|`. `u` is
+//!   monotone between the roots of `u'`, so the breakaway is bracketed
+//!   exactly and bisected to adjacent floats on the stick test itself (the
+//!   arm leaves at the first float where the test fails and the arm really
+//!   accelerates, so a tie sticks).
+//! * **Speed reaching zero** (moving): `f = s ω(t)` is transcendental, but
+//!   `f' = b f + s c(t)`, so `e^{−bt} f` is monotone between the real roots of
+//!   the polynomial `c`: each such interval holds at most one zero, found by
+//!   a sign test at its ends and refined by safeguarded Newton (bisection
+//!   whenever Newton leaves the bracket or stalls) to machine precision on
+//!   the exact closed form.
+//! * **Torque crossing zero** (moving): `F = g u − d ω` obeys `F' = b F + Q`
+//!   with the polynomial `Q = g u' − d c − b g u`, and is located the same
+//!   way (for a current drive, `d = 0`, `F` is a polynomial).
+//!
+//! Polynomial roots are isolated recursively (the roots of `p'` split the
+//! interval into monotone pieces) and refined like the others, so every event
+//! time is exact to machine precision; there is no tolerance to state beyond
+//! floating-point rounding. Sticking is a state with ω exactly 0.
+//!
+//! # Derivatives
+//!
+//! Event times are found in `f64` and then given their derivatives by the
+//! implicit-function theorem, `t* ← t* − (f(t*) − f(t*)|value)/f'(t*)` in dual
+//! arithmetic (one Newton step that keeps the value), so states after events
+//! carry exact derivatives with respect to the initial state and every
+//! coefficient of the piece. The derivative is undefined where an event is
+//! tangential (`f'(t*) = 0`), i.e. exactly at event switches.
+
+use equifinal_core::autodiff::Real;
+
+use crate::dynamics::{ArmState, MAX_EVENTS, Mode, Model, StepEnd, sign};
+
+/// Most coefficients per piece the polynomial path takes (degree 5).
+pub(crate) const MAX_ORDER: usize = 6;
+
+/// `1/k!` for `k = 0..=40`.
+const INV_FACT: [f64; 41] = {
+    let mut t = [1.0; 41];
+    let mut k = 1;
+    while k < 41 {
+        t[k] = t[k - 1] / k as f64;
+        k += 1;
+    }
+    t
+};
+
+/// `k!` for `k = 0..MAX_ORDER`.
+const FACT: [f64; MAX_ORDER] = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0];
+
+/// `φ_1(x) ..= φ_kmax(x)` in entries `1..=kmax` (entry 0 unused).
+#[inline]
+fn phis<S: Real>(x: S, kmax: usize) -> [S; MAX_ORDER + 2] {
+    let mut out = [S::cst(0.0); MAX_ORDER + 2];
+    let ax = x.re().abs();
+    if ax <= 3.0 {
+        // φ_K by its series, then downward: φ_k = 1/k! + x φ_{k+1}.
+        let terms = if ax <= 0.1 {
+            10
+        } else if ax <= 0.5 {
+            15
+        } else if ax <= 1.5 {
+            22
+        } else {
+            30
+        };
+        let c = &INV_FACT[kmax..kmax + terms];
+        let mut acc = S::cst(c[terms - 1]);
+        for &ci in c[..terms - 1].iter().rev() {
+            acc = acc * x + ci;
+        }
+        out[kmax] = acc;
+        for k in (1..kmax).rev() {
+            out[k] = out[k + 1] * x + INV_FACT[k];
+        }
+    } else {
+        // Upward from φ₁ = (eˣ − 1)/x: φ_{k+1} = (φ_k − 1/k!)/x, which for
+        // |x| > 3 and k ≤ 7 amplifies rounding by at most 7!/3⁶ ≈ 7.
+        out[1] = x.exp_m1() / x;
+        for k in 1..kmax {
+            out[k + 1] = (out[k] - INV_FACT[k]) / x;
+        }
+    }
+    out
+}
+
+/// The next float above `x ≥ 0`.
+#[inline]
+fn next_float(x: f64) -> f64 {
+    f64::from_bits(x.max(0.0).to_bits() + 1)
+}
+
+/// `p(x)`, coefficients lowest power first.
+#[inline]
+fn horner<S: Real>(p: &[S], x: S) -> S {
+    let mut acc = p[p.len() - 1];
+    for &c in p[..p.len() - 1].iter().rev() {
+        acc = acc * x + c;
+    }
+    acc
+}
+
+/// `p(x)` and `p'(x)`.
+#[inline]
+fn horner2(p: &[f64], x: f64) -> (f64, f64) {
+    let mut v = p[p.len() - 1];
+    let mut d = 0.0;
+    for &c in p[..p.len() - 1].iter().rev() {
+        d = d * x + v;
+        v = v * x + c;
+    }
+    (v, d)
+}
+
+/// Coefficients of `p(x₀ + t)` in `t` (the first `p.len()` entries).
+#[inline]
+fn shift<S: Real>(p: &[S], x0: S) -> [S; MAX_ORDER] {
+    let n = p.len();
+    let mut a = [S::cst(0.0); MAX_ORDER];
+    a[..n].copy_from_slice(p);
+    // Repeated synthetic division; the first pass is Horner's rule for p(x₀).
+    for i in 0..n.saturating_sub(1) {
+        for j in (i..n - 1).rev() {
+            a[j] = a[j] + a[j + 1] * x0;
+        }
+    }
+    a
+}
+
+/// Coefficients of `p'`.
+#[inline]
+fn derivative(p: &[f64]) -> ([f64; MAX_ORDER], usize) {
+    let mut d = [0.0; MAX_ORDER];
+    for j in 1..p.len() {
+        d[j - 1] = p[j] * j as f64;
+    }
+    (d, p.len().saturating_sub(1).max(1))
+}
+
+/// Sorted points of `(lo, hi)`, at most one per polynomial degree.
+#[derive(Debug, Clone, Copy)]
+struct Points {
+    n: usize,
+    x: [f64; MAX_ORDER],
+}
+
+impl Points {
+    fn new() -> Self {
+        Points {
+            n: 0,
+            x: [0.0; MAX_ORDER],
+        }
+    }
+    fn push(&mut self, x: f64) {
+        if self.n < MAX_ORDER && (self.n == 0 || x > self.x[self.n - 1]) {
+            self.x[self.n] = x;
+            self.n += 1;
+        }
+    }
+    /// The `i`-th point, or `end` for `i = n`.
+    fn get(&self, i: usize, end: f64) -> f64 {
+        if i < self.n { self.x[i] } else { end }
+    }
+}
+
+/// Refines a sign change of `f` inside `[a, b]` (`f(a) > 0` iff `a_positive`,
+/// and the opposite at `b`) by safeguarded Newton: the bracket shrinks with
+/// every evaluation, and a bisection step replaces any Newton step that
+/// leaves it or fails to halve the previous step. Returns a point where `f`
+/// vanishes to machine precision.
+fn refine(f: impl Fn(f64) -> (f64, f64), mut a: f64, mut b: f64, a_positive: bool) -> f64 {
+    let mut x = 0.5 * (a + b);
+    let mut last_step = (b - a).abs();
+    for _ in 0..200 {
+        let (fx, dfx) = f(x);
+        if fx == 0.0 {
+            return x;
+        }
+        if (fx > 0.0) == a_positive {
+            a = x;
+        } else {
+            b = x;
+        }
+        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+        let newton = x - fx / dfx;
+        let next = if newton > lo && newton < hi && 2.0 * (newton - x).abs() <= last_step {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+        if next <= lo || next >= hi {
+            // The bracket is two adjacent floats.
+            return x;
+        }
+        last_step = (next - x).abs();
+        if last_step <= 2.0 * f64::EPSILON * x.abs().max(f64::MIN_POSITIVE) {
+            return next;
+        }
+        x = next;
+    }
+    x
+}
+
+/// The real sign changes of polynomial `p` inside `(lo, hi)`, in order.
+fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
+    let mut n = p.len();
+    while n > 0 && p[n - 1] == 0.0 {
+        n -= 1;
+    }
+    let p = &p[..n];
+    let mut out = Points::new();
+    if n <= 1 || lo >= hi {
+        return out;
+    }
+    if n == 2 {
+        let r = -p[0] / p[1];
+        if r > lo && r < hi {
+            out.push(r);
+        }
+        return out;
+    }
+    let (d, m) = derivative(p);
+    let critical = sign_changes(&d[..m], lo, hi);
+    let (mut a, mut positive) = (lo, horner(p, lo) > 0.0);
+    for i in 0..=critical.n {
+        let b = critical.get(i, hi);
+        let fb = horner(p, b);
+        // An extremum that touches zero exactly is no sign change.
+        let pb = if fb == 0.0 && i < critical.n {
+            positive
+        } else {
+            fb > 0.0
+        };
+        if positive != pb {
+            out.push(refine(|x| horner2(p, x), a, b, positive));
+        }
+        (a, positive) = (b, pb);
+    }
+    out
+}
+
+/// The first time in `[0, end)` at which `f` falls from positive to `≤ 0`,
+/// where `f' = b f + q` with the polynomial `q`: `e^{−bt} f` is monotone
+/// between the sign changes of `q`, so each such interval holds at most one
+/// fall. `f0 = f(0)`. A fall at `t = 0` is reported only if `at_start`.
+fn first_fall(
+    f: impl Fn(f64) -> f64,
+    f0: f64,
+    q: &[f64],
+    b: f64,
+    end: f64,
+    at_start: bool,
+) -> Option<f64> {
+    if end <= 0.0 {
+        return None;
+    }
+    let parts = sign_changes(q, 0.0, end);
+    let (mut a, mut fa) = (0.0, f0);
+    for i in 0..=parts.n {
+        let r = parts.get(i, end);
+        let falling = horner(q, 0.5 * (a + r)) < 0.0;
+        let fr = f(r);
+        if falling {
+            if fa <= 0.0 {
+                if a > 0.0 || at_start {
+                    return Some(a);
+                }
+            } else if fr <= 0.0 {
+                let root = refine(
+                    |t| {
+                        let v = f(t);
+                        (v, b * v + horner(q, t))
+                    },
+                    a,
+                    r,
+                    true,
+                );
+                return Some(root);
+            }
+        }
+        (a, fa) = (r, fr);
+    }
+    None
+}
+
+/// Speed and position after time `t` along an arc with `ω' = b ω + c(t)`
+/// from `(θ₀, ω₀)` (see the module docs).
+#[inline]
+fn arc<S: Real>(theta0: S, omega0: S, c: &[S], b: f64, t: S) -> (S, S) {
+    let n = c.len();
+    let phi = phis(t * b, n + 1);
+    let mut omega = omega0;
+    let mut theta = theta0 + omega0 * t;
+    let mut tp = t; // t^{j+1}
+    for j in 0..n {
+        let gamma = if j == 0 { c[0] + omega0 * b } else { c[j] };
+        let term = gamma * tp * FACT[j];
+        omega = omega + term * phi[j + 1];
+        theta = theta + term * t * phi[j + 2];
+        tp = tp * t;
+    }
+    (theta, omega)
+}
+
+/// Speed only, in `f64`.
+#[inline]
+fn arc_speed(omega0: f64, c: &[f64], b: f64, t: f64) -> f64 {
+    arc(0.0, omega0, c, b, t).1
+}
+
+/// What ended a moving arc early.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event {
+    /// The speed reached zero.
+    Stop,
+    /// The torque changed sign.
+    Torque,
+}
+
+impl Model {
+    /// Whether the arm at rest breaks away under command value `v`, and the
+    /// direction it goes: eq. 3's stick test fails and the regime really
+    /// accelerates the arm in direction `sign(T)` (a tie that rounds
+    /// otherwise sticks; the same test as for constant commands).
+    #[inline]
+    fn breaks_away(&self, v: f64) -> Option<f64> {
+        let t0 = self.gain * v;
+        let s0 = sign(t0);
+        let (ga, _) = self.regime_coefficients(s0, s0);
+        (!self.sticks(t0) && s0 * (v * ga - s0 * self.mu_c_over_j()) > 0.0).then_some(s0)
+    }
+
+    /// The first local time in `[from, to]` at which the arm at rest breaks
+    /// away under `u`, its direction, and whether it is a root (a crossing of
+    /// the breakaway torque after `from`) rather than `from` itself.
+    fn breakaway(&self, u: &[f64], from: f64, to: f64) -> Option<(f64, f64, bool)> {
+        if let Some(s0) = self.breaks_away(horner(u, from)) {
+            return Some((from, s0, false));
+        }
+        if from >= to {
+            return None;
+        }
+        // u is monotone between the sign changes of u', so the set where the
+        // arm breaks away meets each such interval at one end.
+        let (du, m) = derivative(u);
+        let parts = sign_changes(&du[..m], from, to);
+        let mut a = from;
+        for i in 0..=parts.n {
+            let r = parts.get(i, to);
+            if self.breaks_away(horner(u, r)).is_some() {
+                let (mut lo, mut hi) = (a, r);
+                loop {
+                    let mid = 0.5 * (lo + hi);
+                    if mid <= lo || mid >= hi {
+                        break;
+                    }
+                    if self.breaks_away(horner(u, mid)).is_some() {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                return self.breaks_away(horner(u, hi)).map(|s0| (hi, s0, true));
+            }
+            a = r;
+        }
+        None
+    }
+
+    /// The torque sign to integrate with from an arc start: the sign of `T`
+    /// there. Where `T` vanishes to rounding: the sign it took on the arc
+    /// that led here (`pinned`: the far side of a located crossing, or the
+    /// previous piece), else the sign it takes just after, that of its first
+    /// Taylor coefficient that does not vanish (with a voltage drive, of
+    /// `T'`). `scale` holds the coefficients of the shifted `|u|`
+    /// polynomial (rounding scales). A wrong guess is corrected at once by a
+    /// torque event at the arc start.
+    fn arc_sigma(&self, ut: &[f64], scale: &[f64], w0: f64, s: f64, pinned: Option<f64>) -> f64 {
+        let (g, d) = (self.gain, self.damping);
+        let f0 = g * ut[0] - d * w0;
+        if f0.abs() > 1e-12 * (g * scale[0] + d * w0.abs()) {
+            return sign(f0);
+        }
+        if let Some(sigma) = pinned {
+            return sigma;
+        }
+        if d == 0.0 {
+            return ut
+                .iter()
+                .zip(scale)
+                .skip(1)
+                .find(|(u, sc)| u.abs() > 1e-12 * **sc)
+                .map_or(1.0, |(u, _)| sign(*u));
+        }
+        // T' = g u' − d ω', and ω' is the same in both regimes where T = 0.
+        let accel = (f0 - self.mu_v * w0 - s * self.mu_c) / self.inertia();
+        let (u1, s1) = if ut.len() > 1 {
+            (ut[1], scale[1])
+        } else {
+            (0.0, 0.0)
+        };
+        let f1 = g * u1 - d * accel;
+        let scale1 = g * s1 + d * accel.abs();
+        if scale1 > 0.0 && f1.abs() > 1e-12 * scale1 {
+            sign(f1)
+        } else {
+            1.0
+        }
+    }
+
+    /// `Q = g u' − d c − b g u` (unsigned) for the torque event in the
+    /// regime `(s, σ)`, with `u` already shifted to the arc start.
+    fn torque_q(&self, ut: &[f64], s: f64, sigma: f64) -> ([f64; MAX_ORDER], usize) {
+        let n = ut.len();
+        let (ga, b) = self.regime_coefficients(s, sigma);
+        let (g, d) = (self.gain, self.damping);
+        let mut q = [0.0; MAX_ORDER];
+        for j in 0..n {
+            let du = if j + 1 < n {
+                ut[j + 1] * (j + 1) as f64
+            } else {
+                0.0
+            };
+            let c = ut[j] * ga - if j == 0 { s * self.mu_c_over_j() } else { 0.0 };
+            q[j] = g * du - d * c - b * g * ut[j];
+        }
+        (q, n)
+    }
+
+    /// Advances `state` through one polynomial piece with coefficients `u`
+    /// (lowest power first, in the piece's local time) from local time
+    /// `from` to `to`.
+    ///
+    /// With `through_stops` the arm keeps the branch it is on when its speed
+    /// reaches zero (the smooth continuation used for constraints) instead of
+    /// sticking or reversing.
+    pub fn advance_poly<S: Real>(
+        &self,
+        state: &mut ArmState<S>,
+        u: &[S],
+        from: S,
+        to: f64,
+        through_stops: bool,
+    ) -> Result<StepEnd, usize> {
+        let n = u.len();
+        debug_assert!((1..=MAX_ORDER).contains(&n));
+        let mut uf = [0.0; MAX_ORDER];
+        for (x, v) in uf.iter_mut().zip(u) {
+            *x = v.re();
+        }
+        let uf = &uf[..n];
+        let mut u_abs = [0.0; MAX_ORDER];
+        for (x, v) in u_abs.iter_mut().zip(uf) {
+            *x = v.abs();
+        }
+        let mu_c_j = self.mu_c_over_j();
+        let mut tau = from;
+        let mut rested_at = from.re();
+        // Consecutive events that did not move the local time on (an event
+        // closer than an ulp): the next breakaway must come later, and after
+        // two such, torque events are ignored for the arc, so the loop always
+        // makes progress.
+        let mut stalled = 0;
+        for _ in 0..MAX_EVENTS {
+            let (s, pinned) = match state.mode {
+                Mode::Stuck => {
+                    state.omega = S::cst(0.0);
+                    let search_from = if stalled > 0 {
+                        next_float(tau.re())
+                    } else {
+                        tau.re()
+                    };
+                    let found = if search_from <= to {
+                        self.breakaway(uf, search_from, to)
+                    } else {
+                        None
+                    };
+                    let Some((tb, s0, root)) = found else {
+                        return Ok(StepEnd::Rest {
+                            after: rested_at - from.re(),
+                        });
+                    };
+                    if !root {
+                        // At once (or an ulp later, after a stalled event).
+                        tau = tau + (tb - tau.re());
+                    } else {
+                        // The breakaway time carries the derivative of the
+                        // root of the acceleration at rest, ga·u − s μc/J.
+                        let (ga, _) = self.regime_coefficients(s0, s0);
+                        let p = horner(u, S::cst(tb)) * ga - s0 * mu_c_j;
+                        let dp = horner2(uf, tb).1 * ga;
+                        tau = if dp != 0.0 && dp.is_finite() {
+                            S::cst(tb) - (p - S::cst(p.re())) / dp
+                        } else {
+                            S::cst(tb)
+                        };
+                    }
+                    state.mode = Mode::Moving { s: s0, sigma: None };
+                    (s0, None)
+                }
+                Mode::Moving { s, sigma } => (s, sigma),
+            };
+            if tau.re() >= to {
+                return Ok(StepEnd::Moving);
+            }
+            let end = S::cst(to) - tau;
+            let end_f = end.re();
+            let ut = shift(u, tau);
+            let mut utf = [0.0; MAX_ORDER];
+            for (x, v) in utf.iter_mut().zip(&ut[..n]) {
+                *x = v.re();
+            }
+            let utf = &utf[..n];
+            let scale = shift(&u_abs[..n], tau.re().abs());
+            let w0 = state.omega.re();
+            let sigma = self.arc_sigma(utf, &scale[..n], w0, s, pinned);
+            let (ga, b) = self.regime_coefficients(s, sigma);
+            // The forcing c(t) of ω' = b ω + c(t), in S and f64.
+            let mut c = [S::cst(0.0); MAX_ORDER];
+            let mut cf = [0.0; MAX_ORDER];
+            for j in 0..n {
+                c[j] = ut[j] * ga;
+                if j == 0 {
+                    c[0] = c[0] - s * mu_c_j;
+                }
+                cf[j] = c[j].re();
+            }
+            let (c, cf) = (&c[..n], &cf[..n]);
+            if !through_stops && s * w0 <= 0.0 && s * (b * w0 + cf[0]) <= 0.0 {
+                // At zero speed and not pushed on in direction s: a stop, now.
+                state.omega = S::cst(0.0);
+                state.stops += 1;
+                state.mode = Mode::Stuck;
+                rested_at = tau.re();
+                continue;
+            }
+
+            // The earliest event: the speed reaching zero, the torque
+            // changing sign.
+            let mut event: Option<(f64, Event)> = None;
+            if !through_stops {
+                let mut q = [0.0; MAX_ORDER];
+                for j in 0..n {
+                    q[j] = s * cf[j];
+                }
+                let f = |t: f64| s * arc_speed(w0, cf, b, t);
+                event = first_fall(f, s * w0, &q[..n], b, end_f, true).map(|t| (t, Event::Stop));
+            }
+            {
+                let (mut q, m) = self.torque_q(utf, s, sigma);
+                for x in &mut q[..m] {
+                    *x *= sigma;
+                }
+                let (g, d) = (self.gain, self.damping);
+                let f = |t: f64| {
+                    let mut v = g * horner(utf, t);
+                    if d != 0.0 {
+                        v -= d * arc_speed(w0, cf, b, t);
+                    }
+                    sigma * v
+                };
+                let f0 = sigma * (g * utf[0] - d * w0);
+                let limit = event.map_or(end_f, |(t, _)| t);
+                let found = if stalled < 2 {
+                    first_fall(f, f0, &q[..m], b, limit, true)
+                } else {
+                    None
+                };
+                if let Some(t) = found {
+                    if event.is_none_or(|(te, _)| t < te) {
+                        event = Some((t, Event::Torque));
+                    }
+                }
+            }
+            let Some((t, kind)) = event.filter(|&(t, _)| t < end_f) else {
+                let (theta, omega) = arc(state.theta, state.omega, c, b, end);
+                state.theta = theta;
+                state.omega = omega;
+                state.mode = Mode::Moving {
+                    s,
+                    sigma: Some(sigma),
+                };
+                return Ok(StepEnd::Moving);
+            };
+            // The event time carries its derivatives (implicit-function theorem).
+            let td = if t > 0.0 {
+                let tc = S::cst(t);
+                let (fd, slope) = match kind {
+                    Event::Stop => {
+                        let w = arc(state.theta, state.omega, c, b, tc).1;
+                        (w * s, s * (b * w.re() + horner(cf, t)))
+                    }
+                    Event::Torque => {
+                        let w = arc(state.theta, state.omega, c, b, tc).1;
+                        let du = horner2(utf, t).1;
+                        let wdot = b * w.re() + horner(cf, t);
+                        let fd = (horner(&ut[..n], tc) * self.gain - w * self.damping) * sigma;
+                        (fd, sigma * (self.gain * du - self.damping * wdot))
+                    }
+                };
+                if slope != 0.0 && slope.is_finite() {
+                    tc - (fd - S::cst(fd.re())) / slope
+                } else {
+                    tc
+                }
+            } else {
+                S::cst(0.0)
+            };
+            let (theta, omega) = arc(state.theta, state.omega, c, b, td);
+            state.theta = theta;
+            let before = tau.re();
+            tau = tau + td;
+            stalled = if tau.re() == before { stalled + 1 } else { 0 };
+            match kind {
+                Event::Stop => {
+                    state.omega = S::cst(0.0);
+                    state.stops += 1;
+                    state.mode = Mode::Stuck;
+                    rested_at = tau.re();
+                }
+                Event::Torque => {
+                    state.omega = omega;
+                    state.mode = Mode::Moving {
+                        s,
+                        sigma: Some(-sigma),
+                    };
+                }
+            }
+        }
+        Err(MAX_EVENTS)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use equifinal_core::autodiff::Dual;
+
+    /// φ_k(x) by its defining series, all terms up to 1/40! (|x| ≤ 3.5).
+    fn phi_series(x: f64, k: usize) -> f64 {
+        (0..=40 - k)
+            .map(|j| x.powi(j as i32) * INV_FACT[j + k])
+            .sum::<f64>()
+    }
+
+    #[test]
+    fn phis_match_definitions() {
+        for &x in &[
+            0.0, 1e-9, -1e-9, 0.05, -0.05, 0.3, -0.3, 1.0, -1.0, 1.99, -1.99, 2.01, -2.01, 2.99,
+            -2.99, 3.01, -3.01, -7.5, 6.0,
+        ] {
+            let p = phis(x, 7);
+            // φ₁ against expm1; all against the full series (|x| ≤ 3.5) or the
+            // direct form (eˣ − Σ_{j<k} x^j/j!)/x^k (large |x|).
+            if x != 0.0 {
+                let e = x.exp_m1() / x;
+                assert!((p[1] - e).abs() <= 4e-16 * e.abs(), "φ1({x})");
+            }
+            for (k, &got) in p.iter().enumerate().take(8).skip(1) {
+                let want = if x.abs() <= 3.5 {
+                    phi_series(x, k)
+                } else {
+                    let s: f64 = (0..k).map(|j| x.powi(j as i32) * INV_FACT[j]).sum();
+                    (x.exp() - s) / x.powi(k as i32)
+                };
+                let tol = if x.abs() <= 3.5 { 1e-14 } else { 1e-11 };
+                assert!(
+                    (got - want).abs() <= tol * want.abs(),
+                    "φ{k}({x}): {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn arc_solves_the_ode() {
+        // ω' = b ω + c(t) checked by a centred difference of the closed form,
+        // and θ' = ω.
+        let c = [0.3, -1.2, 0.7, 2.0];
+        for &b in &[0.0, 0.29, -15.0, 3.0] {
+            let (w0, th0) = (0.4, -0.1);
+            for &t in &[0.01, 0.1, 0.35] {
+                let h = 1e-5;
+                let (tp, wp) = arc(th0, w0, &c, b, t + h);
+                let (tm, wm) = arc(th0, w0, &c, b, t - h);
+                let (_, w) = arc(th0, w0, &c, b, t);
+                let wdot = (wp - wm) / (2.0 * h);
+                let want = b * w + horner(&c, t);
+                assert!(
+                    (wdot - want).abs() < 1e-7 * (1.0 + want.abs()),
+                    "b {b} t {t}"
+                );
+                assert!(((tp - tm) / (2.0 * h) - w).abs() < 1e-7 * (1.0 + w.abs()));
+            }
+            let (th, w) = arc(th0, w0, &c, b, 0.0);
+            assert_eq!((th, w), (th0, w0));
+        }
+    }
+
+    #[test]
+    fn shift_is_taylor_expansion() {
+        let p = [1.0, -2.0, 0.5, 3.0];
+        let a = shift(&p, 0.7);
+        for &t in &[0.0, 0.1, -0.4, 1.3] {
+            assert!((horner(&a[..4], t) - horner(&p, 0.7 + t)).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn sign_changes_find_all_roots() {
+        // (x − 0.1)(x − 0.45)(x − 0.8)(x + 2) = expanded
+        let roots = [0.1, 0.45, 0.8, -2.0];
+        let mut p = vec![1.0];
+        for r in roots {
+            let mut q = vec![0.0; p.len() + 1];
+            for (i, &a) in p.iter().enumerate() {
+                q[i] -= r * a;
+                q[i + 1] += a;
+            }
+            p = q;
+        }
+        let got = sign_changes(&p, 0.0, 1.0);
+        assert_eq!(got.n, 3);
+        for (g, w) in got.x[..3].iter().zip([0.1, 0.45, 0.8]) {
+            assert!((g - w).abs() < 1e-15, "{g} vs {w}");
+        }
+        // A double root is no sign change.
+        let touch = [0.25, -1.0, 1.0]; // (x − ½)²
+        assert_eq!(sign_changes(&touch, 0.0, 1.0).n, 0);
+        assert_eq!(sign_changes(&[0.0, 0.0], 0.0, 1.0).n, 0);
+    }
+
+    #[test]
+    fn first_fall_of_transcendental_speed() {
+        // ω' = b ω + c with c = −1 + 0 t: ω(t) = (ω0 + c/b) e^{bt} − c/b.
+        let (w0, b, c) = (1.0, 0.5, [-1.0]);
+        let f = |t: f64| arc_speed(w0, &c, b, t);
+        let t = first_fall(f, w0, &c, b, 10.0, true).unwrap();
+        let want = (1.0 / (1.0 - w0 * b)).ln() / b; // (ω0 − 2) e^{bt} + 2 = 0
+        assert!((t - want).abs() < 1e-15, "{t} vs {want}");
+        assert!(first_fall(f, w0, &c, b, want * 0.99, true).is_none());
+    }
+
+    #[test]
+    fn stuck_arm_breaks_away_at_the_stick_test() {
+        let m = Model::new(0.19, -0.05, 0.22, 0.17, 54.0 * 0.0267, 0.0, 0.1);
+        let i_b = m.mu_c / ((1.0 - m.mu_t) * m.gain);
+        // u = 2 t: breakaway at t = i_b / 2.
+        let (tb, s, _) = m.breakaway(&[0.0, 2.0], 0.0, 1.0).unwrap();
+        assert_eq!(s, 1.0);
+        assert!((tb - i_b / 2.0).abs() < 1e-15);
+        assert!(m.holds(2.0 * tb * (1.0 - 1e-15)) && !m.holds(2.0 * tb));
+        // Never above breakaway: no breakaway.
+        assert!(m.breakaway(&[0.5 * i_b, 0.0, -0.1], 0.0, 1.0).is_none());
+        // Dips below −breakaway late: breaks away backwards.
+        let (tb, s, _) = m.breakaway(&[0.0, 0.0, -1.0], 0.0, 1.0).unwrap();
+        assert_eq!(s, -1.0);
+        assert!((tb - i_b.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn ramp_from_rest_matches_closed_form() {
+        // u = k t with b = 0 (μv = 0): the arm breaks away at t_b and then
+        // ω' = ga k (t − t_b), so θ − θ₀ = ga k (t − t_b)³ / 6.
+        let m = Model::new(0.19, 0.0, 0.22, 0.17, 54.0 * 0.0267, 0.0, 1.0);
+        let k = 1.5;
+        let mut st = ArmState {
+            theta: 0.0,
+            omega: 0.0,
+            mode: Mode::Stuck,
+            stops: 0,
+        };
+        m.advance_poly(&mut st, &[0.0, k], 0.0, 1.0, false).unwrap();
+        let ga = m.gain * (1.0 - m.mu_t) / 0.17;
+        let tb = m.mu_c / ((1.0 - m.mu_t) * m.gain * k);
+        let dt = 1.0 - tb;
+        assert!((st.omega - ga * k * dt * dt / 2.0).abs() < 1e-14);
+        assert!((st.theta - ga * k * dt * dt * dt / 6.0).abs() < 1e-14);
+        // And its derivative with respect to k (seeded as coefficient 1).
+        let mut sd = ArmState {
+            theta: Dual::<2>::cst(0.0),
+            omega: Dual::cst(0.0),
+            mode: Mode::Stuck,
+            stops: 0,
+        };
+        m.advance_poly(
+            &mut sd,
+            &[Dual::var(0.0, 0), Dual::var(k, 1)],
+            Dual::cst(0.0),
+            1.0,
+            false,
+        )
+        .unwrap();
+        // θ = ga k (1 − c/k)³/6 with c = μc/((1 − μt) g): dθ/dk = ga/6 (1 − c/k)² (1 + 2c/k).
+        let c = tb * k;
+        let want = ga / 6.0 * (1.0 - c / k).powi(2) * (1.0 + 2.0 * c / k);
+        assert!(
+            (sd.theta.d[1] - want).abs() < 1e-12,
+            "{} vs {want}",
+            sd.theta.d[1]
+        );
+    }
+}
