@@ -1,6 +1,9 @@
 //! Command-line glue: clap arguments, then the recipe and results crates.
 
+mod book;
+mod figures;
 mod list;
+mod math;
 mod progress;
 mod rig;
 mod run;
@@ -39,6 +42,35 @@ enum Command {
         /// Run only shard K of N (0 ≤ K < N) and write DIR/NAME.shard-K-of-N.json.
         #[arg(long, value_name = "K/N")]
         shard: Option<equifinal::recipe::Shard>,
+        /// Also draw the figures the results support, into DIR/NAME-figures/.
+        #[arg(long)]
+        plots: bool,
+    },
+    /// Draw every figure a results file supports.
+    Plot {
+        /// A results file written by `equifinal run`.
+        results: PathBuf,
+        /// Directory for the figures.
+        #[arg(long, default_value = "figures")]
+        out: PathBuf,
+        /// Image formats, comma separated.
+        #[arg(long, value_delimiter = ',', default_value = "svg,png")]
+        format: Vec<equifinal_plot::Format>,
+    },
+    /// Regenerate the guide's figures and tables from experiments/ and build it with mdBook.
+    Book {
+        /// The book's directory.
+        #[arg(long, default_value = "book")]
+        book: PathBuf,
+        /// Where the book's results files go.
+        #[arg(long, default_value = "results/book")]
+        results: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Regenerate and stage only; do not run mdbook.
+        #[arg(long)]
+        skip_build: bool,
     },
     /// Merge the shards of one run into the results file an unsharded run writes.
     Merge {
@@ -103,7 +135,19 @@ pub fn run() -> anyhow::Result<ExitCode> {
             out,
             threads,
             shard,
-        } => run::run(&recipe, &out, threads, shard),
+            plots,
+        } => run::run(&recipe, &out, threads, shard, plots),
+        Command::Plot {
+            results,
+            out,
+            format,
+        } => figures::plot(&results, &out, &format),
+        Command::Book {
+            book,
+            results,
+            threads,
+            skip_build,
+        } => book::run(&book, &results, run::threads(threads)?, skip_build),
         Command::Merge { parts, out } => run::merge(&parts, &out),
         Command::Check { recipe } => {
             let loaded = equifinal::recipe::LoadedRecipe::load(&recipe)?;

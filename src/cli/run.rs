@@ -16,13 +16,10 @@ pub fn run(
     out: &Path,
     threads: Option<usize>,
     shard: Option<Shard>,
+    plots: bool,
 ) -> anyhow::Result<ExitCode> {
     let loaded = LoadedRecipe::load(recipe)?;
-    let threads = match threads {
-        Some(0) => anyhow::bail!("--threads 0: need at least one thread"),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
+    let threads = self::threads(threads)?;
     let bar = Bar::new();
     let results = loaded.run(threads, shard, &bar);
     bar.finish();
@@ -36,7 +33,21 @@ pub fn run(
         ),
         None => format!("{}.json", loaded.recipe.name),
     };
-    write(&results, &out.join(name))
+    write(&results, &out.join(name))?;
+    if plots {
+        let dir = out.join(format!("{}-figures", loaded.recipe.name));
+        super::figures::draw(&results, &dir, &equifinal_plot::Format::ALL)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The thread count: as given (at least 1), or all cores.
+pub fn threads(threads: Option<usize>) -> anyhow::Result<usize> {
+    Ok(match threads {
+        Some(0) => anyhow::bail!("--threads 0: need at least one thread"),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    })
 }
 
 fn write(results: &Results, path: &Path) -> anyhow::Result<ExitCode> {

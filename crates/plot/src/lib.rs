@@ -26,6 +26,9 @@ mod error;
 mod fig3;
 mod fig4;
 mod fig5;
+mod fig6;
+mod fig7;
+mod fig8;
 mod panels;
 mod render;
 mod table;
@@ -40,6 +43,9 @@ pub use error::PlotError;
 pub use fig3::fig3;
 pub use fig4::fig4;
 pub use fig5::fig5;
+pub use fig6::{FIG6_SIZE, Fig6Column, Fig6Data, Fig6Run, fig6};
+pub use fig7::{FIG7_SIZE, Fig7Data, Fig7Series, fig7};
+pub use fig8::{FIG8_SIZE, fig8};
 pub use table::table_markdown;
 
 /// Allowable final-position error of the paper, rad: 1 cm at the end of the

@@ -1,0 +1,213 @@
+//! `equifinal book`: run the book's recipes, regenerate every figure and
+//! table of the guide from their results, and build it with mdBook.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+use anyhow::Context;
+use clap::CommandFactory;
+use equifinal::core::Solver;
+use equifinal::recipe::{LoadedRecipe, Results};
+
+use super::math::stage_chapter;
+use super::progress::Bar;
+
+/// The recipes whose results the book shows, from `experiments/`.
+pub const RECIPES: [&str; 7] = [
+    "table2",
+    "table2-voltage",
+    "multi-friction",
+    "fig8-segments",
+    "fig8-distance",
+    "fig8-time",
+    "fig8-current",
+];
+
+/// Runs the recipes (into `results`), writes `book/src/generated/`, stages the
+/// chapters and, unless `skip_build`, runs `mdbook build` into `book/build`.
+pub fn run(
+    book: &Path,
+    results: &Path,
+    threads: usize,
+    skip_build: bool,
+) -> anyhow::Result<ExitCode> {
+    let experiments = book.join("../experiments");
+    let generated = book.join("src/generated");
+    std::fs::create_dir_all(&generated)
+        .with_context(|| format!("creating {}", generated.display()))?;
+    let mut all = Vec::new();
+    for name in RECIPES {
+        let recipe = LoadedRecipe::load(&experiments.join(format!("{name}.toml")))?;
+        eprintln!("running {name}");
+        let bar = Bar::new();
+        let r = recipe.run(threads, None, &bar);
+        bar.finish();
+        let r = r?;
+        r.write_atomic(&results.join(format!("{name}.json")))?;
+        all.push((name, r));
+    }
+    let get = |n: &str| {
+        &all.iter()
+            .find(|(name, _)| *name == n)
+            .expect("a book recipe")
+            .1
+    };
+    write(
+        &generated.join("table2.md"),
+        &equifinal_plot::table_markdown(get("table2")),
+    )?;
+    write(
+        &generated.join("table2-voltage.md"),
+        &equifinal_plot::table_markdown(get("table2-voltage")),
+    )?;
+    write(
+        &generated.join("multi-friction.md"),
+        &equifinal_plot::table_markdown(get("multi-friction")),
+    )?;
+    for sweep in ["segments", "distance", "time", "current"] {
+        let name = format!("fig8-{sweep}");
+        write(
+            &generated.join(format!("{name}.md")),
+            &sweep_markdown(get(&name)),
+        )?;
+    }
+    write(&generated.join("solver-settings.md"), &solver_settings())?;
+    write(&generated.join("cli.md"), &cli_help())?;
+    super::figures::book_figures(&all, &generated)?;
+    write(&generated.join("provenance.md"), &provenance(&all, threads))?;
+    let stage = stage(book)?;
+    if skip_build {
+        println!("staged {} (mdbook build skipped)", stage.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let out = book.join("build");
+    let status = Command::new("mdbook")
+        .arg("build")
+        .arg(&stage)
+        .arg("--dest-dir")
+        .arg(std::path::absolute(&out)?)
+        .status()
+        .context("running mdbook (install it with `cargo install mdbook --locked`)")?;
+    anyhow::ensure!(status.success(), "mdbook build failed: {status}");
+    println!("book: {}", out.join("index.html").display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Copies `book/` to `target/book-stage`, with includes resolved and math as MathML.
+fn stage(book: &Path) -> anyhow::Result<PathBuf> {
+    let stage = book.join("../target/book-stage");
+    let _ = std::fs::remove_dir_all(&stage);
+    std::fs::create_dir_all(stage.join("src"))?;
+    std::fs::copy(book.join("book.toml"), stage.join("book.toml"))?;
+    copy_dir(&book.join("src"), &stage.join("src"))?;
+    Ok(stage)
+}
+
+fn copy_dir(from: &Path, to: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for entry in std::fs::read_dir(from).with_context(|| format!("reading {}", from.display()))? {
+        let entry = entry?;
+        let (src, dst) = (entry.path(), to.join(entry.file_name()));
+        if entry.file_type()?.is_dir() {
+            copy_dir(&src, &dst)?;
+        } else if src.extension().is_some_and(|e| e == "md") {
+            let text = std::fs::read_to_string(&src)?;
+            let staged =
+                stage_chapter(&text, from).with_context(|| format!("{}", src.display()))?;
+            std::fs::write(&dst, staged)?;
+        } else {
+            std::fs::copy(&src, &dst)?;
+        }
+    }
+    Ok(())
+}
+
+/// A sweep's f per parameter and value, as a Markdown table.
+pub fn sweep_markdown(results: &Results) -> String {
+    let mut s = String::new();
+    let Some(sweep) = &results.sweep else {
+        return s;
+    };
+    let params: Vec<&str> = sweep
+        .points
+        .first()
+        .map(|p| p.table.iter().map(|r| r.parameter.as_str()).collect())
+        .unwrap_or_default();
+    let _ = writeln!(s, "| `{}` | {} |", sweep.field, params.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(params.len()));
+    for p in &sweep.points {
+        let cells: Vec<String> = p
+            .table
+            .iter()
+            .map(|r| match r.f {
+                Some(f) => format!("{f:.4}"),
+                None if !r.feasible => "infeasible".into(),
+                None => "—".into(),
+            })
+            .collect();
+        let _ = writeln!(s, "| {} | {} |", p.text, cells.join(" | "));
+    }
+    s
+}
+
+/// Every solver's settings with their defaults, serialised from `Default`.
+fn solver_settings() -> String {
+    use equifinal::solvers::{CmaEs, NelderMead, Sqp};
+    let solvers: [(&str, Box<dyn Solver>); 3] = [
+        ("sqp", Box::new(Sqp::default())),
+        ("nelder_mead", Box::new(NelderMead::default())),
+        ("cma_es", Box::new(CmaEs::default())),
+    ];
+    let mut s = String::from("| type | field | default |\n|---|---|---|\n");
+    for (name, solver) in solvers {
+        let v = serde_json::to_value(&solver).expect("solver settings serialise");
+        for (field, value) in v.as_object().into_iter().flatten() {
+            if field != "type" {
+                let _ = writeln!(s, "| `{name}` | `{field}` | `{value}` |");
+            }
+        }
+    }
+    s.push_str(
+        "\n`multi_start` wraps another solver (`inner`) with `starts` seeded starts; \
+         recipes use `[search]` for that instead.\n",
+    );
+    s
+}
+
+/// The long help of the command and each subcommand, from clap.
+fn cli_help() -> String {
+    let mut cmd = super::Cli::command();
+    let mut s = String::new();
+    let _ = writeln!(s, "```text\n{}\n```\n", cmd.render_long_help());
+    for sub in cmd.get_subcommands_mut() {
+        let name = sub.get_name().to_string();
+        let _ = writeln!(
+            s,
+            "## `equifinal {name}`\n\n```text\n{}\n```\n",
+            sub.render_long_help()
+        );
+    }
+    s
+}
+
+/// How the generated numbers were made.
+fn provenance(all: &[(&str, Results)], threads: usize) -> String {
+    let mut s = format!(
+        "Generated by `cargo run --release -- book` (equifinal {}) on {threads} threads:\n\n",
+        env!("CARGO_PKG_VERSION")
+    );
+    for (name, r) in all {
+        let _ = writeln!(
+            s,
+            "- `experiments/{name}.toml`: {} cases in {:.1} s",
+            r.cases.len(),
+            r.timing.total_wall_s
+        );
+    }
+    s
+}

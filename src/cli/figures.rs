@@ -1,0 +1,55 @@
+//! `equifinal plot` and the book's figures.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use equifinal::recipe::Results;
+use equifinal_plot::{Format, draw_all, fig4};
+
+/// Draws every figure `results` supports into `out`.
+pub fn plot(results: &Path, out: &Path, formats: &[Format]) -> anyhow::Result<ExitCode> {
+    let r = Results::read(results)?;
+    let files = draw(&r, out, formats)?;
+    if files.is_empty() {
+        println!("{}: no figure applies to these results", results.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Draws and lists the figures of `results` in `out`.
+pub fn draw(results: &Results, out: &Path, formats: &[Format]) -> anyhow::Result<Vec<PathBuf>> {
+    let files = draw_all(results, out, formats)
+        .with_context(|| format!("drawing the figures of {}", results.recipe_name))?;
+    for f in &files {
+        println!("figure: {}", f.display());
+    }
+    Ok(files)
+}
+
+/// The book's figures: Figs. 3–5 from Table II, Fig. 9 (Fig. 4 under voltage
+/// control), the multi-parameter bars, and Fig. 8's sweeps.
+pub fn book_figures(all: &[(&str, Results)], dir: &Path) -> anyhow::Result<()> {
+    let get = |n: &str| {
+        &all.iter()
+            .find(|(name, _)| *name == n)
+            .expect("a book recipe")
+            .1
+    };
+    draw(get("table2"), dir, &Format::ALL)?;
+    for (recipe, name) in [("table2-voltage", "fig9"), ("multi-friction", "fig-multi")] {
+        for format in Format::ALL {
+            let file = fig4(get(recipe), &dir.join(name), format)?;
+            println!("figure: {}", file.display());
+        }
+    }
+    let sweeps: Vec<&Results> = ["segments", "distance", "time", "current"]
+        .iter()
+        .map(|s| get(&format!("fig8-{s}")))
+        .collect();
+    for format in Format::ALL {
+        let file = equifinal_plot::fig8(&sweeps, &dir.join("fig8"), format)?;
+        println!("figure: {}", file.display());
+    }
+    Ok(())
+}
