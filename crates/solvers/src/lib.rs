@@ -8,6 +8,8 @@
 //!   augmented-Lagrangian loop, finished by a Gauss–Newton feasibility polish.
 //! - [`MultiStart`]: any of them from many seeded starts, in parallel with
 //!   rayon, bit-identical on any thread count.
+//! - [`BasinHopping`]: any of them restarted from perturbations of its best
+//!   point, for landscapes of many nearby local minima.
 //!
 //! Every solver is registered with typetag, so a recipe names it:
 //!
@@ -50,6 +52,7 @@
 #![warn(missing_docs)]
 
 mod augmented;
+mod basin_hopping;
 mod cma_es;
 mod counted;
 mod linalg;
@@ -63,6 +66,7 @@ mod sqp;
 mod testing;
 
 pub use augmented::AugmentedLagrangian;
+pub use basin_hopping::BasinHopping;
 pub use cma_es::CmaEs;
 pub use multi_start::{MultiStart, MultiStartReport, StartRecord};
 pub use nelder_mead::NelderMead;

@@ -147,25 +147,26 @@ impl MultiStart {
 
     /// Index of the best report (see [`MultiStart`]).
     fn pick(&self, reports: &[SolveReport]) -> usize {
-        let feasible =
-            |r: &SolveReport| r.max_residual <= self.feasibility_tolerance && r.f.is_finite();
-        let mut best: Option<usize> = None;
-        for (k, r) in reports.iter().enumerate() {
-            best = match best {
-                None => Some(k),
-                Some(b) => {
-                    let rb = &reports[b];
-                    let better = match (feasible(r), feasible(rb)) {
-                        (true, true) => r.f < rb.f,
-                        (true, false) => true,
-                        (false, true) => false,
-                        (false, false) => r.max_residual < rb.max_residual,
-                    };
-                    Some(if better { k } else { b })
-                }
-            };
+        let mut best = 0;
+        for (k, r) in reports.iter().enumerate().skip(1) {
+            if better(r, &reports[best], self.feasibility_tolerance) {
+                best = k;
+            }
         }
-        best.unwrap_or(0)
+        best
+    }
+}
+
+/// Whether `a` beats `b`: feasible (`max |c_i| ≤ tolerance`, finite `f`)
+/// beats infeasible, then the smaller `f`, or between two infeasible
+/// reports the smaller residual; a tie is not better.
+pub(crate) fn better(a: &SolveReport, b: &SolveReport, tolerance: f64) -> bool {
+    let feasible = |r: &SolveReport| r.max_residual <= tolerance && r.f.is_finite();
+    match (feasible(a), feasible(b)) {
+        (true, true) => a.f < b.f,
+        (true, false) => true,
+        (false, true) => false,
+        (false, false) => a.max_residual < b.max_residual,
     }
 }
 

@@ -59,21 +59,43 @@ pub(crate) struct QpOptions {
     pub max_iterations: u32,
     /// ℓ1 weight ρ on the elastic slacks.
     pub penalty: f64,
+    /// Largest number of active-set solves from the guess before clarabel.
+    pub active_set_iterations: usize,
 }
 
 impl Subproblem<'_> {
-    /// Solves the QP, falling back to the elastic QP.
+    /// Solves the QP, trying first the active set `guess` (the previous
+    /// iteration's, say: accepted only if its KKT conditions hold), then
+    /// clarabel, then the elastic QP.
     ///
     /// # Errors
     /// clarabel's status when the elastic QP fails as well.
-    pub fn solve(&self, opts: &QpOptions) -> Result<Step, String> {
+    pub fn solve(&self, opts: &QpOptions, guess: Option<&[i8]>) -> Result<Step, String> {
+        if let Some(step) = guess.and_then(|side| self.active_set(side, opts.active_set_iterations))
+        {
+            return Ok(step);
+        }
         match self.clarabel(opts, false) {
-            Ok(step) => Ok(self.refine(&step).unwrap_or(step)),
-            Err(_) => self.clarabel(opts, true),
+            Ok((step, true)) => Ok(self.refine(&step.side).unwrap_or(step)),
+            // clarabel stopped short: its active set may still be the right one.
+            Ok((step, false)) => match self.refine(&step.side) {
+                Some(step) => Ok(step),
+                None => self.elastic(opts),
+            },
+            Err(_) => self.elastic(opts),
         }
     }
 
-    fn clarabel(&self, opts: &QpOptions, elastic: bool) -> Result<Step, String> {
+    fn elastic(&self, opts: &QpOptions) -> Result<Step, String> {
+        match self.clarabel(opts, true)? {
+            (step, true) => Ok(step),
+            (_, false) => Err("clarabel: the elastic QP did not converge".into()),
+        }
+    }
+
+    /// One clarabel solve; the flag says whether it converged (a step from
+    /// an unconverged solve is only a guess of the active set).
+    fn clarabel(&self, opts: &QpOptions, elastic: bool) -> Result<(Step, bool), String> {
         let (n, m) = (self.n, self.m);
         let cols = if elastic { n + 2 * m } else { n };
         // P: upper triangle of B (slacks have no quadratic term).
@@ -139,7 +161,7 @@ impl Subproblem<'_> {
             }
         }
         if row == 0 {
-            return self.unconstrained();
+            return self.unconstrained().map(|s| (s, true));
         }
         let A = CscMatrix::new_from_triplets(row, cols, ai, aj, av);
         let mut cones = Vec::new();
@@ -162,10 +184,14 @@ impl Subproblem<'_> {
             .map_err(|e| format!("clarabel setup: {e}"))?;
         solver.solve();
         let sol = &solver.solution;
-        match sol.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        let solved = match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => true,
+            SolverStatus::MaxIterations
+            | SolverStatus::MaxTime
+            | SolverStatus::InsufficientProgress
+            | SolverStatus::NumericalError => false,
             s => return Err(format!("clarabel: {s:?}")),
-        }
+        };
         let d = sol.x[..n].to_vec();
         let lambda = sol.z[..m].to_vec();
         let mut nu = vec![0.0; n];
@@ -188,12 +214,15 @@ impl Subproblem<'_> {
         if d.iter().chain(&lambda).chain(&nu).any(|v| !v.is_finite()) {
             return Err("clarabel: non-finite solution".into());
         }
-        Ok(Step {
-            d,
-            lambda,
-            nu,
-            side,
-        })
+        Ok((
+            Step {
+                d,
+                lambda,
+                nu,
+                side,
+            },
+            solved,
+        ))
     }
 
     /// `d = −B⁻¹g` when there are neither equalities nor finite bounds.
@@ -210,34 +239,63 @@ impl Subproblem<'_> {
         })
     }
 
-    /// Solves the equality-constrained QP on the free variables of `step`
-    /// exactly; `None` if that system is singular or its solution breaks a
-    /// bound or a multiplier sign (then clarabel's step stands).
-    fn refine(&self, step: &Step) -> Option<Step> {
+    /// The solution of the equality-constrained QP with the variables of
+    /// `side` held on their bounds: `d` (not yet checked against the
+    /// bounds), `λ`, and `ν = −(Bd + g + Jᵀλ)` (zero on the free
+    /// variables); `None` if the system is singular.
+    fn equality_qp(&self, side: &[i8]) -> Option<Step> {
         let (n, m) = (self.n, self.m);
-        let free: Vec<usize> = (0..n).filter(|&i| step.side[i] == 0).collect();
-        let nf = free.len();
-        if nf < m {
-            return None;
-        }
         let mut d = vec![0.0; n];
         for (i, di) in d.iter_mut().enumerate() {
-            match step.side[i] {
+            match side[i] {
                 1 => *di = self.upper[i],
                 -1 => *di = self.lower[i],
                 _ => {}
             }
         }
-        let held = |i: usize| step.side[i] != 0;
-        let mut k = DMatrix::zeros(nf + m, nf + m);
-        let mut rhs = vec![0.0; nf + m];
+        if d.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let free: Vec<usize> = (0..n).filter(|&i| side[i] == 0).collect();
+        let nf = free.len();
+        let held = |i: usize| side[i] != 0;
+        // Right-hand sides of J_F d_F = −c − J_H d_H; a row that no free
+        // variable reaches (a stuck arm's speed, say) is dropped when it
+        // already holds and makes the system inconsistent otherwise.
+        let target: Vec<f64> = (0..m)
+            .map(|r| {
+                -self.c[r]
+                    - (0..n)
+                        .filter(|&j| held(j))
+                        .map(|j| self.jac[r * n + j] * d[j])
+                        .sum::<f64>()
+            })
+            .collect();
+        let scale = max_abs(self.jac);
+        let mut rows = Vec::with_capacity(m);
+        for (r, t) in target.iter().enumerate() {
+            let reach = free
+                .iter()
+                .fold(0.0, |a: f64, &i| a.max(self.jac[r * n + i].abs()));
+            if reach > 1e-13 * scale {
+                rows.push(r);
+            } else if t.abs() > 1e-14 {
+                return None;
+            }
+        }
+        let mr = rows.len();
+        if nf < mr {
+            return None;
+        }
+        let mut k = DMatrix::zeros(nf + mr, nf + mr);
+        let mut rhs = vec![0.0; nf + mr];
         for (a, &i) in free.iter().enumerate() {
             for (b, &j) in free.iter().enumerate() {
                 k[(a, b)] = self.hessian[i * n + j];
             }
-            for r in 0..m {
-                k[(a, nf + r)] = self.jac[r * n + i];
-                k[(nf + r, a)] = self.jac[r * n + i];
+            for (q, &r) in rows.iter().enumerate() {
+                k[(a, nf + q)] = self.jac[r * n + i];
+                k[(nf + q, a)] = self.jac[r * n + i];
             }
             rhs[a] = -self.g[i]
                 - (0..n)
@@ -245,40 +303,95 @@ impl Subproblem<'_> {
                     .map(|j| self.hessian[i * n + j] * d[j])
                     .sum::<f64>();
         }
-        for r in 0..m {
-            rhs[nf + r] = -self.c[r]
-                - (0..n)
-                    .filter(|&j| held(j))
-                    .map(|j| self.jac[r * n + j] * d[j])
-                    .sum::<f64>();
+        for (q, &r) in rows.iter().enumerate() {
+            rhs[nf + q] = target[r];
         }
         let x = solve_square(k, &rhs)?;
         for (a, &i) in free.iter().enumerate() {
             d[i] = x[a];
-            let slack = 1e-12 * (1.0 + self.upper[i].abs().min(self.lower[i].abs()));
-            if d[i] > self.upper[i] + slack || d[i] < self.lower[i] - slack {
-                return None;
-            }
-            d[i] = d[i].clamp(self.lower[i], self.upper[i]);
         }
-        let lambda = x[nf..].to_vec();
-        // ν = −(B d + g + Jᵀλ), zero on the free variables by construction.
+        let mut lambda = vec![0.0; m];
+        for (q, &r) in rows.iter().enumerate() {
+            lambda[r] = x[nf + q];
+        }
         let mut nu = vec![0.0; n];
-        let scale = 1.0 + max_abs(self.g) + max_abs(&step.nu);
         for i in (0..n).filter(|&i| held(i)) {
             let bd: f64 = (0..n).map(|j| self.hessian[i * n + j] * d[j]).sum();
             let jl: f64 = (0..m).map(|r| self.jac[r * n + i] * lambda[r]).sum();
             nu[i] = -(bd + self.g[i] + jl);
-            if f64::from(step.side[i]) * nu[i] < -1e-8 * scale {
-                return None;
-            }
         }
         Some(Step {
             d,
             lambda,
             nu,
-            side: step.side.clone(),
+            side: side.to_vec(),
         })
+    }
+
+    /// The equality-constrained QP of `side`, if it is the QP's solution:
+    /// its step within the bounds and its multipliers of the right sign
+    /// (to `1e-12` and `1e-8` relative); the step is clipped onto the box.
+    fn refine(&self, side: &[i8]) -> Option<Step> {
+        let mut step = self.equality_qp(side)?;
+        self.verified(&mut step).then_some(step)
+    }
+
+    /// Whether `step` satisfies the QP's KKT conditions (see [`Self::refine`]);
+    /// clips its `d` onto the bounds when it does.
+    fn verified(&self, step: &mut Step) -> bool {
+        let n = self.n;
+        let scale = 1.0 + max_abs(self.g) + max_abs(&step.nu);
+        for i in 0..n {
+            if step.side[i] == 0 {
+                let slack = 1e-12 * (1.0 + self.upper[i].abs().min(self.lower[i].abs()));
+                if step.d[i] > self.upper[i] + slack || step.d[i] < self.lower[i] - slack {
+                    return false;
+                }
+            } else if f64::from(step.side[i]) * step.nu[i] < -1e-8 * scale {
+                return false;
+            }
+        }
+        for i in 0..n {
+            step.d[i] = step.d[i].clamp(self.lower[i], self.upper[i]);
+        }
+        true
+    }
+
+    /// A primal-dual active-set iteration from `guess`: free variables
+    /// that leave the box are held at the bound they cross, held ones with
+    /// a multiplier of the wrong sign are freed, until the set repeats.
+    /// `None` if that takes more than `max_iterations` solves, or a system
+    /// is singular.
+    fn active_set(&self, guess: &[i8], max_iterations: usize) -> Option<Step> {
+        let mut side = guess.to_vec();
+        for k in 0..max_iterations {
+            let solved = match self.equality_qp(&side) {
+                // A guess whose system is singular: start from no bounds held.
+                None if k == 0 && side.iter().any(|&s| s != 0) => {
+                    side.fill(0);
+                    self.equality_qp(&side)
+                }
+                s => s,
+            };
+            let mut step = solved?;
+            if self.verified(&mut step) {
+                return Some(step);
+            }
+            let next: Vec<i8> = (0..self.n)
+                .map(|i| match side[i] {
+                    0 if step.d[i] > self.upper[i] => 1,
+                    0 if step.d[i] < self.lower[i] => -1,
+                    0 => 0,
+                    s if f64::from(s) * step.nu[i] < 0.0 => 0,
+                    s => s,
+                })
+                .collect();
+            if next == side {
+                return None;
+            }
+            side = next;
+        }
+        None
     }
 }
 
@@ -286,11 +399,60 @@ impl Subproblem<'_> {
 mod tests {
     use super::*;
 
+    #[test]
+    #[ignore]
+    fn time_clarabel() {
+        let n = 10;
+        let mut b = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                b[i * n + j] = if i == j {
+                    2.0
+                } else {
+                    0.3 / (1.0 + (i as f64 - j as f64).abs())
+                };
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+        let jac: Vec<f64> = (0..2 * n).map(|i| 1.0 + (i as f64 * 0.7).cos()).collect();
+        let sp = Subproblem {
+            n,
+            m: 2,
+            hessian: &b,
+            g: &g,
+            jac: &jac,
+            c: &[0.1, -0.2],
+            lower: &[-0.3; 10],
+            upper: &[0.4; 10],
+        };
+        for tol in [1e-10, 1e-8] {
+            let o = QpOptions {
+                tolerance: tol,
+                max_iterations: 100,
+                penalty: 1e3,
+                active_set_iterations: 10,
+            };
+            let t = std::time::Instant::now();
+            let k = 2000;
+            let mut it = 0;
+            for _ in 0..k {
+                let (s, ok) = sp.clarabel(&o, false).unwrap();
+                assert!(ok);
+                it += s.d.len();
+            }
+            println!(
+                "tol {tol}: {:.1} us per solve ({it})",
+                t.elapsed().as_secs_f64() * 1e6 / k as f64
+            );
+        }
+    }
+
     fn opts() -> QpOptions {
         QpOptions {
             tolerance: 1e-10,
             max_iterations: 100,
             penalty: 1e3,
+            active_set_iterations: 10,
         }
     }
 
@@ -308,7 +470,7 @@ mod tests {
             lower: &[-10.0; 3],
             upper: &[0.5; 3],
         };
-        let s = sp.solve(&opts()).unwrap();
+        let s = sp.solve(&opts(), None).unwrap();
         // d1 is held at 0.5; d0 = 0.5 too (its free optimum is above the bound).
         assert_eq!(s.side, vec![1, 1, 0]);
         assert_eq!(s.d[1], 0.5);
@@ -328,7 +490,7 @@ mod tests {
             lower: &[-1.0],
             upper: &[1.0],
         };
-        let s = sp.solve(&opts()).unwrap();
+        let s = sp.solve(&opts(), None).unwrap();
         assert!((s.d[0] - 1.0).abs() < 1e-6);
     }
 }

@@ -44,6 +44,31 @@ pub struct Sqp {
     pub qp_max_iterations: u32,
     /// Whether a rejected full step gets a second-order correction (default `true`).
     pub second_order_correction: bool,
+    /// Powell's damping threshold σ in (0, 1): `y` is blended with `Bs` so
+    /// that `sᵀy ≥ σ sᵀBs` (default `0.2`, Powell's value).
+    pub damping: f64,
+    /// Smallest ℓ1 merit weight on each constraint, in the objective's
+    /// units per constraint unit (default `0`: the weights follow the
+    /// multipliers alone).
+    pub min_merit_weight: f64,
+    /// Weak Wolfe curvature constant c₂ in (armijo, 1) for a bisection line
+    /// search with derivatives at every trial; `0` backtracks on the
+    /// Armijo test alone (default `0`).
+    pub wolfe: f64,
+    /// Iterations over which too little progress stops a run as
+    /// [`Status::Stalled`] (default `10`; `0` never stops for that).
+    pub stall_iterations: usize,
+    /// Least decrease of the merit over `stall_iterations` iterations,
+    /// relative to `|f|`, that keeps a run going (default `1e-6`).
+    pub stall_tolerance: f64,
+    /// Largest number of dense active-set solves each QP tries first,
+    /// warm-started from the previous QP's active set (a solve's step is
+    /// kept only if the QP's KKT conditions hold; clarabel solves the QP
+    /// otherwise). `0` sends every QP to clarabel (default `10`).
+    pub active_set_iterations: usize,
+    /// Points tried halfway closer each to the centre of the box when the
+    /// start cannot be evaluated (default `5`).
+    pub start_retries: usize,
     /// The feasibility polish of the returned point (see [`Polish`]).
     pub polish: Polish,
 }
@@ -61,6 +86,13 @@ impl Default for Sqp {
             qp_tolerance: 1e-10,
             qp_max_iterations: 100,
             second_order_correction: true,
+            damping: 0.2,
+            min_merit_weight: 0.0,
+            wolfe: 0.0,
+            stall_iterations: 10,
+            stall_tolerance: 1e-6,
+            active_set_iterations: 10,
+            start_retries: 5,
             polish: Polish::default(),
         }
     }
@@ -112,6 +144,13 @@ impl Solver for Sqp {
         positive("feasibility_tolerance", self.feasibility_tolerance)?;
         open_unit("armijo", self.armijo, 0.5)?;
         open_unit("backtrack", self.backtrack, 1.0)?;
+        open_unit("damping", self.damping, 1.0)?;
+        if !(self.stall_tolerance >= 0.0 && self.stall_tolerance.is_finite()) {
+            return Err(format!(
+                "stall_tolerance = {} must be finite and ≥ 0",
+                self.stall_tolerance
+            ));
+        }
         if self.max_backtracks == 0 {
             return Err("max_backtracks = 0 must be at least 1".into());
         }
@@ -134,6 +173,10 @@ struct Run<'s, 'a> {
     fresh: bool,
     /// ℓ1 merit weights.
     mu: Vec<f64>,
+    /// The last QP's active set (empty before the first).
+    side: Vec<i8>,
+    /// The accepted iterates.
+    history: Vec<Point>,
     best: Best,
 }
 
@@ -145,8 +188,53 @@ impl<'s, 'a> Run<'s, 'a> {
             hessian: identity(cn.n),
             fresh: true,
             mu: vec![0.0; cn.m],
+            side: Vec::new(),
+            history: Vec::new(),
             best: Best::new(s.feasibility_tolerance),
         }
+    }
+
+    /// The first point that can be evaluated among `z0` (clipped) and up
+    /// to `start_retries` points halfway closer each to the box's centre.
+    fn start(&self, z0: &[f64]) -> Option<Differentiated> {
+        let cn = self.cn;
+        let centre: Vec<f64> = (0..cn.n)
+            .map(|i| match (cn.lb[i].is_finite(), cn.ub[i].is_finite()) {
+                (true, true) => 0.5 * (cn.lb[i] + cn.ub[i]),
+                (true, false) => cn.lb[i],
+                (false, true) => cn.ub[i],
+                (false, false) => 0.0,
+            })
+            .collect();
+        let mut z = cn.clip(z0);
+        for _ in 0..=self.s.start_retries {
+            if let Some(at) = cn.eval_with_gradient(&z) {
+                return Some(at);
+            }
+            z = z.iter().zip(&centre).map(|(z, c)| 0.5 * (z + c)).collect();
+        }
+        None
+    }
+
+    /// Records an accepted iterate; true when the merit (with today's
+    /// weights) fell by at most `stall_tolerance · |f|` over the last
+    /// `stall_iterations` iterates.
+    fn stalled(&mut self, p: &Point) -> bool {
+        let k = self.s.stall_iterations;
+        self.history.push(p.clone());
+        if k == 0 || self.history.len() <= k {
+            return false;
+        }
+        let old = &self.history[self.history.len() - 1 - k];
+        let progress = self.phi(old) - self.phi(p);
+        progress <= self.s.stall_tolerance * p.f.abs()
+    }
+
+    /// Forgets the curvature learnt so far.
+    fn reset(&mut self) {
+        self.hessian = identity(self.cn.n);
+        self.fresh = true;
+        self.side.clear();
     }
 
     fn offer(&mut self, p: &Point) {
@@ -155,7 +243,7 @@ impl<'s, 'a> Run<'s, 'a> {
 
     /// The main loop; returns how it ended, the iteration count and the last iterate.
     fn iterate(&mut self, z0: &[f64]) -> (Status, usize, Option<Point>) {
-        let Some(mut at) = self.cn.eval_with_gradient(&self.cn.clip(z0)) else {
+        let Some(mut at) = self.start(z0) else {
             return (Status::EvaluationFailed, 0, None);
         };
         self.offer(&at.point);
@@ -171,8 +259,14 @@ impl<'s, 'a> Run<'s, 'a> {
             // The QP step.
             let step = match self.subproblem(&at) {
                 Ok(step) => step,
+                Err(_) if !self.fresh => {
+                    // An ill-conditioned B (after a kink, say): start it afresh.
+                    self.reset();
+                    continue;
+                }
                 Err(e) => return (Status::NumericalError(e), iteration, Some(at.point)),
             };
+            self.side = step.side.clone();
             self.update_weights(&step.lambda);
             let dnorm = max_abs(&step.d);
             if dnorm <= 1e-15 * (1.0 + max_abs(&at.point.z)) {
@@ -191,11 +285,11 @@ impl<'s, 'a> Run<'s, 'a> {
                 Some(next) => {
                     self.bfgs(&at, &next, &step.lambda);
                     at = next;
+                    if self.stalled(&at.point) {
+                        return (Status::Stalled, iteration + 1, Some(at.point));
+                    }
                 }
-                None if !self.fresh => {
-                    self.hessian = identity(self.cn.n);
-                    self.fresh = true;
-                }
+                None if !self.fresh => self.reset(),
                 None => return (Status::Stalled, iteration + 1, Some(at.point)),
             }
         }
@@ -223,14 +317,38 @@ impl<'s, 'a> Run<'s, 'a> {
                 .s
                 .elastic_penalty
                 .max(10.0 * self.mu.iter().fold(0.0, |a: f64, b| a.max(*b))),
+            active_set_iterations: self.s.active_set_iterations,
         };
-        sp.solve(&opts)
+        // Before the first QP the guess is the set of bounds z sits on.
+        let first: Vec<i8>;
+        let guess = if self.side.is_empty() {
+            first = (0..cn.n)
+                .map(|i| {
+                    if upper[i] <= 0.0 {
+                        1
+                    } else if lower[i] >= 0.0 {
+                        -1
+                    } else {
+                        0
+                    }
+                })
+                .collect();
+            &first
+        } else {
+            &self.side
+        };
+        sp.solve(
+            &opts,
+            (self.s.active_set_iterations > 0).then_some(guess.as_slice()),
+        )
     }
 
     /// Powell's rule: `μ_i ← max(1.01 |λ_i|, ½(μ_i + |λ_i|))`.
     fn update_weights(&mut self, lambda: &[f64]) {
         for (mu, l) in self.mu.iter_mut().zip(lambda) {
-            *mu = (1.01 * l.abs() + 1e-12).max(0.5 * (*mu + l.abs()));
+            *mu = (1.01 * l.abs() + 1e-12)
+                .max(0.5 * (*mu + l.abs()))
+                .max(self.s.min_merit_weight);
         }
     }
 
@@ -255,6 +373,9 @@ impl<'s, 'a> Run<'s, 'a> {
         let phi0 = self.phi(&at.point);
         let noise = 8.0 * f64::EPSILON * (at.point.f.abs() + phi0.abs());
         let accept = |phi: f64, alpha: f64| phi <= phi0 + self.s.armijo * alpha * slope + noise;
+        if self.s.wolfe > 0.0 {
+            return self.bisection(at, step, slope, &accept);
+        }
         let mut alpha = 1.0;
         for k in 0..self.s.max_backtracks {
             let trial = self.trial(z, d, alpha, &step.side);
@@ -284,6 +405,71 @@ impl<'s, 'a> Run<'s, 'a> {
             alpha *= self.s.backtrack;
         }
         None
+    }
+
+    /// A line search for the weak Wolfe conditions on the merit (α ≤ 1):
+    /// bisects between the longest step known to satisfy the Armijo test
+    /// and the shortest known to fail it until the merit's slope at the
+    /// trial is at least `wolfe` times the initial one. At a kink this
+    /// takes steps across it, so BFGS learns its curvature.
+    fn bisection(
+        &mut self,
+        at: &Differentiated,
+        step: &Step,
+        slope: f64,
+        accept: &dyn Fn(f64, f64) -> bool,
+    ) -> Option<Differentiated> {
+        let (n, m) = (self.cn.n, self.cn.m);
+        let d = &step.d;
+        let (mut lo, mut hi) = (0.0, 1.0);
+        let mut alpha = 1.0;
+        let mut fallback: Option<Differentiated> = None;
+        for k in 0..self.s.max_backtracks {
+            let trial = self.trial(&at.point.z, d, alpha, &step.side);
+            let evaluated = self.cn.eval_with_gradient(&trial);
+            let Some(t) = evaluated else {
+                hi = alpha;
+                alpha = 0.5 * (lo + hi);
+                continue;
+            };
+            self.offer(&t.point);
+            if accept(self.phi(&t.point), alpha) {
+                let gd: f64 = t.g.iter().zip(d).map(|(g, d)| g * d).sum();
+                let cd: f64 = (0..m)
+                    .map(|r| {
+                        let jd: f64 = (0..n).map(|j| t.jac[r * n + j] * d[j]).sum();
+                        self.mu[r] * t.point.c[r].signum() * jd
+                    })
+                    .sum();
+                if alpha >= 1.0 || gd + cd >= self.s.wolfe * slope {
+                    return Some(t);
+                }
+                lo = alpha;
+                fallback = Some(t);
+            } else {
+                let corrected = if k == 0 {
+                    self.corrected(at, &t.point, &step.side)
+                } else {
+                    None
+                };
+                if let Some(c) = corrected {
+                    self.offer(&c.point);
+                    if accept(self.phi(&c.point), 1.0) {
+                        return Some(c);
+                    }
+                }
+                hi = alpha;
+            }
+            alpha = if fallback.is_some() {
+                0.5 * (lo + hi)
+            } else {
+                alpha * self.s.backtrack
+            };
+            if hi - lo <= 1e-12 {
+                break;
+            }
+        }
+        fallback
     }
 
     /// `z + α d` in the bounds, exactly on the bound where the QP held `d`
@@ -348,10 +534,11 @@ impl<'s, 'a> Run<'s, 'a> {
         if !(sbs > 0.0 && sbs.is_finite()) {
             return;
         }
-        let theta = if sy >= 0.2 * sbs {
+        let sigma = self.s.damping;
+        let theta = if sy >= sigma * sbs {
             1.0
         } else {
-            0.8 * sbs / (sbs - sy)
+            (1.0 - sigma) * sbs / (sbs - sy)
         };
         let r: Vec<f64> = (0..n)
             .map(|i| theta * y[i] + (1.0 - theta) * bs[i])

@@ -107,7 +107,7 @@ fn a_start_that_cannot_be_evaluated_is_reported() {
     let r = Sqp::default().minimise(&Broken, &[5.0], 0);
     assert_eq!(r.status, Status::EvaluationFailed);
     assert_eq!(r.z, vec![1.0]);
-    assert_eq!(r.gradient_evaluations, 1);
+    assert_eq!(r.gradient_evaluations, 1 + Sqp::default().start_retries);
 }
 
 #[test]
