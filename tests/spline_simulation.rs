@@ -1113,3 +1113,54 @@ fn solvers_see_the_same_gradient_signed_by_direction() {
         }
     }
 }
+
+#[test]
+fn torque_touching_zero_at_a_knot_and_sampling_there() {
+    // Two equal zero control points of a quadratic spline make the torque
+    // touch zero (a double root) at a knot, here met right after a sample
+    // split: the arm must neither chatter nor change its motion.
+    let v = nominal();
+    let arm = Arm1Dof::default();
+    let i_b = 0.16894835871115518;
+    let z = [
+        -0.5325060988950163,
+        i_b,
+        -1.3374498679120261,
+        1.5018906746420448,
+        -i_b,
+        0.0,
+        0.0,
+        -i_b,
+        -0.02129850353459034,
+        -1.762282408489808,
+        -1.5540284931755295,
+        -0.4834885833347702,
+        -1.7109907927317467,
+        i_b,
+    ];
+    let signal = Spline {
+        knots: 12,
+        degree: 2,
+    }
+    .signal(&z, 1.0);
+    let out = arm
+        .simulate(&v, &Current::default(), &signal, &task())
+        .unwrap();
+    let times: Vec<f64> = (0..50)
+        .map(|i| i as f64 * (out.rest_time + 0.1) / 49.0)
+        .collect();
+    let states = arm
+        .sample(&v, &Current::default(), &signal, &task(), &times)
+        .unwrap();
+    assert!((states.last().unwrap().position - out.rest_position).abs() <= 1e-12);
+    let curve = Curve {
+        knots: 12,
+        degree: 2,
+        t_f: 1.0,
+        points: z.to_vec(),
+    };
+    let want = Reference::new(&v, &Current::default())
+        .run(&curve, 0.0)
+        .unwrap();
+    assert!((out.rest_position - want.rest_position).abs() <= POSITION_TOL);
+}

@@ -1,0 +1,237 @@
+//! Piecewise-polynomial commands (order ≥ 2): the same stroke, run-out and
+//! branch logic as for constant commands, on `Model::advance_poly`.
+
+use equifinal_core::autodiff::{Dual, Real};
+use equifinal_core::{Outcome, OutcomeGradient, Signal, SimError, State, Task};
+
+use super::{D3, Tangent, at_rest, run_out, too_many};
+use crate::dynamics::{ArmState, Model, StepEnd};
+use crate::polynomial::MAX_ORDER;
+
+/// Local length of piece `k`.
+fn length(signal: &Signal, k: usize) -> f64 {
+    signal.breaks[k + 1] - signal.breaks[k]
+}
+
+/// Simulates the stroke and run-out of a piecewise-polynomial signal, values only.
+pub(crate) fn outcome_poly(
+    model: &Model,
+    signal: &Signal,
+    task: &Task,
+) -> Result<Outcome, SimError> {
+    let n = signal.pieces();
+    let mut st = at_rest(task.start);
+    let mut branch = st;
+    for k in 0..n {
+        let (u, h) = (signal.piece(k), length(signal, k));
+        let before = st;
+        model
+            .advance_poly(&mut st, u, 0.0, h, false)
+            .map_err(too_many(signal.breaks[k]))?;
+        if k + 1 == n {
+            // The branch differs from the motion only if the last piece stopped.
+            branch = if st.stops == before.stops {
+                st
+            } else {
+                let mut b = before;
+                model
+                    .advance_poly(&mut b, u, 0.0, h, true)
+                    .map_err(too_many(signal.breaks[k]))?;
+                b
+            };
+        }
+    }
+    let t_f = signal.duration();
+    let end_of_stroke = State {
+        position: st.theta,
+        speed: st.omega,
+    };
+    let rest_time = run_out(model, &mut st, t_f, task)?;
+    Ok(Outcome {
+        end_of_stroke,
+        constraint_state: State {
+            position: branch.theta,
+            speed: branch.omega,
+        },
+        rest_position: st.theta,
+        rest_time,
+    })
+}
+
+impl Tangent {
+    /// Applies one piece's Jacobian `∂(θ', ω')/∂(θ, ω, u_{first..first+N−2})`
+    /// (the dual parts `theta`, `omega`) to the running tangent.
+    fn chain_piece(&mut self, theta: &[f64], omega: &[f64], first: usize) {
+        for i in 0..self.theta.len() {
+            let (t, w) = (self.theta[i], self.omega[i]);
+            self.theta[i] = theta[0] * t + theta[1] * w;
+            self.omega[i] = omega[0] * t + omega[1] * w;
+        }
+        for j in 2..theta.len() {
+            self.theta[first + j - 2] += theta[j];
+            self.omega[first + j - 2] += omega[j];
+        }
+    }
+}
+
+/// Runs piece `k` from `st` in dual numbers seeded on (θ, ω, u_k0, …) and
+/// chains the result into `tangent`; `N = order + 2`.
+fn dual_piece<const N: usize>(
+    model: &Model,
+    st: &mut ArmState<f64>,
+    tangent: &mut Tangent,
+    signal: &Signal,
+    k: usize,
+    through_stops: bool,
+) -> Result<StepEnd, SimError> {
+    let order = signal.order;
+    debug_assert_eq!(N, order + 2);
+    let mut u = [Dual::<N>::cst(0.0); MAX_ORDER];
+    for (j, (x, &c)) in u.iter_mut().zip(signal.piece(k)).enumerate() {
+        *x = Dual::var(c, 2 + j);
+    }
+    let mut sd = ArmState {
+        theta: Dual::<N>::var(st.theta, 0),
+        omega: Dual::<N>::var(st.omega, 1),
+        mode: st.mode,
+        stops: st.stops,
+    };
+    let end = model
+        .advance_poly(
+            &mut sd,
+            &u[..order],
+            Dual::cst(0.0),
+            length(signal, k),
+            through_stops,
+        )
+        .map_err(too_many(signal.breaks[k]))?;
+    tangent.chain_piece(&sd.theta.d, &sd.omega.d, k * order);
+    *st = ArmState {
+        theta: sd.theta.v,
+        omega: sd.omega.v,
+        mode: sd.mode,
+        stops: sd.stops,
+    };
+    Ok(end)
+}
+
+/// Simulates a piecewise-polynomial stroke and run-out with exact derivatives.
+pub(crate) fn outcome_with_gradient_poly(
+    model: &Model,
+    signal: &Signal,
+    task: &Task,
+) -> Result<(Outcome, OutcomeGradient), SimError> {
+    match signal.order {
+        2 => gradient_poly::<4>(model, signal, task),
+        3 => gradient_poly::<5>(model, signal, task),
+        4 => gradient_poly::<6>(model, signal, task),
+        5 => gradient_poly::<7>(model, signal, task),
+        6 => gradient_poly::<8>(model, signal, task),
+        order => Err(SimError::Unsupported(format!(
+            "no polynomial path for order {order}"
+        ))),
+    }
+}
+
+fn gradient_poly<const N: usize>(
+    model: &Model,
+    signal: &Signal,
+    task: &Task,
+) -> Result<(Outcome, OutcomeGradient), SimError> {
+    let n = signal.pieces();
+    let m = signal.coefficients.len();
+    let mut st = at_rest(task.start);
+    let mut tangent = Tangent {
+        theta: vec![0.0; m],
+        omega: vec![0.0; m],
+    };
+    let mut branch = (st, tangent.clone());
+    for k in 0..n {
+        if k + 1 == n {
+            let (before, before_tangent) = (st, tangent.clone());
+            dual_piece::<N>(model, &mut st, &mut tangent, signal, k, false)?;
+            // The branch differs from the motion only if the last piece stopped.
+            branch = if st.stops == before.stops {
+                (st, tangent.clone())
+            } else {
+                let (mut b, mut bt) = (before, before_tangent);
+                dual_piece::<N>(model, &mut b, &mut bt, signal, k, true)?;
+                (b, bt)
+            };
+        } else {
+            dual_piece::<N>(model, &mut st, &mut tangent, signal, k, false)?;
+        }
+    }
+    let t_f = signal.duration();
+    let end_of_stroke = State {
+        position: st.theta,
+        speed: st.omega,
+    };
+    // The run-out (zero command, the constant-command path), seeded on the
+    // end-of-stroke state.
+    let mut sd = ArmState {
+        theta: D3::var(st.theta, 0),
+        omega: D3::var(st.omega, 1),
+        mode: st.mode,
+        stops: st.stops,
+    };
+    let rest_time = run_out(model, &mut sd, t_f, task)?;
+    tangent.chain(&sd.theta, &sd.omega, None);
+    let (bst, btan) = branch;
+    Ok((
+        Outcome {
+            end_of_stroke,
+            constraint_state: State {
+                position: bst.theta,
+                speed: bst.omega,
+            },
+            rest_position: sd.theta.v,
+            rest_time,
+        },
+        OutcomeGradient {
+            rest_position: tangent.theta,
+            constraint_position: btan.theta,
+            constraint_speed: btan.omega,
+        },
+    ))
+}
+
+/// The state at each of `times` (s, increasing) under a piecewise-polynomial signal.
+pub(crate) fn sample_poly(
+    model: &Model,
+    signal: &Signal,
+    task: &Task,
+    times: &[f64],
+) -> Result<Vec<State>, SimError> {
+    let n = signal.pieces();
+    let mut st = at_rest(task.start);
+    let mut t = 0.0;
+    let mut k = 0;
+    let mut out = Vec::with_capacity(times.len());
+    for &ts in times {
+        while t < ts {
+            if k < n {
+                let (start, end) = (signal.breaks[k], signal.breaks[k + 1]);
+                // Whole pieces use the same local end as `outcome_poly`.
+                let to = if ts >= end { end - start } else { ts - start };
+                model
+                    .advance_poly(&mut st, signal.piece(k), t - start, to, false)
+                    .map_err(too_many(t))?;
+                t = ts.min(end);
+                if t >= end {
+                    k += 1;
+                }
+            } else {
+                model
+                    .advance(&mut st, 0.0, ts - t, false)
+                    .map_err(too_many(t))?;
+                t = ts;
+            }
+        }
+        out.push(State {
+            position: st.theta,
+            speed: st.omega,
+        });
+    }
+    Ok(out)
+}
