@@ -14,9 +14,10 @@ use super::math::stage_chapter;
 use super::progress::Bar;
 
 /// The recipes whose results the book shows, from `experiments/`.
-pub const RECIPES: [&str; 7] = [
+pub const RECIPES: [&str; 8] = [
     "table2",
     "table2-voltage",
+    "voltage-sweep",
     "multi-friction",
     "fig8-segments",
     "fig8-distance",
