@@ -30,6 +30,9 @@ pub struct AugmentedLagrangian {
     /// `max |c_i|` at which the outer loop stops and hands over to the
     /// polish, in the constraints' units (default `1e-6`).
     pub tolerance: f64,
+    /// Points tried halfway closer each to the centre of the box when the
+    /// start cannot be evaluated (default `5`).
+    pub start_retries: usize,
 }
 
 impl Default for AugmentedLagrangian {
@@ -41,6 +44,7 @@ impl Default for AugmentedLagrangian {
             required_decrease: 0.25,
             max_penalty: 1e10,
             tolerance: 1e-6,
+            start_retries: 5,
         }
     }
 }
@@ -134,11 +138,14 @@ pub(crate) fn minimise(
     seed: u64,
 ) -> SolveReport {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let x0 = cn.clip(z0);
-    let width = widths(cn, &x0);
-    let Some(start) = cn.eval(&x0) else {
+    let Some(start) = cn
+        .start_points(z0, al.start_retries)
+        .iter()
+        .find_map(|z| cn.eval(z))
+    else {
         return cn.report(None, z0, Status::EvaluationFailed, 0);
     };
+    let width = widths(cn, &start.z);
     let mut best = Best::new(feasible);
     let mut lambda = vec![0.0; cn.m];
     let mut rho = al.initial_penalty;

@@ -174,7 +174,7 @@ mod tests {
         };
         let r = bh.minimise(&Rastrigin, &start, 4);
         assert!(r.f < 1e-10, "{r:?}");
-        assert!(r.evaluations > single.evaluations);
+        assert!(r.gradient_evaluations > single.gradient_evaluations);
     }
 
     #[test]

@@ -44,7 +44,7 @@ pub struct CmaEs {
     /// The feasibility polish of the result (see [`Polish`]).
     pub polish: Polish,
     /// `max |c_i|` at which a point counts as feasible when the best one is
-    /// chosen, in the constraints' units (default `1e-9`).
+    /// chosen, in the constraints' units (default `1e-11`, within reach of the polish).
     pub feasibility_tolerance: f64,
 }
 
@@ -58,7 +58,7 @@ impl Default for CmaEs {
             f_tolerance: 1e-14,
             augmented: AugmentedLagrangian::default(),
             polish: Polish::default(),
-            feasibility_tolerance: 1e-9,
+            feasibility_tolerance: 1e-11,
         }
     }
 }

@@ -87,6 +87,27 @@ impl<'a> Counted<'a> {
             .collect()
     }
 
+    /// `z0` clipped, then `retries` points each halfway closer to the centre
+    /// of the box (the finite bound where only one is finite, else 0): the
+    /// candidates tried when a start cannot be evaluated.
+    pub fn start_points(&self, z0: &[f64], retries: usize) -> Vec<Vec<f64>> {
+        let centre: Vec<f64> = (0..self.n)
+            .map(|i| match (self.lb[i].is_finite(), self.ub[i].is_finite()) {
+                (true, true) => 0.5 * (self.lb[i] + self.ub[i]),
+                (true, false) => self.lb[i],
+                (false, true) => self.ub[i],
+                (false, false) => 0.0,
+            })
+            .collect();
+        let mut z = self.clip(z0);
+        let mut points = Vec::with_capacity(retries + 1);
+        for _ in 0..=retries {
+            let next = z.iter().zip(&centre).map(|(z, c)| 0.5 * (z + c)).collect();
+            points.push(std::mem::replace(&mut z, next));
+        }
+        points
+    }
+
     /// Evaluates `f` and `c` at `z`.
     pub fn eval(&self, z: &[f64]) -> Option<Point> {
         self.evaluations.set(self.evaluations.get() + 1);

@@ -10,6 +10,8 @@
 //!   rayon, bit-identical on any thread count.
 //! - [`BasinHopping`]: any of them restarted from perturbations of its best
 //!   point, for landscapes of many nearby local minima.
+//! - [`Elite`]: a multi-start whose best few starts are continued by a
+//!   second solver (basin hopping, by default).
 //!
 //! Every solver is registered with typetag, so a recipe names it:
 //!
@@ -55,6 +57,7 @@ mod augmented;
 mod basin_hopping;
 mod cma_es;
 mod counted;
+mod elite;
 mod linalg;
 mod multi_start;
 mod nelder_mead;
@@ -68,6 +71,7 @@ mod testing;
 pub use augmented::AugmentedLagrangian;
 pub use basin_hopping::BasinHopping;
 pub use cma_es::CmaEs;
+pub use elite::Elite;
 pub use multi_start::{MultiStart, MultiStartReport, StartRecord};
 pub use nelder_mead::NelderMead;
 pub use polish::Polish;

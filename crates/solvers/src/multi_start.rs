@@ -57,6 +57,26 @@ pub struct StartRecord {
     pub evaluations: usize,
     /// Its calls of [`Nlp::eval_with_gradient`].
     pub gradient_evaluations: usize,
+    /// For a refinement run of an [`Elite`](crate::Elite), the start it
+    /// continued from (`None` for a start).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined_from: Option<usize>,
+}
+
+impl StartRecord {
+    /// The record of report `r` of start `start`.
+    pub(crate) fn of(start: usize, r: &SolveReport, refined_from: Option<usize>) -> Self {
+        StartRecord {
+            start,
+            status: r.status.clone(),
+            f: r.f,
+            max_residual: r.max_residual,
+            iterations: r.iterations,
+            evaluations: r.evaluations,
+            gradient_evaluations: r.gradient_evaluations,
+            refined_from,
+        }
+    }
 }
 
 /// The outcome of a [`MultiStart`] run: the best start's report and a
@@ -117,26 +137,12 @@ impl MultiStart {
     /// # Panics
     /// If `starts ≥ 2` and a bound is infinite.
     pub fn run(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> MultiStartReport {
-        let reports: Vec<SolveReport> = (0..self.starts.max(1))
-            .into_par_iter()
-            .map(|k| {
-                let (z, inner_seed) = self.start(nlp, z0, seed, k);
-                self.inner.minimise(nlp, &z, inner_seed)
-            })
-            .collect();
+        let reports = self.reports(nlp, z0, seed);
         let best_start = self.pick(&reports);
         let starts = reports
             .iter()
             .enumerate()
-            .map(|(start, r)| StartRecord {
-                start,
-                status: r.status.clone(),
-                f: r.f,
-                max_residual: r.max_residual,
-                iterations: r.iterations,
-                evaluations: r.evaluations,
-                gradient_evaluations: r.gradient_evaluations,
-            })
+            .map(|(start, r)| StartRecord::of(start, r, None))
             .collect();
         MultiStartReport {
             best: reports[best_start].clone(),
@@ -145,8 +151,19 @@ impl MultiStart {
         }
     }
 
+    /// Every start's full report, in start order.
+    pub(crate) fn reports(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> Vec<SolveReport> {
+        (0..self.starts.max(1))
+            .into_par_iter()
+            .map(|k| {
+                let (z, inner_seed) = self.start(nlp, z0, seed, k);
+                self.inner.minimise(nlp, &z, inner_seed)
+            })
+            .collect()
+    }
+
     /// Index of the best report (see [`MultiStart`]).
-    fn pick(&self, reports: &[SolveReport]) -> usize {
+    pub(crate) fn pick(&self, reports: &[SolveReport]) -> usize {
         let mut best = 0;
         for (k, r) in reports.iter().enumerate().skip(1) {
             if better(r, &reports[best], self.feasibility_tolerance) {
@@ -220,7 +237,8 @@ mod tests {
         let s = ms.minimise(&p, &p.x0, 42);
         assert_eq!(s.z, r.best.z);
         assert_eq!(s.evaluations, r.evaluations());
-        assert!(s.evaluations > r.best.evaluations);
+        assert_eq!(s.gradient_evaluations, r.gradient_evaluations());
+        assert!(s.gradient_evaluations > r.best.gradient_evaluations);
     }
 
     #[test]

@@ -88,7 +88,7 @@ impl Default for Sqp {
             second_order_correction: true,
             damping: 0.2,
             min_merit_weight: 0.0,
-            wolfe: 0.0,
+            wolfe: 0.9,
             stall_iterations: 10,
             stall_tolerance: 1e-6,
             active_set_iterations: 10,
@@ -197,23 +197,10 @@ impl<'s, 'a> Run<'s, 'a> {
     /// The first point that can be evaluated among `z0` (clipped) and up
     /// to `start_retries` points halfway closer each to the box's centre.
     fn start(&self, z0: &[f64]) -> Option<Differentiated> {
-        let cn = self.cn;
-        let centre: Vec<f64> = (0..cn.n)
-            .map(|i| match (cn.lb[i].is_finite(), cn.ub[i].is_finite()) {
-                (true, true) => 0.5 * (cn.lb[i] + cn.ub[i]),
-                (true, false) => cn.lb[i],
-                (false, true) => cn.ub[i],
-                (false, false) => 0.0,
-            })
-            .collect();
-        let mut z = cn.clip(z0);
-        for _ in 0..=self.s.start_retries {
-            if let Some(at) = cn.eval_with_gradient(&z) {
-                return Some(at);
-            }
-            z = z.iter().zip(&centre).map(|(z, c)| 0.5 * (z + c)).collect();
-        }
-        None
+        self.cn
+            .start_points(z0, self.s.start_retries)
+            .iter()
+            .find_map(|z| self.cn.eval_with_gradient(z))
     }
 
     /// Records an accepted iterate; true when the merit (with today's

@@ -1,0 +1,229 @@
+//! Multi-start, then a second solver from the best few starts.
+
+use equifinal_core::{Nlp, SolveReport, Solver};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::multi_start::better;
+use crate::{BasinHopping, MultiStart, MultiStartReport, Sqp, StartRecord};
+
+/// A [`MultiStart`] whose `keep` best starts (distinct, feasible first,
+/// then by `f`) are each continued by `refine`: broad exploration by many
+/// cheap starts, then the effort where it pays. The default refinement is
+/// [`BasinHopping`] with small hops of two coordinates at a time, which
+/// walks a local solver off the kinks of a piecewise-smooth objective.
+///
+/// Refinement `j` gets its seed from a ChaCha8 generator seeded with `seed`
+/// on stream `starts + j`; refinements run in parallel and are collected in
+/// order, so the result is bit-identical on any number of threads.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Elite {
+    /// The first phase (default [`MultiStart`] with its defaults).
+    pub search: MultiStart,
+    /// How many of the best starts are refined (default `4`).
+    pub keep: usize,
+    /// The solver run from each kept start's point (default
+    /// [`BasinHopping`] with `hops = 10`, `step = max_step = 0.005`,
+    /// `coordinates = 2` over [`Sqp`]).
+    pub refine: Box<dyn Solver>,
+}
+
+impl Default for Elite {
+    fn default() -> Self {
+        Elite {
+            search: MultiStart::default(),
+            keep: 4,
+            refine: Box::new(BasinHopping {
+                hops: 10,
+                step: 0.005,
+                max_step: 0.005,
+                coordinates: 2,
+                inner: Box::new(Sqp::default()),
+                ..BasinHopping::default()
+            }),
+        }
+    }
+}
+
+impl Elite {
+    /// Runs both phases. The records list the starts in order, then the
+    /// refinements (with [`StartRecord::refined_from`] set); `best_start`
+    /// indexes that list.
+    ///
+    /// # Panics
+    /// As [`MultiStart::run`].
+    pub fn run(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> MultiStartReport {
+        let mut reports = self.search.reports(nlp, z0, seed);
+        let kept = self.elite(&reports);
+        let n = reports.len();
+        let refined: Vec<SolveReport> = kept
+            .par_iter()
+            .enumerate()
+            .map(|(j, &k)| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream((n + j) as u64);
+                self.refine.minimise(nlp, &reports[k].z, rng.random())
+            })
+            .collect();
+        let mut records: Vec<StartRecord> = reports
+            .iter()
+            .enumerate()
+            .map(|(k, r)| StartRecord::of(k, r, None))
+            .collect();
+        for (j, (r, &k)) in refined.iter().zip(&kept).enumerate() {
+            records.push(StartRecord::of(n + j, r, Some(k)));
+        }
+        reports.extend(refined);
+        let best_start = self.search.pick(&reports);
+        MultiStartReport {
+            best: reports.swap_remove(best_start),
+            best_start,
+            starts: records,
+        }
+    }
+
+    /// Indices of the `keep` best reports, skipping repeats of one point.
+    fn elite(&self, reports: &[SolveReport]) -> Vec<usize> {
+        let tol = self.search.feasibility_tolerance;
+        let mut order: Vec<usize> = (0..reports.len()).collect();
+        // Stable, and `better` is a strict order on (feasible, f, residual).
+        order.sort_by(|&a, &b| {
+            if better(&reports[a], &reports[b], tol) {
+                std::cmp::Ordering::Less
+            } else if better(&reports[b], &reports[a], tol) {
+                std::cmp::Ordering::Greater
+            } else {
+                std::cmp::Ordering::Equal
+            }
+        });
+        let mut kept: Vec<usize> = Vec::with_capacity(self.keep);
+        for k in order {
+            if kept.len() == self.keep {
+                break;
+            }
+            let same = |&j: &usize| {
+                reports[j]
+                    .z
+                    .iter()
+                    .zip(&reports[k].z)
+                    .all(|(a, b)| (a - b).abs() <= 1e-9 * (1.0 + a.abs()))
+            };
+            if reports[k].f.is_finite() && !kept.iter().any(same) {
+                kept.push(k);
+            }
+        }
+        kept
+    }
+}
+
+#[typetag::serde(name = "elite")]
+impl Solver for Elite {
+    /// The best point of both phases, with iterations and evaluations summed over every run.
+    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {
+        let report = self.run(nlp, z0, seed);
+        SolveReport {
+            iterations: report.iterations(),
+            evaluations: report.evaluations(),
+            gradient_evaluations: report.gradient_evaluations(),
+            ..report.best
+        }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        self.search.validate().map_err(|e| format!("search: {e}"))?;
+        self.refine.validate().map_err(|e| format!("refine: {e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing;
+
+    fn on_threads<T: Send>(k: usize, f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(k)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+
+    #[test]
+    fn refines_the_best_starts_and_keeps_the_best() {
+        let p = testing::rosenbrock_circle();
+        let e = Elite {
+            search: MultiStart {
+                starts: 6,
+                ..MultiStart::default()
+            },
+            keep: 2,
+            ..Elite::default()
+        };
+        let r = e.run(&p, &p.x0, 3);
+        assert_eq!(r.starts.len(), 8);
+        assert!(r.starts[..6].iter().all(|s| s.refined_from.is_none()));
+        let from: Vec<usize> = r.starts[6..]
+            .iter()
+            .map(|s| s.refined_from.unwrap())
+            .collect();
+        assert_eq!(from.len(), 2);
+        assert_ne!(from[0], from[1]);
+        assert!((r.best.f - p.f_star).abs() < 1e-8, "{r:?}");
+        // A refinement never ends worse than the start it continued from.
+        for s in &r.starts[6..] {
+            assert!(s.f <= r.starts[s.refined_from.unwrap()].f + 1e-12);
+        }
+    }
+
+    #[test]
+    fn is_bit_identical_on_one_and_two_threads() {
+        let p = testing::hs60();
+        let e = Elite {
+            search: MultiStart {
+                starts: 5,
+                ..MultiStart::default()
+            },
+            keep: 3,
+            ..Elite::default()
+        };
+        let one = on_threads(1, || e.run(&p, &p.x0, 9));
+        let two = on_threads(2, || e.run(&p, &p.x0, 9));
+        assert_eq!(one, two);
+        assert_eq!(
+            one.best.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            two.best.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
+    fn round_trips_through_serde() {
+        let text = r#"{"type":"elite","search":{"starts":20,"inner":{"type":"sqp"}},"keep":3}"#;
+        let s: Box<dyn Solver> = serde_json::from_str(text).unwrap();
+        assert!(s.validate().is_ok());
+        let json = serde_json::to_string(&s).unwrap();
+        let back: Box<dyn Solver> = serde_json::from_str(&json).unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), json);
+        assert!(json.contains(r#""type":"basin_hopping""#));
+    }
+
+    #[test]
+    fn validation_names_the_phase() {
+        let e = Elite {
+            search: MultiStart {
+                starts: 0,
+                ..MultiStart::default()
+            },
+            ..Elite::default()
+        };
+        assert!(e.validate().unwrap_err().starts_with("search: starts = 0"));
+    }
+
+    #[test]
+    fn is_send_and_sync() {
+        fn check<T: Send + Sync>() {}
+        check::<Elite>();
+    }
+}
