@@ -17,8 +17,11 @@ use rayon::prelude::*;
 
 /// Seed of every case's search.
 const SEED: u64 = 2014;
-/// SQP starts per case: the smallest count, in steps of 10, for which every
-/// case of seeds 1–6 and of [`SEED`] reached its target (see the crate's report).
+/// SQP starts per case. With [`SEED`] every target is met from 80 starts
+/// on; 150 leaves a margin: over seeds 1–10 and [`SEED`], 8 of 11 meet all
+/// ten targets (against 6 of 11 at 120 starts and 5 of 7 at 100); the
+/// misses are a single case each, μt maximised (0.3964 or 0.3848 rad) or
+/// μc minimised (0.0001494 rad), both local optima next to the target one.
 const STARTS: usize = 150;
 /// Best starts refined by basin hopping.
 const KEEP: usize = 4;
@@ -157,7 +160,7 @@ fn table2_reaches_every_target_with_feasible_profiles() {
         };
         let (lo, hi) = (e(Direction::Minimise), e(Direction::Maximise));
         println!(
-            "{name:18} E_min {lo:.4}  E_max {hi:.4}  f = 1 − E_min/E_max = {:.4}",
+            "{name:18} E_min {lo:.7}  E_max {hi:.7}  f = 1 − E_min/E_max = {:.4}",
             1.0 - lo / hi
         );
     }

@@ -3,7 +3,8 @@
 //! [`Nlp`](equifinal_core::Nlp) (`f(z)`, `c(z) = 0`, box bounds, gradients).
 //!
 //! - [`Sqp`]: damped-BFGS sequential quadratic programming; each step is a
-//!   convex QP solved by clarabel, then refined on its active set.
+//!   convex QP, solved by a dense active-set method warm-started from the
+//!   previous step's active set when that verifies, else by clarabel.
 //! - [`NelderMead`] and [`CmaEs`]: derivative-free direct searches inside an
 //!   augmented-Lagrangian loop, finished by a Gauss–Newton feasibility polish.
 //! - [`MultiStart`]: any of them from many seeded starts, in parallel with

@@ -399,54 +399,6 @@ impl Subproblem<'_> {
 mod tests {
     use super::*;
 
-    #[test]
-    #[ignore]
-    fn time_clarabel() {
-        let n = 10;
-        let mut b = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..n {
-                b[i * n + j] = if i == j {
-                    2.0
-                } else {
-                    0.3 / (1.0 + (i as f64 - j as f64).abs())
-                };
-            }
-        }
-        let g: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
-        let jac: Vec<f64> = (0..2 * n).map(|i| 1.0 + (i as f64 * 0.7).cos()).collect();
-        let sp = Subproblem {
-            n,
-            m: 2,
-            hessian: &b,
-            g: &g,
-            jac: &jac,
-            c: &[0.1, -0.2],
-            lower: &[-0.3; 10],
-            upper: &[0.4; 10],
-        };
-        for tol in [1e-10, 1e-8] {
-            let o = QpOptions {
-                tolerance: tol,
-                max_iterations: 100,
-                penalty: 1e3,
-                active_set_iterations: 10,
-            };
-            let t = std::time::Instant::now();
-            let k = 2000;
-            let mut it = 0;
-            for _ in 0..k {
-                let (s, ok) = sp.clarabel(&o, false).unwrap();
-                assert!(ok);
-                it += s.d.len();
-            }
-            println!(
-                "tol {tol}: {:.1} us per solve ({it})",
-                t.elapsed().as_secs_f64() * 1e6 / k as f64
-            );
-        }
-    }
-
     fn opts() -> QpOptions {
         QpOptions {
             tolerance: 1e-10,
@@ -492,5 +444,54 @@ mod tests {
         };
         let s = sp.solve(&opts(), None).unwrap();
         assert!((s.d[0] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_warm_guess_is_corrected_by_active_set_changes() {
+        // The QP of `box_and_equality_qp_is_solved_exactly`, guessed wrong:
+        // everything free, and a bound held that should not be.
+        let b = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let sp = Subproblem {
+            n: 3,
+            m: 1,
+            hessian: &b,
+            g: &[-1.0, -2.0, 0.0],
+            jac: &[1.0, 1.0, 1.0],
+            c: &[-1.0],
+            lower: &[-10.0; 3],
+            upper: &[0.5; 3],
+        };
+        for guess in [[0, 0, 0], [0, 0, 1], [-1, 1, 1]] {
+            let s = sp.active_set(&guess, 10).unwrap();
+            assert_eq!(s.side, vec![1, 1, 0], "from {guess:?}");
+            assert_eq!((s.d[0], s.d[1]), (0.5, 0.5));
+            assert!(s.d[2].abs() < 1e-15);
+            assert!(s.nu[0] > 0.0 && s.nu[1] > 0.0);
+        }
+    }
+
+    #[test]
+    fn a_constraint_row_no_free_variable_reaches_is_dropped_when_it_holds() {
+        // Row 2 (a stuck arm's speed, say) is all zeros with c = 0.
+        let b = [2.0, 0.0, 0.0, 2.0];
+        let sp = Subproblem {
+            n: 2,
+            m: 2,
+            hessian: &b,
+            g: &[0.0, 0.0],
+            jac: &[1.0, 1.0, 0.0, 0.0],
+            c: &[-1.0, 0.0],
+            lower: &[-5.0; 2],
+            upper: &[5.0; 2],
+        };
+        let s = sp.solve(&opts(), Some(&[0, 0])).unwrap();
+        assert!((s.d[0] - 0.5).abs() < 1e-15 && (s.d[1] - 0.5).abs() < 1e-15);
+        assert_eq!(s.lambda[1], 0.0);
+        // With c ≠ 0 on that row the linearisation is infeasible.
+        let bad = Subproblem {
+            c: &[-1.0, 0.3],
+            ..sp
+        };
+        assert!(bad.equality_qp(&[0, 0]).is_none());
     }
 }

@@ -5,18 +5,36 @@ use equifinal_core::{Nlp, SolveReport, Solver, Status};
 use serde::{Deserialize, Serialize};
 
 use crate::counted::{Best, Counted, Differentiated, Point, max_abs, merit};
-use crate::linalg::{columns, least_norm, least_squares_multipliers};
 use crate::polish::Polish;
 use crate::qp::{QpOptions, Step, Subproblem};
 
+mod bfgs;
+mod kkt;
+mod line_search;
+
+use bfgs::identity;
+use kkt::{qp_stationarity, stationarity};
+
 /// Damped-BFGS SQP (Powell damping) for `min f(z)` s.t. `c(z) = 0`, `lb ≤ z ≤ ub`.
 ///
-/// Each iteration solves `min ½dᵀBd + ∇fᵀd` s.t. `J d = −c`, `lb − z ≤ d ≤ ub − z`
-/// with clarabel (elastic ℓ1 slacks if that QP is infeasible), backtracks on
-/// the merit `f + Σ μ_i |c_i|` with `μ` following the multipliers (Powell's
-/// rule), and stops when the projected Lagrangian gradient and `max |c_i|`
-/// are both below tolerance. The best point seen is returned, polished onto
-/// `c = 0` if it is not feasible enough.
+/// Each iteration solves the QP `min ½dᵀBd + ∇fᵀd` s.t. `J d = −c`,
+/// `lb − z ≤ d ≤ ub − z`: first by a few dense primal-dual active-set
+/// solves warm-started from the previous QP's active set (kept only when the
+/// QP's KKT conditions hold, so the step is the QP's exact solution), else by
+/// clarabel (then refined exactly on the active set it identifies), and by
+/// clarabel on the elastic QP with ℓ1 slacks if the QP is infeasible. The
+/// step is searched on the merit `f + Σ μ_i |c_i|` with `μ` following the
+/// multipliers (Powell's rule): a bisection for the weak Wolfe conditions
+/// by default (at a kink of a piecewise-smooth `f` it steps across, so BFGS
+/// learns the kink's curvature), or Armijo backtracking; a rejected full
+/// step gets a second-order correction, and a point that cannot be
+/// evaluated counts as `+∞`. The run stops when the projected Lagrangian
+/// gradient and `max |c_i|` are both below tolerance ([`Status::Converged`]),
+/// when the merit stops falling ([`Status::Stalled`]), or at the iteration
+/// limit. A converged run returns its KKT point; any other returns the best
+/// point seen, polished onto `c = 0` if it is not feasible enough.
+///
+/// `seed` is unused: a run is deterministic.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sqp {
@@ -51,9 +69,9 @@ pub struct Sqp {
     /// units per constraint unit (default `0`: the weights follow the
     /// multipliers alone).
     pub min_merit_weight: f64,
-    /// Weak Wolfe curvature constant c₂ in (armijo, 1) for a bisection line
+    /// Weak Wolfe curvature constant c₂ in [armijo, 1) for a bisection line
     /// search with derivatives at every trial; `0` backtracks on the
-    /// Armijo test alone (default `0`).
+    /// Armijo test alone (default `0.9`).
     pub wolfe: f64,
     /// Iterations over which too little progress stops a run as
     /// [`Status::Stalled`] (default `10`; `0` never stops for that).
@@ -145,6 +163,18 @@ impl Solver for Sqp {
         open_unit("armijo", self.armijo, 0.5)?;
         open_unit("backtrack", self.backtrack, 1.0)?;
         open_unit("damping", self.damping, 1.0)?;
+        if !(self.wolfe == 0.0 || (self.wolfe >= self.armijo && self.wolfe < 1.0)) {
+            return Err(format!(
+                "wolfe = {} must be 0 or in [armijo = {}, 1)",
+                self.wolfe, self.armijo
+            ));
+        }
+        if !(self.min_merit_weight >= 0.0 && self.min_merit_weight.is_finite()) {
+            return Err(format!(
+                "min_merit_weight = {} must be finite and ≥ 0",
+                self.min_merit_weight
+            ));
+        }
         if !(self.stall_tolerance >= 0.0 && self.stall_tolerance.is_finite()) {
             return Err(format!(
                 "stall_tolerance = {} must be finite and ≥ 0",
@@ -342,260 +372,6 @@ impl<'s, 'a> Run<'s, 'a> {
     fn phi(&self, p: &Point) -> f64 {
         merit(p, &self.mu)
     }
-
-    /// Backtracks along `step.d` on the ℓ1 merit (with a second-order
-    /// correction of the full step); `None` if no trial is accepted.
-    fn line_search(&mut self, at: &Differentiated, step: &Step) -> Option<Differentiated> {
-        let (n, m) = (self.cn.n, self.cn.m);
-        let z = &at.point.z;
-        let d = &step.d;
-        let gd: f64 = at.g.iter().zip(d).map(|(g, d)| g * d).sum();
-        let lin: f64 = (0..m)
-            .map(|r| {
-                let jd: f64 = (0..n).map(|j| at.jac[r * n + j] * d[j]).sum();
-                self.mu[r] * ((at.point.c[r] + jd).abs() - at.point.c[r].abs())
-            })
-            .sum();
-        let slope = (gd + lin).min(0.0);
-        let phi0 = self.phi(&at.point);
-        let noise = 8.0 * f64::EPSILON * (at.point.f.abs() + phi0.abs());
-        let accept = |phi: f64, alpha: f64| phi <= phi0 + self.s.armijo * alpha * slope + noise;
-        if self.s.wolfe > 0.0 {
-            return self.bisection(at, step, slope, &accept);
-        }
-        let mut alpha = 1.0;
-        for k in 0..self.s.max_backtracks {
-            let trial = self.trial(z, d, alpha, &step.side);
-            if k == 0 {
-                // The full step usually succeeds: evaluate it with derivatives.
-                let Some(t) = self.cn.eval_with_gradient(&trial) else {
-                    alpha *= self.s.backtrack;
-                    continue;
-                };
-                self.offer(&t.point);
-                if accept(self.phi(&t.point), 1.0) {
-                    return Some(t);
-                }
-                if let Some(t) = self.corrected(at, &t.point, &step.side) {
-                    self.offer(&t.point);
-                    if accept(self.phi(&t.point), 1.0) {
-                        return Some(t);
-                    }
-                }
-            } else if let Some(p) = self.cn.eval(&trial) {
-                self.offer(&p);
-                if accept(self.phi(&p), alpha) {
-                    let t = self.cn.eval_with_gradient(&p.z)?;
-                    return Some(t);
-                }
-            }
-            alpha *= self.s.backtrack;
-        }
-        None
-    }
-
-    /// A line search for the weak Wolfe conditions on the merit (α ≤ 1):
-    /// bisects between the longest step known to satisfy the Armijo test
-    /// and the shortest known to fail it until the merit's slope at the
-    /// trial is at least `wolfe` times the initial one. At a kink this
-    /// takes steps across it, so BFGS learns its curvature.
-    fn bisection(
-        &mut self,
-        at: &Differentiated,
-        step: &Step,
-        slope: f64,
-        accept: &dyn Fn(f64, f64) -> bool,
-    ) -> Option<Differentiated> {
-        let (n, m) = (self.cn.n, self.cn.m);
-        let d = &step.d;
-        let (mut lo, mut hi) = (0.0, 1.0);
-        let mut alpha = 1.0;
-        let mut fallback: Option<Differentiated> = None;
-        for k in 0..self.s.max_backtracks {
-            let trial = self.trial(&at.point.z, d, alpha, &step.side);
-            let evaluated = self.cn.eval_with_gradient(&trial);
-            let Some(t) = evaluated else {
-                hi = alpha;
-                alpha = 0.5 * (lo + hi);
-                continue;
-            };
-            self.offer(&t.point);
-            if accept(self.phi(&t.point), alpha) {
-                let gd: f64 = t.g.iter().zip(d).map(|(g, d)| g * d).sum();
-                let cd: f64 = (0..m)
-                    .map(|r| {
-                        let jd: f64 = (0..n).map(|j| t.jac[r * n + j] * d[j]).sum();
-                        self.mu[r] * t.point.c[r].signum() * jd
-                    })
-                    .sum();
-                if alpha >= 1.0 || gd + cd >= self.s.wolfe * slope {
-                    return Some(t);
-                }
-                lo = alpha;
-                fallback = Some(t);
-            } else {
-                let corrected = if k == 0 {
-                    self.corrected(at, &t.point, &step.side)
-                } else {
-                    None
-                };
-                if let Some(c) = corrected {
-                    self.offer(&c.point);
-                    if accept(self.phi(&c.point), 1.0) {
-                        return Some(c);
-                    }
-                }
-                hi = alpha;
-            }
-            alpha = if fallback.is_some() {
-                0.5 * (lo + hi)
-            } else {
-                alpha * self.s.backtrack
-            };
-            if hi - lo <= 1e-12 {
-                break;
-            }
-        }
-        fallback
-    }
-
-    /// `z + α d` in the bounds, exactly on the bound where the QP held `d`
-    /// there and the step is full.
-    fn trial(&self, z: &[f64], d: &[f64], alpha: f64, side: &[i8]) -> Vec<f64> {
-        let cn = self.cn;
-        let t: Vec<f64> = (0..cn.n)
-            .map(|i| match side[i] {
-                1 if alpha == 1.0 => cn.ub[i],
-                -1 if alpha == 1.0 => cn.lb[i],
-                _ => z[i] + alpha * d[i],
-            })
-            .collect();
-        cn.clip(&t)
-    }
-
-    /// The full step plus a least-norm correction of `c(z + d)` on the free
-    /// variables, using the Jacobian at `z` (a second-order correction).
-    fn corrected(&self, at: &Differentiated, full: &Point, side: &[i8]) -> Option<Differentiated> {
-        let cn = self.cn;
-        if !self.s.second_order_correction || cn.m == 0 {
-            return None;
-        }
-        let free: Vec<usize> = (0..cn.n).filter(|&i| side[i] == 0).collect();
-        let neg: Vec<f64> = full.c.iter().map(|c| -c).collect();
-        let x = least_norm(&columns(&at.jac, cn.m, cn.n, &free), &neg)?;
-        let mut z = full.z.clone();
-        for (k, &i) in free.iter().enumerate() {
-            z[i] += x[k];
-        }
-        cn.eval_with_gradient(&cn.clip(&z))
-    }
-
-    /// Damped BFGS update of the Lagrangian's Hessian (Powell damping).
-    fn bfgs(&mut self, at: &Differentiated, next: &Differentiated, lambda: &[f64]) {
-        let (n, m) = (self.cn.n, self.cn.m);
-        let s: Vec<f64> = (0..n).map(|i| next.point.z[i] - at.point.z[i]).collect();
-        let y: Vec<f64> = (0..n)
-            .map(|i| {
-                let dj: f64 = (0..m)
-                    .map(|r| (next.jac[r * n + i] - at.jac[r * n + i]) * lambda[r])
-                    .sum();
-                next.g[i] - at.g[i] + dj
-            })
-            .collect();
-        let sy = dot(&s, &y);
-        let ss = dot(&s, &s);
-        if ss <= 0.0 || ss.is_nan() {
-            return;
-        }
-        if self.fresh {
-            self.fresh = false;
-            let yy = dot(&y, &y);
-            if sy > 0.0 && yy > 0.0 && (yy / sy).is_finite() {
-                self.hessian = identity(n);
-                self.hessian.iter_mut().for_each(|h| *h *= yy / sy);
-            }
-        }
-        let b = &mut self.hessian;
-        let bs: Vec<f64> = (0..n).map(|i| dot(&b[i * n..(i + 1) * n], &s)).collect();
-        let sbs = dot(&s, &bs);
-        if !(sbs > 0.0 && sbs.is_finite()) {
-            return;
-        }
-        let sigma = self.s.damping;
-        let theta = if sy >= sigma * sbs {
-            1.0
-        } else {
-            (1.0 - sigma) * sbs / (sbs - sy)
-        };
-        let r: Vec<f64> = (0..n)
-            .map(|i| theta * y[i] + (1.0 - theta) * bs[i])
-            .collect();
-        let sr = dot(&s, &r);
-        if !(sr > 0.0 && sr.is_finite()) {
-            return;
-        }
-        let updated: Vec<f64> = (0..n * n)
-            .map(|k| {
-                let (i, j) = (k / n, k % n);
-                b[k] - bs[i] * bs[j] / sbs + r[i] * r[j] / sr
-            })
-            .collect();
-        if updated.iter().all(|v| v.is_finite()) {
-            *b = updated;
-        }
-    }
-}
-
-fn identity(n: usize) -> Vec<f64> {
-    (0..n * n)
-        .map(|k| if k / n == k % n { 1.0 } else { 0.0 })
-        .collect()
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// The largest component of the projected Lagrangian gradient at `at`, with
-/// least-squares multipliers on the variables not at a bound: free
-/// components count in full, held ones only where the sign is wrong.
-fn stationarity(cn: &Counted, at: &Differentiated) -> f64 {
-    let (n, m) = (cn.n, cn.m);
-    let z = &at.point.z;
-    let free: Vec<usize> = (0..n)
-        .filter(|&i| z[i] > cn.lb[i] && z[i] < cn.ub[i])
-        .collect();
-    let gf: Vec<f64> = free.iter().map(|&i| at.g[i]).collect();
-    let lambda = least_squares_multipliers(&columns(&at.jac, m, n, &free), &gf)
-        .unwrap_or_else(|| vec![0.0; m]);
-    let lambda = if free.is_empty() {
-        vec![0.0; m]
-    } else {
-        lambda
-    };
-    projected(cn, at, &lambda)
-}
-
-/// The projected Lagrangian gradient for the multipliers of the QP at `at`.
-fn qp_stationarity(cn: &Counted, at: &Differentiated, step: &Step) -> f64 {
-    projected(cn, at, &step.lambda)
-}
-
-fn projected(cn: &Counted, at: &Differentiated, lambda: &[f64]) -> f64 {
-    let (n, m) = (cn.n, cn.m);
-    let z = &at.point.z;
-    (0..n)
-        .map(|i| {
-            let r = at.g[i] + (0..m).map(|k| at.jac[k * n + i] * lambda[k]).sum::<f64>();
-            if z[i] >= cn.ub[i] {
-                r.max(0.0)
-            } else if z[i] <= cn.lb[i] {
-                (-r).max(0.0)
-            } else {
-                r.abs()
-            }
-        })
-        .fold(0.0, f64::max)
 }
 
 #[cfg(test)]

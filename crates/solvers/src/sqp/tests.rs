@@ -173,23 +173,22 @@ fn is_send_and_sync() {
 }
 
 #[test]
-#[ignore]
-fn debug_print() {
-    let mut all = testing::hock_schittkowski();
-    all.push(testing::rosenbrock_circle());
-    for p in all {
-        let r = solve(&p);
-        println!(
-            "{:8} f={:.12e} f*={:.12e} res={:.2e} {:?} it={} ev={} gev={} z={:?}",
-            p.name,
-            r.f,
-            p.f_star,
-            r.max_residual,
-            r.status,
-            r.iterations,
-            r.evaluations,
-            r.gradient_evaluations,
-            r.z
-        );
+fn clarabel_alone_and_armijo_backtracking_reach_the_same_optima() {
+    let variants = [
+        Sqp {
+            active_set_iterations: 0,
+            ..Sqp::default()
+        },
+        Sqp {
+            wolfe: 0.0,
+            ..Sqp::default()
+        },
+    ];
+    for s in variants {
+        for p in testing::hock_schittkowski() {
+            let r = s.minimise(&p, &p.x0, 0);
+            assert_optimal(&p, &r);
+            assert!(r.converged(), "{}: {:?}", p.name, r.status);
+        }
     }
 }

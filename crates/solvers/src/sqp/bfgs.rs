@@ -1,0 +1,72 @@
+//! The damped BFGS update of the Lagrangian's Hessian approximation.
+
+use crate::counted::Differentiated;
+
+use super::Run;
+
+impl Run<'_, '_> {
+    /// Damped BFGS update of the Lagrangian's Hessian (Powell damping).
+    pub(super) fn bfgs(&mut self, at: &Differentiated, next: &Differentiated, lambda: &[f64]) {
+        let (n, m) = (self.cn.n, self.cn.m);
+        let s: Vec<f64> = (0..n).map(|i| next.point.z[i] - at.point.z[i]).collect();
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                let dj: f64 = (0..m)
+                    .map(|r| (next.jac[r * n + i] - at.jac[r * n + i]) * lambda[r])
+                    .sum();
+                next.g[i] - at.g[i] + dj
+            })
+            .collect();
+        let sy = dot(&s, &y);
+        let ss = dot(&s, &s);
+        if ss <= 0.0 || ss.is_nan() {
+            return;
+        }
+        if self.fresh {
+            self.fresh = false;
+            let yy = dot(&y, &y);
+            if sy > 0.0 && yy > 0.0 && (yy / sy).is_finite() {
+                self.hessian = identity(n);
+                self.hessian.iter_mut().for_each(|h| *h *= yy / sy);
+            }
+        }
+        let b = &mut self.hessian;
+        let bs: Vec<f64> = (0..n).map(|i| dot(&b[i * n..(i + 1) * n], &s)).collect();
+        let sbs = dot(&s, &bs);
+        if !(sbs > 0.0 && sbs.is_finite()) {
+            return;
+        }
+        let sigma = self.s.damping;
+        let theta = if sy >= sigma * sbs {
+            1.0
+        } else {
+            (1.0 - sigma) * sbs / (sbs - sy)
+        };
+        let r: Vec<f64> = (0..n)
+            .map(|i| theta * y[i] + (1.0 - theta) * bs[i])
+            .collect();
+        let sr = dot(&s, &r);
+        if !(sr > 0.0 && sr.is_finite()) {
+            return;
+        }
+        let updated: Vec<f64> = (0..n * n)
+            .map(|k| {
+                let (i, j) = (k / n, k % n);
+                b[k] - bs[i] * bs[j] / sbs + r[i] * r[j] / sr
+            })
+            .collect();
+        if updated.iter().all(|v| v.is_finite()) {
+            *b = updated;
+        }
+    }
+}
+
+pub(super) fn identity(n: usize) -> Vec<f64> {
+    (0..n * n)
+        .map(|k| if k / n == k % n { 1.0 } else { 0.0 })
+        .collect()
+}
+
+pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
