@@ -23,6 +23,9 @@ pub struct Search {
     /// Largest nominal residual (rad, rad/s) a start may end with and count
     /// as feasible (default `1e-9`).
     pub feasibility_tolerance: f64,
+    /// How many of the best distinct starts are refined afterwards by basin
+    /// hopping over SQP (default `0`: none).
+    pub refine: usize,
 }
 
 impl Default for Search {
@@ -31,6 +34,7 @@ impl Default for Search {
             starts: 16,
             initial_guess: None,
             feasibility_tolerance: 1e-9,
+            refine: 0,
         }
     }
 }

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use equifinal_core::{Direction, Problem};
-use equifinal_solvers::MultiStart;
+use equifinal_solvers::{Elite, MultiStart};
 
 use crate::results::{
     CaseResult, FORMAT, NominalResult, Results, Shard, SolverStats, StartStats, SweepRow,
@@ -132,7 +132,17 @@ impl LoadedRecipe {
             inner: copy(&*r.solver),
             feasibility_tolerance: r.search.feasibility_tolerance,
         };
-        let report = search.run(&nlp, &self.initial_guess(), case_seed(r.seed, &case.name));
+        let (z0, seed) = (self.initial_guess(), case_seed(r.seed, &case.name));
+        let report = if r.search.refine > 0 {
+            Elite {
+                search,
+                keep: r.search.refine,
+                ..Elite::default()
+            }
+            .run(&nlp, &z0, seed)
+        } else {
+            search.run(&nlp, &z0, seed)
+        };
         for _ in 0..r.search.starts {
             progress.start_finished();
         }
