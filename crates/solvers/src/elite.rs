@@ -18,6 +18,34 @@ use crate::{BasinHopping, MultiStart, MultiStartReport, Sqp, StartRecord};
 /// Refinement `j` gets its seed from a ChaCha8 generator seeded with `seed`
 /// on stream `starts + j`; refinements run in parallel and are collected in
 /// order, so the result is bit-identical on any number of threads.
+///
+/// ```
+/// # use equifinal_core::{Nlp, NlpError, Solver};
+/// # struct Circle;
+/// # impl Nlp for Circle {
+/// #     fn dim(&self) -> usize { 2 }
+/// #     fn constraint_count(&self) -> usize { 1 }
+/// #     fn bounds(&self) -> (Vec<f64>, Vec<f64>) { (vec![-2.0; 2], vec![2.0; 2]) }
+/// #     fn eval(&self, z: &[f64], c: &mut [f64]) -> Result<f64, NlpError> {
+/// #         c[0] = z[0] * z[0] + z[1] * z[1] - 1.0;
+/// #         Ok((z[0] - 2.0).powi(2) + (z[1] - 1.0).powi(2))
+/// #     }
+/// #     fn eval_with_gradient(
+/// #         &self, z: &[f64], c: &mut [f64], g: &mut [f64], j: &mut [f64],
+/// #     ) -> Result<f64, NlpError> {
+/// #         g.copy_from_slice(&[2.0 * (z[0] - 2.0), 2.0 * (z[1] - 1.0)]);
+/// #         j.copy_from_slice(&[2.0 * z[0], 2.0 * z[1]]);
+/// #         self.eval(z, c)
+/// #     }
+/// # }
+/// // Minimise (x − 2)² + (y − 1)² on the unit circle: the optimum is (2, 1)/√5.
+/// let f_star = (5f64.sqrt() - 1.0).powi(2);
+/// use equifinal_solvers::{Elite, MultiStart};
+/// let elite = Elite { search: MultiStart { starts: 4, ..MultiStart::default() }, keep: 1, ..Elite::default() };
+/// let report = elite.run(&Circle, &[-1.0, -0.5], 7);
+/// assert_eq!(report.starts.len(), 5);
+/// assert!((report.best.f - f_star).abs() < 1e-8);
+/// ```
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Elite {

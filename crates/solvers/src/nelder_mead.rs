@@ -18,6 +18,32 @@ use crate::sqp::{open_unit, positive};
 ///
 /// `seed` picks the orientation of each initial simplex (the sign of each
 /// edge), so a run is deterministic given it.
+///
+/// ```
+/// # use equifinal_core::{Nlp, NlpError, Solver};
+/// # struct Circle;
+/// # impl Nlp for Circle {
+/// #     fn dim(&self) -> usize { 2 }
+/// #     fn constraint_count(&self) -> usize { 1 }
+/// #     fn bounds(&self) -> (Vec<f64>, Vec<f64>) { (vec![-2.0; 2], vec![2.0; 2]) }
+/// #     fn eval(&self, z: &[f64], c: &mut [f64]) -> Result<f64, NlpError> {
+/// #         c[0] = z[0] * z[0] + z[1] * z[1] - 1.0;
+/// #         Ok((z[0] - 2.0).powi(2) + (z[1] - 1.0).powi(2))
+/// #     }
+/// #     fn eval_with_gradient(
+/// #         &self, z: &[f64], c: &mut [f64], g: &mut [f64], j: &mut [f64],
+/// #     ) -> Result<f64, NlpError> {
+/// #         g.copy_from_slice(&[2.0 * (z[0] - 2.0), 2.0 * (z[1] - 1.0)]);
+/// #         j.copy_from_slice(&[2.0 * z[0], 2.0 * z[1]]);
+/// #         self.eval(z, c)
+/// #     }
+/// # }
+/// // Minimise (x − 2)² + (y − 1)² on the unit circle: the optimum is (2, 1)/√5.
+/// let f_star = (5f64.sqrt() - 1.0).powi(2);
+/// use equifinal_solvers::NelderMead;
+/// let r = NelderMead::default().minimise(&Circle, &[0.0, 1.0], 7);
+/// assert!(r.max_residual <= 1e-9 && (r.f - f_star).abs() < 1e-6);
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NelderMead {
