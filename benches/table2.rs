@@ -1,5 +1,5 @@
 //! The whole of Table II: ten cases (five parameters, minimise and
-//! maximise), each an `Elite` multi-start of 150 SQP runs whose 4 best are
+//! maximise), each an `Elite` multi-start of 150 SQP runs whose 6 best are
 //! refined by basin hopping, run in parallel on rayon's global pool. Keep
 //! the settings in step with `tests/table2.rs`.
 
@@ -13,7 +13,7 @@ use std::time::Duration;
 
 const SEED: u64 = 2014;
 const STARTS: usize = 150;
-const KEEP: usize = 4;
+const KEEP: usize = 6;
 const PARAMETERS: [&str; 5] = [
     "coulomb_friction",
     "viscous_friction",
@@ -67,7 +67,7 @@ fn bench(c: &mut Criterion) {
         .sample_size(10)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(20));
-    group.bench_function("10 cases, 150 starts + 4 refined", |b| {
+    group.bench_function("10 cases, 150 starts + 6 refined", |b| {
         b.iter(|| table2(black_box(&problems)))
     });
     group.finish();

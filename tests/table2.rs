@@ -18,13 +18,13 @@ use rayon::prelude::*;
 /// Seed of every case's search.
 const SEED: u64 = 2014;
 /// SQP starts per case. With [`SEED`] every target is met from 80 starts
-/// on; 150 leaves a margin: over seeds 1–10 and [`SEED`], 8 of 11 meet all
-/// ten targets (against 6 of 11 at 120 starts and 5 of 7 at 100); the
-/// misses are a single case each, μt maximised (0.3964 or 0.3848 rad) or
-/// μc minimised (0.0001494 rad), both local optima next to the target one.
+/// on; 150 starts with [`KEEP`] = 6 leave a margin: over seeds 1–10 and
+/// [`SEED`], 9 of 11 meet all ten targets (6 of 11 at 120 starts, keep 4);
+/// each miss is one case at a local optimum next to the target one (μc
+/// minimised 0.0001494 rad, μt maximised 0.3964 rad).
 const STARTS: usize = 150;
 /// Best starts refined by basin hopping.
-const KEEP: usize = 4;
+const KEEP: usize = 6;
 /// Starts of the derivative-free solvers' multi-start.
 const DF_STARTS: usize = 16;
 
@@ -117,6 +117,10 @@ fn target(parameter: &str, direction: Direction) -> f64 {
 }
 
 #[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "minutes unoptimised: cargo test --release --test table2"
+)]
 fn table2_reaches_every_target_with_feasible_profiles() {
     let cases = table(STARTS, SEED);
     println!(
@@ -192,6 +196,10 @@ fn a_case_is_bit_identical_on_one_and_two_threads() {
 /// reach a near-perfect Coulomb-insensitive profile (E ≤ 1 mrad, against
 /// ≈ 0.02 rad for a typical feasible profile).
 #[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "minutes unoptimised: cargo test --release --test table2"
+)]
 fn nelder_mead_and_cma_es_minimise_the_coulomb_case() {
     let p = problem("coulomb_friction");
     let nlp = p.nlp(Direction::Minimise);
