@@ -66,16 +66,22 @@ pub fn run(
         &generated.join("multi-friction.md"),
         &equifinal_plot::table_markdown(get("multi-friction")),
     )?;
-    for sweep in ["segments", "distance", "time", "current"] {
-        let name = format!("fig8-{sweep}");
+    for name in [
+        "fig8-segments",
+        "fig8-distance",
+        "fig8-time",
+        "fig8-current",
+        "voltage-sweep",
+    ] {
         write(
             &generated.join(format!("{name}.md")),
-            &sweep_markdown(get(&name)),
+            &sweep_markdown(get(name)),
         )?;
     }
     write(&generated.join("solver-settings.md"), &solver_settings())?;
     write(&generated.join("cli.md"), &cli_help())?;
     super::figures::book_figures(&all, &generated)?;
+    hardware(&experiments, results, &generated)?;
     write(&generated.join("provenance.md"), &provenance(&all, threads))?;
     let stage = stage(book)?;
     if skip_build {
@@ -93,6 +99,28 @@ pub fn run(
     anyhow::ensure!(status.success(), "mdbook build failed: {status}");
     println!("book: {}", out.join("index.html").display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// Table IV on the emulated rig: runs `experiments/table4.toml`, and copies
+/// its table and Figs. 6 and 7 into the book.
+fn hardware(experiments: &Path, results: &Path, generated: &Path) -> anyhow::Result<()> {
+    eprintln!("running table4 on the emulated rig");
+    super::rig::table4(&experiments.join("table4.toml"), results)?;
+    let res = equifinal_rig::grid::Table4Results::read(&results.join("table4.json"))?;
+    let table = equifinal_rig::grid::render_table(&res);
+    write(
+        &generated.join("table4.md"),
+        &format!("```text\n{}\n```\n", table.trim_end()),
+    )?;
+    let figures = results.join(format!("{}-figures", res.recipe_name));
+    for name in ["fig6-coulomb_friction", "fig6-inertia", "fig7"] {
+        for ext in ["svg", "png"] {
+            let file = format!("{name}.{ext}");
+            std::fs::copy(figures.join(&file), generated.join(&file))
+                .with_context(|| format!("copying {file} into the book"))?;
+        }
+    }
+    Ok(())
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {

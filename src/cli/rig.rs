@@ -231,7 +231,7 @@ fn bar() -> ProgressBar {
 }
 
 /// `equifinal rig table4 RECIPE [--out DIR]`.
-fn table4(recipe: &Path, out: &Path) -> anyhow::Result<ExitCode> {
+pub(crate) fn table4(recipe: &Path, out: &Path) -> anyhow::Result<ExitCode> {
     let loaded = LoadedTable4::load(recipe)?;
     let grid = profiles(&loaded)?;
     let feasible = grid.feasible().count();
