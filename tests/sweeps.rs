@@ -55,7 +55,11 @@ fn monotone(r: &Results, parameter: &str, rising: bool, slack: f64) {
         .filter_map(|(v, f)| f.map(|f| (v, f)))
         .collect();
     for w in fs.windows(2) {
-        let step = if rising { w[1].1 - w[0].1 } else { w[0].1 - w[1].1 };
+        let step = if rising {
+            w[1].1 - w[0].1
+        } else {
+            w[0].1 - w[1].1
+        };
         assert!(
             step >= -slack,
             "{parameter}: f goes {:.4} → {:.4} from {} to {}",
@@ -77,10 +81,16 @@ fn fig8_claims_hold() {
         for (n, f) in curve(&r, p) {
             if n >= 6.0 {
                 let f = f.unwrap();
-                assert!((f - f10).abs() <= 0.1, "{p}: f({n}) = {f:.4} vs f(10) = {f10:.4}");
+                assert!(
+                    (f - f10).abs() <= 0.1,
+                    "{p}: f({n}) = {f:.4} vs f(10) = {f10:.4}"
+                );
             }
         }
-        assert!(f_at(&r, p, 2.0).unwrap().abs() < 1e-3, "{p}: two set points");
+        assert!(
+            f_at(&r, p, 2.0).unwrap().abs() < 1e-3,
+            "{p}: two set points"
+        );
     }
 
     // (b) Distance: too large a distance lowers f.
