@@ -133,19 +133,17 @@ impl LoadedRecipe {
             feasibility_tolerance: r.search.feasibility_tolerance,
         };
         let (z0, seed) = (self.initial_guess(), case_seed(r.seed, &case.name));
+        let done = || progress.start_finished();
         let report = if r.search.refine > 0 {
             Elite {
                 search,
                 keep: r.search.refine,
                 ..Elite::default()
             }
-            .run(&nlp, &z0, seed)
+            .run_with_progress(&nlp, &z0, seed, &done)
         } else {
-            search.run(&nlp, &z0, seed)
+            search.run_with_progress(&nlp, &z0, seed, &done)
         };
-        for _ in 0..r.search.starts {
-            progress.start_finished();
-        }
         let mut result = self.describe(case, &problem, &report.best.z)?;
         result.sweep_value = sweep_value;
         result.solver = SolverStats {

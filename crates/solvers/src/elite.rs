@@ -84,7 +84,19 @@ impl Elite {
     /// # Panics
     /// As [`MultiStart::run`].
     pub fn run(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> MultiStartReport {
-        let mut reports = self.search.reports(nlp, z0, seed);
+        self.run_with_progress(nlp, z0, seed, &|| {})
+    }
+
+    /// Like [`Elite::run`], calling `done` (from worker threads) as each start
+    /// of the first phase finishes; the result does not depend on it.
+    pub fn run_with_progress(
+        &self,
+        nlp: &dyn Nlp,
+        z0: &[f64],
+        seed: u64,
+        done: &(dyn Fn() + Sync),
+    ) -> MultiStartReport {
+        let mut reports = self.search.reports(nlp, z0, seed, done);
         let kept = self.elite(&reports);
         let n = reports.len();
         let refined: Vec<SolveReport> = kept

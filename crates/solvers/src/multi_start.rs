@@ -164,7 +164,19 @@ impl MultiStart {
     /// # Panics
     /// If `starts ≥ 2` and a bound is infinite.
     pub fn run(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> MultiStartReport {
-        let reports = self.reports(nlp, z0, seed);
+        self.run_with_progress(nlp, z0, seed, &|| {})
+    }
+
+    /// Like [`MultiStart::run`], calling `done` (from worker threads) as each
+    /// start finishes; the result does not depend on it.
+    pub fn run_with_progress(
+        &self,
+        nlp: &dyn Nlp,
+        z0: &[f64],
+        seed: u64,
+        done: &(dyn Fn() + Sync),
+    ) -> MultiStartReport {
+        let reports = self.reports(nlp, z0, seed, done);
         let best_start = self.pick(&reports);
         let starts = reports
             .iter()
@@ -179,12 +191,20 @@ impl MultiStart {
     }
 
     /// Every start's full report, in start order.
-    pub(crate) fn reports(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> Vec<SolveReport> {
+    pub(crate) fn reports(
+        &self,
+        nlp: &dyn Nlp,
+        z0: &[f64],
+        seed: u64,
+        done: &(dyn Fn() + Sync),
+    ) -> Vec<SolveReport> {
         (0..self.starts.max(1))
             .into_par_iter()
             .map(|k| {
                 let (z, inner_seed) = self.start(nlp, z0, seed, k);
-                self.inner.minimise(nlp, &z, inner_seed)
+                let r = self.inner.minimise(nlp, &z, inner_seed);
+                done();
+                r
             })
             .collect()
     }
