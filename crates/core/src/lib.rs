@@ -21,6 +21,7 @@
 pub mod actuator;
 pub mod actuators;
 pub mod autodiff;
+pub mod fs;
 pub mod objective;
 pub mod parameter;
 pub mod parameterisation;

@@ -1,6 +1,5 @@
 //! The results file: everything a run produced, with the recipe that made it.
 
-use std::io::Write;
 use std::path::Path;
 
 use equifinal_core::{Direction, Status};
@@ -226,26 +225,7 @@ impl Results {
             source,
         };
         let text = serde_json::to_string_pretty(self).expect("results serialise") + "\n";
-        let dir = path
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        std::fs::create_dir_all(dir).map_err(io)?;
-        let name = path
-            .file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("results");
-        let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-        let result = (|| {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(text.as_bytes())?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, path)
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result.map_err(io)
+        equifinal_core::fs::write_atomic(path, text.as_bytes()).map_err(io)
     }
 
     /// Reads a results file.

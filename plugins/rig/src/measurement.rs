@@ -1,7 +1,6 @@
 //! The record of one replay: set points, samples, faults and the safe
 //! stop, written atomically as JSON.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -198,26 +197,7 @@ impl Measurement {
             source,
         };
         let text = serde_json::to_string_pretty(self).map_err(|e| err(e.into()))? + "\n";
-        let dir = path
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        std::fs::create_dir_all(dir).map_err(err)?;
-        let name = path
-            .file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("measurement");
-        let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-        let result = (|| {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(text.as_bytes())?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, path)
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result.map_err(err)
+        equifinal_core::fs::write_atomic(path, text.as_bytes()).map_err(err)
     }
 
     /// Reads a measurement file.

@@ -23,7 +23,6 @@ mod recipe;
 mod solve;
 mod study;
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub use recipe::{
@@ -99,26 +98,7 @@ pub(crate) fn write_json_atomic<T: serde::Serialize>(
         error,
     };
     let text = serde_json::to_string_pretty(value).map_err(|e| err(e.into()))? + "\n";
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(err)?;
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("results");
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(err)
+    equifinal_core::fs::write_atomic(path, text.as_bytes()).map_err(err)
 }
 
 /// Table IV as text: per parameter E_min, E_max and f on the emulated rig,
