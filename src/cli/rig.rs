@@ -7,7 +7,6 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::{Subcommand, ValueEnum};
-use equifinal::recipe::{LoadedRecipe, Results};
 use equifinal_plot::{
     ALLOWABLE_ERROR, Fig6Column, Fig6Data, Fig6Run, Fig7Data, Fig7Series, Format, fig6, fig7,
 };
@@ -123,23 +122,7 @@ pub fn replay(
     framing: Framing,
     out: &Path,
 ) -> anyhow::Result<ExitCode> {
-    let res = Results::read(results)?;
-    let stored = res.case(case).with_context(|| {
-        let names: Vec<&str> = res.cases.iter().map(|c| c.name.as_str()).collect();
-        format!(
-            "{}: no case `{case}`; it has: {}",
-            results.display(),
-            names.join(", ")
-        )
-    })?;
-    let recipe = LoadedRecipe::from_text(Path::new(&res.recipe_file), res.recipe_text.clone())
-        .with_context(|| format!("{}: the embedded recipe", results.display()))?;
-    let plan = recipe.plan()?;
-    let planned = plan
-        .cases
-        .iter()
-        .find(|c| c.case.name == case)
-        .with_context(|| format!("case `{case}` is not in the embedded recipe's plan"))?;
+    let (stored, plan, planned) = super::simulate::load_case(results, case)?;
     let r = &plan.recipes[planned.recipe].recipe;
     let kind = type_tag(serde_json::to_value(&r.parameterisation).ok());
     if kind != "piecewise_constant" {

@@ -4,29 +4,13 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use equifinal::recipe::{LoadedRecipe, Results};
+use equifinal::recipe::{CaseResult, LoadedRecipe, Plan, PlannedCase, Results};
 
 /// Rebuilds the case's problem from the embedded recipe, simulates the stored
 /// decision vector, and prints each variant's final position beside the
 /// stored one. Exits with 1 if any differs by more than 1e-12 rad.
 pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
-    let res = Results::read(results)?;
-    let stored = res.case(case).with_context(|| {
-        let names: Vec<&str> = res.cases.iter().map(|c| c.name.as_str()).collect();
-        format!(
-            "{}: no case `{case}`; it has: {}",
-            results.display(),
-            names.join(", ")
-        )
-    })?;
-    let recipe = LoadedRecipe::from_text(Path::new(&res.recipe_file), res.recipe_text.clone())
-        .with_context(|| format!("{}: the embedded recipe", results.display()))?;
-    let plan = recipe.plan()?;
-    let planned = plan
-        .cases
-        .iter()
-        .find(|c| c.case.name == case)
-        .with_context(|| format!("case `{case}` is not in the embedded recipe's plan"))?;
+    let (stored, plan, planned) = load_case(results, case)?;
     let problem = plan.recipes[planned.recipe].problem(&planned.case.group)?;
     let eval = problem.evaluate(&stored.z)?;
     let params = problem.parameters();
@@ -68,4 +52,32 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
         eprintln!("re-simulation differs from the stored results by {worst:.3e}");
         ExitCode::from(1)
     })
+}
+
+/// A stored case of a results file, with the plan of its embedded recipe and
+/// the case's entry in it.
+///
+/// # Errors
+/// If the file cannot be read, has no such case, or its recipe no longer
+/// builds the case.
+pub fn load_case(results: &Path, case: &str) -> anyhow::Result<(CaseResult, Plan, PlannedCase)> {
+    let res = Results::read(results)?;
+    let stored = res.case(case).cloned().with_context(|| {
+        let names: Vec<&str> = res.cases.iter().map(|c| c.name.as_str()).collect();
+        format!(
+            "{}: no case `{case}`; it has: {}",
+            results.display(),
+            names.join(", ")
+        )
+    })?;
+    let recipe = LoadedRecipe::from_text(Path::new(&res.recipe_file), res.recipe_text.clone())
+        .with_context(|| format!("{}: the embedded recipe", results.display()))?;
+    let plan = recipe.plan()?;
+    let planned = plan
+        .cases
+        .iter()
+        .find(|c| c.case.name == case)
+        .cloned()
+        .with_context(|| format!("case `{case}` is not in the embedded recipe's plan"))?;
+    Ok((stored, plan, planned))
 }
