@@ -208,7 +208,7 @@ impl<const N: usize> Div<f64> for Dual<N> {
 pub fn phi1<S: Real>(x: S) -> S {
     if x.re().abs() < 0.1 {
         // Σ x^k/(k+1)!, k = 0..=11
-        horner(x, &INV_FACT[1..13])
+        estrin(x, &PHI1_SERIES)
     } else {
         x.exp_m1() / x
     }
@@ -218,7 +218,7 @@ pub fn phi1<S: Real>(x: S) -> S {
 pub fn phi2<S: Real>(x: S) -> S {
     if x.re().abs() < 0.1 {
         // Σ x^k/(k+2)!, k = 0..=11
-        horner(x, &INV_FACT[2..14])
+        estrin(x, &PHI2_SERIES)
     } else {
         (x.exp_m1() - x) / (x * x)
     }
@@ -246,7 +246,7 @@ pub fn psi<S: Real>(x: S) -> S {
             1.0 / 15.0,
             -1.0 / 16.0,
         ];
-        horner(x, &C)
+        estrin(x, &C)
     } else {
         x.ln_1p() / x
     }
@@ -269,13 +269,52 @@ const INV_FACT: [f64; 14] = [
     1.0 / 6227020800.0,
 ];
 
-#[inline]
-fn horner<S: Real>(x: S, c: &[f64]) -> S {
-    let mut acc = S::cst(c[c.len() - 1]);
-    for &ci in c[..c.len() - 1].iter().rev() {
-        acc = acc * x + ci;
+/// `1/(k + from)!` for `k = 0..N`.
+const fn inverse_factorials<const N: usize>(from: usize) -> [f64; N] {
+    let mut out = [0.0; N];
+    let mut k = 0;
+    while k < N {
+        out[k] = INV_FACT[k + from];
+        k += 1;
     }
-    acc
+    out
+}
+
+/// φ₁'s series coefficients, `1/(k + 1)!`, k = 0..=11.
+const PHI1_SERIES: [f64; 12] = inverse_factorials(1);
+/// φ₂'s series coefficients, `1/(k + 2)!`, k = 0..=11.
+const PHI2_SERIES: [f64; 12] = inverse_factorials(2);
+
+/// `Σ c[k] x^k` by Estrin's scheme: pairs `c[2i] + c[2i+1]·x`, then pairs
+/// of those with `x²`, `x⁴`, …, so the chain of dependent multiply-adds is
+/// `log₂ N` deep instead of Horner's `N` (the stop events wait on these
+/// series; N ≤ 16).
+#[inline(always)]
+fn estrin<S: Real, const N: usize>(x: S, c: &[f64; N]) -> S {
+    const { assert!(N >= 1 && N <= 16) };
+    let mut terms = [S::cst(0.0); 8];
+    let mut len = N.div_ceil(2);
+    for (i, t) in terms.iter_mut().enumerate().take(len) {
+        *t = if 2 * i + 1 < N {
+            x * c[2 * i + 1] + c[2 * i]
+        } else {
+            S::cst(c[2 * i])
+        };
+    }
+    let mut power = x * x;
+    while len > 1 {
+        let half = len.div_ceil(2);
+        for i in 0..half {
+            terms[i] = if 2 * i + 1 < len {
+                terms[2 * i] + terms[2 * i + 1] * power
+            } else {
+                terms[2 * i]
+            };
+        }
+        len = half;
+        power = power * power;
+    }
+    terms[0]
 }
 
 #[cfg(test)]

@@ -16,6 +16,11 @@ pub trait Parameterisation: Debug + Send + Sync {
     fn dim(&self) -> usize;
     /// The signal over `[0, stroke_time]` for decision vector `z`.
     fn signal(&self, z: &[f64], stroke_time: f64) -> Signal;
+    /// [`Parameterisation::signal`] written into `out`, reusing its buffers
+    /// where the parameterisation can (the default allocates anew).
+    fn signal_into(&self, z: &[f64], stroke_time: f64, out: &mut Signal) {
+        *out = self.signal(z, stroke_time);
+    }
     /// Bounds on `z` that keep the whole command within `±limit`.
     fn bounds(&self, limit: f64) -> (Vec<f64>, Vec<f64>) {
         (vec![-limit; self.dim()], vec![limit; self.dim()])
@@ -62,6 +67,11 @@ impl Parameterisation for PiecewiseConstant {
     fn signal(&self, z: &[f64], stroke_time: f64) -> Signal {
         assert_eq!(z.len(), self.segments, "decision vector length");
         Signal::piecewise_constant(stroke_time, z)
+    }
+
+    fn signal_into(&self, z: &[f64], stroke_time: f64, out: &mut Signal) {
+        assert_eq!(z.len(), self.segments, "decision vector length");
+        out.set_piecewise_constant(stroke_time, z);
     }
 
     fn pull_back(&self, coefficient_gradient: &[f64], _stroke_time: f64, out: &mut [f64]) {

@@ -1,9 +1,11 @@
 //! The problem: where task, plant, actuator, parameterisation and objective
 //! meet, seen by solvers as `f(z)`, `c(z)` and bounds.
 
+use std::cell::RefCell;
+
 use crate::{
-    Actuator, Nlp, NlpError, Objective, Outcome, Parameter, Parameterisation, Plant, SimError,
-    Task, Variant,
+    Actuator, Nlp, NlpError, Objective, Outcome, Parameter, Parameterisation, Plant, Signal,
+    SimError, Task, Variant,
 };
 
 /// Why a [`Problem`] could not be assembled.
@@ -225,20 +227,31 @@ impl Problem {
     /// # Errors
     /// The first simulation that fails (a runaway run-out, say).
     pub fn evaluate(&self, z: &[f64]) -> Result<Evaluation, EvalError> {
-        let signal = self.parameterisation.signal(z, self.task.stroke_time);
-        let mut values = self.nominal.clone();
-        let run = |i: usize, values: &[f64]| {
-            self.plant
-                .simulate(values, self.actuator.as_ref(), &signal, &self.task)
-                .map_err(|source| EvalError { variant: i, source })
-        };
-        let nominal = run(0, &values)?;
-        let mut outcomes = Vec::with_capacity(self.variants.len());
-        for (i, v) in self.variants.iter().enumerate() {
-            v.apply(&self.nominal, &mut values);
-            outcomes.push(run(i + 1, &values)?);
-        }
-        Ok(self.score(nominal, outcomes, None))
+        Scratch::with(|scratch| {
+            let Scratch {
+                signal,
+                values,
+                weights,
+            } = scratch;
+            self.parameterisation
+                .signal_into(z, self.task.stroke_time, signal);
+            values.clear();
+            values.extend_from_slice(&self.nominal);
+            let run = |i: usize, values: &[f64]| {
+                self.plant
+                    .simulate(values, self.actuator.as_ref(), signal, &self.task)
+                    .map_err(|source| EvalError { variant: i, source })
+            };
+            let nominal = run(0, values)?;
+            let mut outcomes = Vec::with_capacity(self.variants.len());
+            for (i, v) in self.variants.iter().enumerate() {
+                v.apply(&self.nominal, values);
+                outcomes.push(run(i + 1, values)?);
+            }
+            weights.clear();
+            weights.resize(outcomes.len(), 0.0);
+            Ok(self.score(nominal, outcomes, weights))
+        })
     }
 
     /// Like [`Problem::evaluate`], plus derivatives: exact where the plant
@@ -268,7 +281,7 @@ impl Problem {
             rest_grads.push(g.rest_position);
         }
         let mut de = vec![0.0; outcomes.len()];
-        let eval = self.score(nominal, outcomes, Some(&mut de));
+        let eval = self.score(nominal, outcomes, &mut de);
         let m = signal.coefficients.len();
         let mut coeff = vec![0.0; m];
         for (g, w) in rest_grads.iter().zip(&de) {
@@ -292,22 +305,9 @@ impl Problem {
         Ok((eval, grads))
     }
 
-    fn score(
-        &self,
-        nominal: Outcome,
-        outcomes: Vec<Outcome>,
-        de: Option<&mut [f64]>,
-    ) -> Evaluation {
+    fn score(&self, nominal: Outcome, outcomes: Vec<Outcome>, de: &mut [f64]) -> Evaluation {
         let goal = self.task.goal;
         let errors: Vec<f64> = outcomes.iter().map(|o| o.rest_position - goal).collect();
-        let mut scratch;
-        let de = match de {
-            Some(d) => d,
-            None => {
-                scratch = vec![0.0; errors.len()];
-                &mut scratch[..]
-            }
-        };
         let surrogate = self.objective.surrogate(&errors, de);
         let c = nominal.constraint_state;
         Evaluation {
@@ -343,6 +343,36 @@ impl Problem {
             }
         }
         Ok((eval, g))
+    }
+}
+
+/// Buffers [`Problem::evaluate`] reuses from call to call, one set per
+/// thread, so that an evaluation allocates only what it returns.
+struct Scratch {
+    signal: Signal,
+    values: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Scratch {
+            signal: Signal::empty(),
+            values: Vec::new(),
+            weights: Vec::new(),
+        }
+    }
+
+    /// Runs `f` on this thread's buffers (on fresh ones if they are in use,
+    /// as when a plant evaluates another problem inside its simulation).
+    fn with<R>(f: impl FnOnce(&mut Scratch) -> R) -> R {
+        thread_local! {
+            static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::new());
+        }
+        SCRATCH.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut scratch) => f(&mut scratch),
+            Err(_) => f(&mut Scratch::new()),
+        })
     }
 }
 

@@ -21,12 +21,34 @@ pub struct Signal {
 impl Signal {
     /// `levels.len()` equal pieces over `[0, stroke_time]`, constant on each.
     pub fn piecewise_constant(stroke_time: f64, levels: &[f64]) -> Self {
-        let n = levels.len();
-        let breaks = (0..=n).map(|k| stroke_time * k as f64 / n as f64).collect();
-        Signal {
-            breaks,
+        let mut s = Signal {
+            breaks: Vec::with_capacity(levels.len() + 1),
             order: 1,
-            coefficients: levels.to_vec(),
+            coefficients: Vec::with_capacity(levels.len()),
+        };
+        s.set_piecewise_constant(stroke_time, levels);
+        s
+    }
+
+    /// Makes this signal [`Signal::piecewise_constant`]`(stroke_time,
+    /// levels)`, reusing its buffers.
+    pub fn set_piecewise_constant(&mut self, stroke_time: f64, levels: &[f64]) {
+        let n = levels.len();
+        self.breaks.clear();
+        self.breaks
+            .extend((0..=n).map(|k| stroke_time * k as f64 / n as f64));
+        self.order = 1;
+        self.coefficients.clear();
+        self.coefficients.extend_from_slice(levels);
+    }
+
+    /// An empty signal (no pieces), to be filled by
+    /// [`crate::Parameterisation::signal_into`].
+    pub fn empty() -> Self {
+        Signal {
+            breaks: Vec::new(),
+            order: 1,
+            coefficients: Vec::new(),
         }
     }
 

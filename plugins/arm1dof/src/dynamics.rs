@@ -330,6 +330,146 @@ impl Model {
         Err(MAX_EVENTS)
     }
 
+    /// The pieces `(u, h)` of a stroke under a drive without electrical
+    /// damping: [`Model::advance_undamped`] on each, with its common case (a
+    /// whole piece moving on without reaching zero speed) inline and the rest
+    /// out of line. Every `h` must be positive and finite (as in a signal
+    /// that passed `check_signal`). Returns the index of a piece that ran
+    /// into [`MAX_EVENTS`], if one did.
+    pub fn stroke_undamped(
+        &self,
+        state: &mut ArmState<f64>,
+        pieces: impl Iterator<Item = (f64, f64)>,
+    ) -> Result<(), usize> {
+        for (k, (u, h)) in pieces.enumerate() {
+            let t0 = self.gain * u;
+            let sigma = sign(t0);
+            let s = match state.mode {
+                Mode::Stuck => {
+                    state.omega = 0.0;
+                    if self.sticks(t0) {
+                        continue;
+                    }
+                    // Breaks away in direction σ if the regime accelerates
+                    // it that way (checked below, as `s·α₀ > 0`).
+                    sigma
+                }
+                Mode::Moving { s, .. } => s,
+            };
+            debug_assert!(h > 0.0 && h.is_finite());
+            let (regime, a) = self.regime(u, s, sigma);
+            let w0 = state.omega;
+            let accel0 = a + w0 * regime.b;
+            if s * w0 > 0.0 || s * accel0 > 0.0 {
+                let mut trial = *state;
+                self.arc(&mut trial, accel0, regime, h);
+                if w0 == 0.0 || trial.omega * w0 > 0.0 {
+                    state.theta = trial.theta;
+                    state.omega = trial.omega;
+                    state.mode = Mode::Moving { s, sigma: None };
+                    continue;
+                }
+            }
+            self.advance_undamped_cold(state, u, h).map_err(|_| k)?;
+        }
+        Ok(())
+    }
+
+    /// [`Model::advance_undamped`], never inlined.
+    #[inline(never)]
+    pub fn advance_undamped_cold(
+        &self,
+        state: &mut ArmState<f64>,
+        u: f64,
+        duration: f64,
+    ) -> Result<StepEnd, usize> {
+        self.advance_undamped(state, u, duration)
+    }
+
+    /// [`Model::advance`] for values under a drive without electrical damping
+    /// (the current drive), where the torque's sign is the command's and the
+    /// only events are stops: the same arithmetic in the same order, so the
+    /// same bits, without the generic loop's torque-crossing machinery. The
+    /// tests hold it bit for bit against [`Model::advance`].
+    #[inline(always)]
+    pub fn advance_undamped(
+        &self,
+        state: &mut ArmState<f64>,
+        u: f64,
+        duration: f64,
+    ) -> Result<StepEnd, usize> {
+        debug_assert!(self.damping == 0.0);
+        let t0 = self.gain * u;
+        let sigma = sign(t0);
+        let holds = self.sticks(t0);
+        let mut remaining = duration;
+        let mut elapsed = 0.0;
+        for _ in 0..MAX_EVENTS {
+            let s = match state.mode {
+                Mode::Stuck => {
+                    state.omega = 0.0;
+                    if holds || sigma * self.regime(u, sigma, sigma).1 <= 0.0 {
+                        return Ok(StepEnd::Rest { after: elapsed });
+                    }
+                    sigma
+                }
+                Mode::Moving { s, .. } => s,
+            };
+            if remaining <= 0.0 {
+                return Ok(StepEnd::Moving);
+            }
+            let (regime, a) = self.regime(u, s, sigma);
+            let b = regime.b;
+            let accel0 = a + state.omega * b;
+            if s * state.omega <= 0.0 && s * accel0 <= 0.0 {
+                state.omega = 0.0;
+                state.stops += 1;
+                state.mode = Mode::Stuck;
+                continue;
+            }
+            let w0 = state.omega;
+            let finite = remaining.is_finite();
+            let mut trial = *state;
+            let crosses = if finite {
+                self.arc(&mut trial, accel0, regime, remaining);
+                w0 != 0.0 && trial.omega * w0 <= 0.0
+            } else {
+                true
+            };
+            let stop = if crosses {
+                time_to_reach(w0, accel0, b, 0.0).filter(|&t| t < remaining)
+            } else {
+                None
+            };
+            let Some(t) = stop else {
+                state.mode = Mode::Moving { s, sigma: None };
+                if !finite {
+                    return Ok(StepEnd::NeverStops {
+                        accelerating: s * accel0 >= 0.0,
+                        after: elapsed,
+                    });
+                }
+                state.theta = trial.theta;
+                state.omega = trial.omega;
+                return Ok(StepEnd::Moving);
+            };
+            self.arc(state, accel0, regime, t);
+            remaining -= t;
+            elapsed += t;
+            state.stops += 1;
+            state.omega = 0.0;
+            state.mode = if holds {
+                Mode::Stuck
+            } else {
+                Mode::Moving {
+                    s: sigma,
+                    sigma: None,
+                }
+            };
+        }
+        Err(MAX_EVENTS)
+    }
+
     /// Moves along the current regime for time `t` (no events inside).
     #[inline(always)]
     fn arc<S: Real>(&self, state: &mut ArmState<S>, accel0: S, regime: &Regime, t: S) {

@@ -7,7 +7,9 @@
 //! `|T| ≤ μc + μt|T|` sticks), breakaway from rest, and — with the voltage
 //! drive — the torque crossing zero. Sticking is a state with ω exactly 0.
 //!
-//! Piecewise-constant signals take that path. Piecewise-polynomial signals
+//! Piecewise-constant signals take that path; under the current drive (no
+//! electrical damping, so the torque's sign is the command's) values take a
+//! leaner copy of the event loop that a test holds bit for bit against it. Piecewise-polynomial signals
 //! (splines, degree ≤ 5, any drive) take an equally exact one: the forcing
 //! is a polynomial, the closed form uses `φ_k`, and the events become a
 //! polynomial root (breakaway, and the torque sign with a current drive) or

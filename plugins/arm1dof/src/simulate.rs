@@ -4,7 +4,7 @@
 use equifinal_core::autodiff::{Dual, Real};
 use equifinal_core::{Outcome, OutcomeGradient, Signal, SimError, State, Task};
 
-use crate::dynamics::{ArmState, Mode, Model, StepEnd};
+use crate::dynamics::{ArmState, MAX_EVENTS, Mode, Model, StepEnd};
 use crate::polynomial::MAX_ORDER;
 
 mod poly;
@@ -43,9 +43,9 @@ pub(crate) fn check_signal(signal: &Signal) -> Result<(), SimError> {
             signal.degree()
         )));
     }
-    if !signal.is_consistent() {
+    if !signal.is_consistent() || !signal.duration().is_finite() {
         return Err(SimError::Unsupported(format!(
-            "breaks must increase from 0 with `order` = {} coefficients per piece",
+            "breaks must be finite and increase from 0, with `order` = {} coefficients per piece",
             signal.order
         )));
     }
@@ -62,6 +62,11 @@ fn run_out<S: Real>(
     let end = model
         .advance(state, S::cst(0.0), S::cst(f64::INFINITY), false)
         .map_err(too_many(t_f))?;
+    rest_time(end, state.omega.re(), t_f, task)
+}
+
+/// The rest time of a run-out that ended with `end` at speed `speed`.
+fn rest_time(end: StepEnd, speed: f64, t_f: f64, task: &Task) -> Result<f64, SimError> {
     match end {
         StepEnd::Rest { after } if after <= task.runout.max_duration => Ok(t_f + after),
         StepEnd::NeverStops {
@@ -69,7 +74,7 @@ fn run_out<S: Real>(
             after,
         } => Err(SimError::Runaway {
             time: t_f + after,
-            speed: state.omega.re(),
+            speed,
         }),
         _ => Err(SimError::NoRest {
             max_duration: task.runout.max_duration,
@@ -79,26 +84,45 @@ fn run_out<S: Real>(
 
 /// Simulates the stroke and run-out, values only.
 pub(crate) fn outcome(model: &Model, signal: &Signal, task: &Task) -> Result<Outcome, SimError> {
+    // Without electrical damping (a current drive) a leaner loop gives the
+    // same bits.
+    let undamped = model.damping == 0.0;
+    let step = |st: &mut ArmState<f64>, u: f64, h: f64| {
+        if undamped {
+            model.advance_undamped(st, u, h)
+        } else {
+            model.advance(st, u, h, false)
+        }
+    };
     let n = signal.pieces();
+    let last = n.saturating_sub(1);
     let mut st = at_rest(task.start);
-    let mut branch = st;
-    for k in 0..n {
-        let (u, h) = piece(signal, k);
-        let before = st;
+    if undamped {
+        let pieces = signal.coefficients[..last]
+            .iter()
+            .zip(signal.breaks.windows(2))
+            .map(|(&u, w)| (u, w[1] - w[0]));
         model
-            .advance(&mut st, u, h, false)
-            .map_err(too_many(signal.breaks[k]))?;
-        if k + 1 == n {
-            // The branch differs from the motion only if the last piece stopped.
-            branch = if st.stops == before.stops {
-                st
-            } else {
-                let mut b = before;
-                model
-                    .advance(&mut b, u, h, true)
-                    .map_err(too_many(signal.breaks[k]))?;
-                b
-            };
+            .stroke_undamped(&mut st, pieces)
+            .map_err(|k| too_many(signal.breaks[k])(MAX_EVENTS))?;
+    } else {
+        for k in 0..last {
+            let (u, h) = piece(signal, k);
+            step(&mut st, u, h).map_err(too_many(signal.breaks[k]))?;
+        }
+    }
+    let mut branch = st;
+    if n > 0 {
+        let (u, h) = piece(signal, last);
+        let before = st;
+        step(&mut st, u, h).map_err(too_many(signal.breaks[last]))?;
+        // The branch differs from the motion only if the last piece stopped.
+        if st.stops == before.stops {
+            branch = st;
+        } else {
+            model
+                .advance(&mut branch, u, h, true)
+                .map_err(too_many(signal.breaks[last]))?;
         }
     }
     let t_f = signal.duration();
@@ -106,7 +130,8 @@ pub(crate) fn outcome(model: &Model, signal: &Signal, task: &Task) -> Result<Out
         position: st.theta,
         speed: st.omega,
     };
-    let rest_time = run_out(model, &mut st, t_f, task)?;
+    let end = step(&mut st, 0.0, f64::INFINITY).map_err(too_many(t_f))?;
+    let rest_time = rest_time(end, st.omega, t_f, task)?;
     Ok(Outcome {
         end_of_stroke,
         constraint_state: State {
@@ -271,4 +296,114 @@ pub(crate) fn sample(
         });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The stroke and run-out by the generic event loop alone: what
+    /// [`outcome`] computed before its undamped fast path.
+    fn outcome_generic(model: &Model, signal: &Signal, task: &Task) -> Result<Outcome, SimError> {
+        let n = signal.pieces();
+        let mut st = at_rest(task.start);
+        let mut branch = st;
+        for k in 0..n {
+            let (u, h) = piece(signal, k);
+            let before = st;
+            model
+                .advance(&mut st, u, h, false)
+                .map_err(too_many(signal.breaks[k]))?;
+            if k + 1 == n {
+                branch = before;
+                if st.stops == before.stops {
+                    branch = st;
+                } else {
+                    model
+                        .advance(&mut branch, u, h, true)
+                        .map_err(too_many(signal.breaks[k]))?;
+                }
+            }
+        }
+        let t_f = signal.duration();
+        let end_of_stroke = State {
+            position: st.theta,
+            speed: st.omega,
+        };
+        let rest_time = run_out(model, &mut st, t_f, task)?;
+        Ok(Outcome {
+            end_of_stroke,
+            constraint_state: State {
+                position: branch.theta,
+                speed: branch.omega,
+            },
+            rest_position: st.theta,
+            rest_time,
+        })
+    }
+
+    fn bits(o: &Outcome) -> [u64; 6] {
+        [
+            o.end_of_stroke.position.to_bits(),
+            o.end_of_stroke.speed.to_bits(),
+            o.constraint_state.position.to_bits(),
+            o.constraint_state.speed.to_bits(),
+            o.rest_position.to_bits(),
+            o.rest_time.to_bits(),
+        ]
+    }
+
+    /// The undamped fast path (current drive) gives the generic loop's bits
+    /// on random profiles with stops, reversals, breakaway ties and exact
+    /// zeros, over random friction, inertia and gain.
+    #[test]
+    fn undamped_fast_path_matches_generic_loop_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let task = Task::default();
+        let (mut stops, mut errors) = (0, 0);
+        for case in 0..4000 {
+            let mu_c = 0.19 * rng.random_range(0.5..1.5);
+            let mu_v = -0.05 * rng.random_range(-1.0..2.0);
+            let mu_t = 0.22 * rng.random_range(0.0..1.5);
+            let inertia = 0.17 * rng.random_range(0.5..1.5);
+            let gain = 54.0 * 0.0267 * rng.random_range(0.5..1.5);
+            let segments = rng.random_range(1..=12);
+            let breakaway = mu_c / ((1.0 - mu_t) * gain);
+            let levels: Vec<f64> = (0..segments)
+                .map(|_| match rng.random_range(0..6) {
+                    0 => 0.0,
+                    1 => breakaway * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
+                    2 => breakaway * rng.random_range(-1.2..1.2),
+                    _ => rng.random_range(-2.0..2.0),
+                })
+                .collect();
+            let stroke = if case % 3 == 0 { 0.37 } else { 1.0 };
+            let signal = Signal::piecewise_constant(stroke, &levels);
+            let model = Model::new(
+                mu_c,
+                mu_v,
+                mu_t,
+                inertia,
+                gain,
+                0.0,
+                stroke / segments as f64,
+            );
+            let fast = outcome(&model, &signal, &task);
+            let generic = outcome_generic(&model, &signal, &task);
+            match (&fast, &generic) {
+                (Ok(f), Ok(g)) => {
+                    assert_eq!(bits(f), bits(g), "case {case}: {levels:?}\n{f:?}\n{g:?}");
+                    stops += usize::from(f.end_of_stroke.speed == 0.0);
+                }
+                _ => {
+                    assert_eq!(fast, generic, "case {case}: {levels:?}");
+                    errors += 1;
+                }
+            }
+        }
+        // The cases cover ends at rest and failing run-outs, not only motion.
+        assert!(stops > 200 && errors > 20, "stops {stops}, errors {errors}");
+    }
 }
