@@ -1164,3 +1164,87 @@ fn torque_touching_zero_at_a_knot_and_sampling_there() {
         .unwrap();
     assert!((out.rest_position - want.rest_position).abs() <= POSITION_TOL);
 }
+
+/// A cubic spline over few, long intervals whose last control points push,
+/// drop to around breakaway and push again: the arm often stops inside the
+/// last interval and then sticks, or breaks away again before `t_f`.
+fn stop_and_go_at_the_end(rng: &mut ChaCha8Rng, max: f64, i_b: f64) -> Curve {
+    let knots = rng.random_range(3..=5);
+    let n = knots + 3;
+    let mut points: Vec<f64> = (0..n).map(|_| rng.random_range(-max..=max)).collect();
+    points[n - 4] = rng.random_range(0.3 * max..=max);
+    points[n - 3] = rng.random_range(-2.0 * i_b..=0.5 * i_b);
+    points[n - 2] = rng.random_range(-1.5 * i_b..=1.5 * i_b);
+    points[n - 1] = if rng.random_bool(0.5) {
+        rng.random_range(-i_b..=i_b)
+    } else {
+        rng.random_range(-max..=max)
+    };
+    Curve {
+        knots,
+        degree: 3,
+        t_f: 1.0,
+        points,
+    }
+}
+
+/// The constraint branch cannot claim a rest the arm does not reach (the
+/// spline Table II's maximisers once ended "feasible" on a branch that went
+/// back through zero speed while the arm had broken away again and was
+/// moving at 0.4 rad/s). On random splines: the branch is the motion itself
+/// unless the arm ends stuck after a stop in the last interval; then it has
+/// gone on past the stop, backwards, and only as far as its speed allows:
+/// `(θ_b − θ)·ω_b ≥ 0` and `|θ_b − θ| ≤ |ω_b|·h`, so `ω_b = 0` means
+/// `θ_b = θ`.
+#[test]
+fn constraint_branch_continues_only_through_a_final_stop() {
+    let v = nominal();
+    let arm = Arm1Dof::default();
+    let drives: [(Box<dyn Actuator>, f64); 2] = [
+        (Box::new(Current::default()), I_MAX),
+        (Box::new(Voltage::default()), 6.0),
+    ];
+    for (drive, max) in &drives {
+        let g = Reference::new(&v, drive.as_ref()).g;
+        let i_b = breakaway(&v, g);
+        let mut rng = ChaCha8Rng::seed_from_u64(0x5911_00b7);
+        let (mut continued, mut restarted) = (0, 0);
+        for _ in 0..1500 {
+            let curve = stop_and_go_at_the_end(&mut rng, *max, i_b);
+            let signal = curve.spline().signal(&curve.points, curve.t_f);
+            let Ok(o) = arm.simulate(&v, drive.as_ref(), &signal, &task()) else {
+                continue;
+            };
+            let (truth, branch) = (o.end_of_stroke, o.constraint_state);
+            let h = curve.t_f / curve.knots as f64;
+            if truth.speed != 0.0 {
+                assert_eq!(branch, truth, "{curve:?}: moving at t_f, yet a branch");
+                // Did it stop inside the last interval and go on?
+                let start = curve.t_f - h;
+                let times: Vec<f64> = (1..400).map(|i| start + h * i as f64 / 400.0).collect();
+                let states = arm
+                    .sample(&v, drive.as_ref(), &signal, &task(), &times)
+                    .unwrap();
+                restarted += usize::from(states.iter().any(|s| s.speed == 0.0));
+            } else if branch != truth {
+                continued += 1;
+                let gap = branch.position - truth.position;
+                assert!(
+                    gap * branch.speed >= 0.0 && gap.abs() <= branch.speed.abs() * h + 1e-12,
+                    "{curve:?}: stuck at {truth:?}, branch {branch:?}"
+                );
+            }
+        }
+        eprintln!(
+            "{drive:?}: {continued} branches through a final stop, {restarted} stops with a restart"
+        );
+        assert!(
+            continued >= 30,
+            "only {continued} curves end stuck after a last-interval stop"
+        );
+        assert!(
+            restarted >= 30,
+            "only {restarted} curves stop and go on in the last interval"
+        );
+    }
+}

@@ -14,9 +14,11 @@ use super::math::stage_chapter;
 use super::progress::Bar;
 
 /// The recipes whose results the book shows, from `experiments/`.
-pub const RECIPES: [&str; 8] = [
+pub const RECIPES: [&str; 10] = [
     "table2",
     "table2-voltage",
+    "table2-spline",
+    "table2-spline-fine",
     "voltage-sweep",
     "multi-friction",
     "fig8-segments",
@@ -58,10 +60,12 @@ pub fn run(
         &generated.join("table2.md"),
         &equifinal_plot::table_markdown(get("table2")),
     )?;
-    write(
-        &generated.join("table2-voltage.md"),
-        &equifinal_plot::table_markdown(get("table2-voltage")),
-    )?;
+    for name in ["table2-voltage", "table2-spline", "table2-spline-fine"] {
+        write(
+            &generated.join(format!("{name}.md")),
+            &equifinal_plot::table_markdown(get(name)),
+        )?;
+    }
     write(
         &generated.join("multi-friction.md"),
         &equifinal_plot::table_markdown(get("multi-friction")),

@@ -470,6 +470,54 @@ impl Model {
         to: f64,
         through_stops: bool,
     ) -> Result<StepEnd, usize> {
+        self.advance_poly_checkpointed(state, u, from, to, through_stops, None)
+    }
+
+    /// The constraint branch of a piece from `state` (local time `from` to
+    /// `to`): the motion itself, unless the arm ends the piece stuck after a
+    /// stop inside it; then the motion continued through that final stop in
+    /// the regime it was moving in, as if it had not stuck.
+    ///
+    /// Unlike a continuation through every stop from the piece's start, this
+    /// cannot return to zero speed after the stop: while the true arm stays
+    /// stuck its command is below breakaway, and then the continuation's
+    /// speed in the direction of motion, `v = s ω`, obeys `v' ≤ K |v|` once
+    /// negative (`K ≥ 0` from viscous friction and the back-EMF): it can
+    /// decay towards zero but never reach it. So a branch that ends at rest
+    /// ends where the arm does: a smooth command cannot satisfy the
+    /// constraints on a branch the arm does not follow.
+    pub fn branch_poly<S: Real>(
+        &self,
+        state: &ArmState<S>,
+        u: &[S],
+        from: S,
+        to: f64,
+    ) -> Result<ArmState<S>, usize> {
+        let mut motion = *state;
+        let mut checkpoint = None;
+        let end =
+            self.advance_poly_checkpointed(&mut motion, u, from, to, false, Some(&mut checkpoint))?;
+        match (end, checkpoint) {
+            (StepEnd::Rest { .. }, Some((mut branch, tau))) => {
+                self.advance_poly(&mut branch, u, tau, to, true)?;
+                Ok(branch)
+            }
+            _ => Ok(motion),
+        }
+    }
+
+    /// [`Model::advance_poly`]; with `checkpoint`, also the state and local
+    /// time at the start of the arc that ended in the last stop, cleared by
+    /// any later breakaway.
+    fn advance_poly_checkpointed<S: Real>(
+        &self,
+        state: &mut ArmState<S>,
+        u: &[S],
+        from: S,
+        to: f64,
+        through_stops: bool,
+        mut checkpoint: Option<&mut Option<(ArmState<S>, S)>>,
+    ) -> Result<StepEnd, usize> {
         let n = u.len();
         debug_assert!((1..=MAX_ORDER).contains(&n));
         let mut uf = [0.0; MAX_ORDER];
@@ -524,6 +572,9 @@ impl Model {
                         };
                     }
                     state.mode = Mode::Moving { s: s0, sigma: None };
+                    if let Some(cp) = checkpoint.as_mut() {
+                        **cp = None;
+                    }
                     (s0, None)
                 }
                 Mode::Moving { s, sigma } => (s, sigma),
@@ -554,8 +605,12 @@ impl Model {
                 cf[j] = c[j].re();
             }
             let (c, cf) = (&c[..n], &cf[..n]);
+            let arc_start = checkpoint.is_some().then_some((*state, tau));
             if !through_stops && s * w0 <= 0.0 && s * (b * w0 + cf[0]) <= 0.0 {
                 // At zero speed and not pushed on in direction s: a stop, now.
+                if let (Some(cp), Some(start)) = (checkpoint.as_mut(), arc_start) {
+                    **cp = Some(start);
+                }
                 state.omega = S::cst(0.0);
                 state.stops += 1;
                 state.mode = Mode::Stuck;
@@ -641,6 +696,9 @@ impl Model {
             stalled = if tau.re() == before { stalled + 1 } else { 0 };
             match kind {
                 Event::Stop => {
+                    if let (Some(cp), Some(start)) = (checkpoint.as_mut(), arc_start) {
+                        **cp = Some(start);
+                    }
                     state.omega = S::cst(0.0);
                     state.stops += 1;
                     state.mode = Mode::Stuck;

@@ -5,7 +5,7 @@ use equifinal_core::autodiff::{Dual, Real};
 use equifinal_core::{Outcome, OutcomeGradient, Signal, SimError, State, Task};
 
 use super::{D3, Tangent, at_rest, run_out, too_many};
-use crate::dynamics::{ArmState, Model, StepEnd};
+use crate::dynamics::{ArmState, Model};
 use crate::polynomial::MAX_ORDER;
 
 /// Local length of piece `k`.
@@ -29,15 +29,15 @@ pub(crate) fn outcome_poly(
             .advance_poly(&mut st, u, 0.0, h, false)
             .map_err(too_many(signal.breaks[k]))?;
         if k + 1 == n {
-            // The branch differs from the motion only if the last piece stopped.
+            // The branch differs from the motion only if the last piece
+            // stopped; see `Model::branch_poly` for why it continues through
+            // the final stop only.
             branch = if st.stops == before.stops {
                 st
             } else {
-                let mut b = before;
                 model
-                    .advance_poly(&mut b, u, 0.0, h, true)
-                    .map_err(too_many(signal.breaks[k]))?;
-                b
+                    .branch_poly(&before, u, 0.0, h)
+                    .map_err(too_many(signal.breaks[k]))?
             };
         }
     }
@@ -75,15 +75,16 @@ impl Tangent {
 }
 
 /// Runs piece `k` from `st` in dual numbers seeded on (θ, ω, u_k0, …) and
-/// chains the result into `tangent`; `N = order + 2`.
+/// chains the result into `tangent`; `N = order + 2`. With `branch`, the
+/// piece's constraint branch ([`Model::branch_poly`]) instead of the motion.
 fn dual_piece<const N: usize>(
     model: &Model,
     st: &mut ArmState<f64>,
     tangent: &mut Tangent,
     signal: &Signal,
     k: usize,
-    through_stops: bool,
-) -> Result<StepEnd, SimError> {
+    branch: bool,
+) -> Result<(), SimError> {
     let order = signal.order;
     debug_assert_eq!(N, order + 2);
     let mut u = [Dual::<N>::cst(0.0); MAX_ORDER];
@@ -96,15 +97,17 @@ fn dual_piece<const N: usize>(
         mode: st.mode,
         stops: st.stops,
     };
-    let end = model
-        .advance_poly(
-            &mut sd,
-            &u[..order],
-            Dual::cst(0.0),
-            length(signal, k),
-            through_stops,
-        )
-        .map_err(too_many(signal.breaks[k]))?;
+    let (u, h) = (&u[..order], length(signal, k));
+    let too_many = too_many(signal.breaks[k]);
+    if branch {
+        sd = model
+            .branch_poly(&sd, u, Dual::cst(0.0), h)
+            .map_err(too_many)?;
+    } else {
+        model
+            .advance_poly(&mut sd, u, Dual::cst(0.0), h, false)
+            .map_err(too_many)?;
+    }
     tangent.chain_piece(&sd.theta.d, &sd.omega.d, k * order);
     *st = ArmState {
         theta: sd.theta.v,
@@ -112,7 +115,7 @@ fn dual_piece<const N: usize>(
         mode: sd.mode,
         stops: sd.stops,
     };
-    Ok(end)
+    Ok(())
 }
 
 /// Simulates a piecewise-polynomial stroke and run-out with exact derivatives.
