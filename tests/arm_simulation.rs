@@ -10,7 +10,7 @@
 //! below breakaway, odd symmetry, dissipation in the run-out, runaway
 //! detection and the closed-form steady state at constant voltage.
 
-use equifinal::arm1dof::{Arm1Dof, Current, Voltage};
+use equifinal::arm1dof::{AfterStroke, Arm1Dof, Current, Voltage};
 use equifinal::core::{Actuator, MotorConstants, Plant, Signal, SimError, State, Task};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -77,6 +77,8 @@ struct Reference {
     g: f64,
     /// Torque per unit speed lost to back-EMF (zero for a current drive).
     d: f64,
+    /// The same after the stroke (zero for a voltage drive switched off).
+    d_runout: f64,
     /// Largest RK4 step, s.
     dt: f64,
 }
@@ -147,7 +149,12 @@ impl Reference {
         let r = drive.resistance;
         assert!((law.gain - k / r).abs() <= 1e-15 * law.gain);
         assert!((law.damping - k * k / r).abs() <= 1e-15 * law.damping);
-        Self::with_law(v, law.gain, law.damping)
+        let mut reference = Self::with_law(v, law.gain, law.damping);
+        // With the bridge off after the stroke no current flows: T = 0.
+        if drive.runout == AfterStroke::Coast {
+            reference.d_runout = 0.0;
+        }
+        reference
     }
 
     fn with_law(v: &[f64], g: f64, d: f64) -> Self {
@@ -158,6 +165,7 @@ impl Reference {
             inertia: v[J],
             g,
             d,
+            d_runout: d,
             dt: DT,
         }
     }
@@ -284,12 +292,17 @@ impl Reference {
             at_breaks.push((st.theta, st.omega));
         }
         let stroke_events = ev;
-        // Run-out. With zero command the branch is linear in ω, so an arm
-        // that does not decelerate at t_f never will: friction has turned
-        // negative (eq. 2 with μv < 0 and |ω| ≥ μc/|μv|).
+        // Run-out, with the drive's torque law after the stroke. With zero
+        // command the branch is linear in ω, so an arm that does not
+        // decelerate at t_f never will: friction has turned negative (eq. 2
+        // with μv < 0 and |ω| ≥ μc/|μv|).
+        let runout = Reference {
+            d: self.d_runout,
+            ..*self
+        };
         if let Motion::Sliding(s) = st.motion {
-            let sigma = sign(self.torque(0.0, st.omega));
-            if s * self.accel(0.0, st.omega, s, sigma) >= 0.0 {
+            let sigma = sign(runout.torque(0.0, st.omega));
+            if s * runout.accel(0.0, st.omega, s, sigma) >= 0.0 {
                 return Err(RefError::Runaway);
             }
         }
@@ -298,7 +311,7 @@ impl Reference {
             if rest_time - stroke_time >= MAX_RUNOUT {
                 return Err(RefError::NoRest);
             }
-            if let Some(after) = self.advance(&mut st, 0.0, 1.0, &mut ev) {
+            if let Some(after) = runout.advance(&mut st, 0.0, 1.0, &mut ev) {
                 rest_time += after;
                 break;
             }
@@ -529,6 +542,42 @@ fn current_drive_matches_reference_on_paper_variants() {
     }
     let (stopping, reversing, _) = summarise("current, variants", worst, &all);
     assert!(stopping + reversing >= 15, "too few stops/reversals");
+}
+
+#[test]
+fn voltage_drive_switched_off_after_the_stroke_matches_reference() {
+    let v = nominal();
+    let drive = Voltage {
+        runout: AfterStroke::Coast,
+        ..Voltage::default()
+    };
+    let reference = Reference::voltage(&v, &drive);
+    assert_eq!(reference.d_runout, 0.0);
+    let breakaway_voltage = v[MU_C] / ((1.0 - v[MU_T]) * reference.g);
+    let (worst, events) = check_against_reference(
+        &v,
+        &drive,
+        &reference,
+        6.0,
+        breakaway_voltage,
+        0x5eed_0005,
+        20,
+    );
+    summarise("voltage ≤ 6 V, coasting run-out", worst, &events);
+    // Coasting runs out further than braking: the same profile stops later
+    // and, moving forward, ends further on.
+    let braking = Voltage::default();
+    let profile = [6.0, 6.0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0];
+    let signal = Signal::piecewise_constant(1.0, &profile);
+    let arm = Arm1Dof::default();
+    let coast = arm.simulate(&v, &drive, &signal, &Task::default()).unwrap();
+    let brake = arm
+        .simulate(&v, &braking, &signal, &Task::default())
+        .unwrap();
+    assert_eq!(coast.end_of_stroke, brake.end_of_stroke);
+    assert!(coast.end_of_stroke.speed > 0.1);
+    assert!(coast.rest_position > brake.rest_position + 1e-3);
+    assert!(coast.rest_time > brake.rest_time);
 }
 
 #[test]

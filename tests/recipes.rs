@@ -99,6 +99,14 @@ fn bad_recipes() -> Vec<(&'static str, String, &'static str)> {
             "actuator.max_current: -2 must be finite and > 0",
         ),
         (
+            "unknown voltage run-out",
+            with(
+                "type = \"current\"\nmax_current = 2.0",
+                "type = \"voltage\"\nrunout = \"float\"",
+            ),
+            "unknown variant `float`, expected `brake` or `coast`",
+        ),
+        (
             "unknown parameter",
             with("[\"coulomb_friction\", \"inertia\"]", "[\"friction\"]"),
             "unknown parameter `friction`; the plant has: coulomb_friction",

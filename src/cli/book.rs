@@ -14,12 +14,14 @@ use super::math::stage_chapter;
 use super::progress::Bar;
 
 /// The recipes whose results the book shows, from `experiments/`.
-pub const RECIPES: [&str; 10] = [
+pub const RECIPES: [&str; 12] = [
     "table2",
     "table2-voltage",
+    "table2-voltage-coast",
     "table2-spline",
     "table2-spline-fine",
     "voltage-sweep",
+    "voltage-resistance",
     "multi-friction",
     "fig8-segments",
     "fig8-distance",
@@ -60,7 +62,12 @@ pub fn run(
         &generated.join("table2.md"),
         &equifinal_plot::table_markdown(get("table2")),
     )?;
-    for name in ["table2-voltage", "table2-spline", "table2-spline-fine"] {
+    for name in [
+        "table2-voltage",
+        "table2-voltage-coast",
+        "table2-spline",
+        "table2-spline-fine",
+    ] {
         write(
             &generated.join(format!("{name}.md")),
             &equifinal_plot::table_markdown(get(name)),
@@ -76,6 +83,7 @@ pub fn run(
         "fig8-time",
         "fig8-current",
         "voltage-sweep",
+        "voltage-resistance",
     ] {
         write(
             &generated.join(format!("{name}.md")),

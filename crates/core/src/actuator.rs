@@ -42,6 +42,13 @@ pub trait Actuator: Debug + Send + Sync {
     fn command_name(&self) -> &'static str;
     /// The torque law for a motor with these constants.
     fn torque_law(&self, motor: &MotorConstants) -> TorqueLaw;
+    /// The torque law of the run-out after the stroke, when the command is
+    /// zero: by default the stroke's (a voltage drive held at 0 V brakes
+    /// through the back-EMF); a drive switched off after the stroke has no
+    /// electrical damping.
+    fn runout_torque_law(&self, motor: &MotorConstants) -> TorqueLaw {
+        self.torque_law(motor)
+    }
     /// Checks every setting; the message names the field and its value.
     fn validate(&self) -> Result<(), String>;
 }

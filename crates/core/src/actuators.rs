@@ -63,6 +63,22 @@ pub struct Voltage {
     pub resistance: f64,
     /// Voltage limit in V (default `24.0`).
     pub max_voltage: f64,
+    /// What the drive does after the stroke (default `brake`).
+    pub runout: AfterStroke,
+}
+
+/// What a voltage drive does after the stroke, while the arm runs out.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AfterStroke {
+    /// Holds 0 V across the motor: the back-EMF drives a braking current,
+    /// `T = −(n·kt)²/R · ω`.
+    #[default]
+    Brake,
+    /// Switches the bridge off: no current flows (the back-EMF stays below
+    /// the supply, so the free-wheeling diodes never conduct) and the arm
+    /// coasts on friction alone.
+    Coast,
 }
 
 impl Default for Voltage {
@@ -70,6 +86,7 @@ impl Default for Voltage {
         Voltage {
             resistance: 0.611,
             max_voltage: 24.0,
+            runout: AfterStroke::Brake,
         }
     }
 }
@@ -90,6 +107,16 @@ impl Actuator for Voltage {
         TorqueLaw {
             gain: k / self.resistance,
             damping: k * k / self.resistance,
+        }
+    }
+    fn runout_torque_law(&self, motor: &MotorConstants) -> TorqueLaw {
+        let law = self.torque_law(motor);
+        match self.runout {
+            AfterStroke::Brake => law,
+            AfterStroke::Coast => TorqueLaw {
+                damping: 0.0,
+                ..law
+            },
         }
     }
     fn validate(&self) -> Result<(), String> {

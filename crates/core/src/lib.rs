@@ -32,7 +32,7 @@ pub mod solver;
 pub mod task;
 
 pub use actuator::{Actuator, MotorConstants, TorqueLaw};
-pub use actuators::{Current, Voltage};
+pub use actuators::{AfterStroke, Current, Voltage};
 pub use objective::{Objective, PAPER_VARIATIONS, Rms, WorstCase};
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};

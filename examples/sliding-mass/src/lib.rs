@@ -109,14 +109,25 @@ impl Model {
 }
 
 impl SlidingMass {
-    fn model(values: &[f64], actuator: &dyn Actuator) -> Result<Model, SimError> {
+    /// The model during the stroke or, with `after_stroke`, during the
+    /// run-out (a drive may change its torque law then, e.g. switch off).
+    fn model(
+        values: &[f64],
+        actuator: &dyn Actuator,
+        after_stroke: bool,
+    ) -> Result<Model, SimError> {
         if values.len() != 3 || values.iter().any(|v| !v.is_finite()) || values[0] <= 0.0 {
             return Err(SimError::InvalidParameter(format!("bad values {values:?}")));
         }
-        let law = actuator.torque_law(&MotorConstants {
+        let motor = MotorConstants {
             torque_constant: values[2],
             gear_ratio: 1.0,
-        });
+        };
+        let law = if after_stroke {
+            actuator.runout_torque_law(&motor)
+        } else {
+            actuator.torque_law(&motor)
+        };
         Ok(Model {
             mass: values[0],
             friction: values[1],
@@ -160,7 +171,7 @@ impl Plant for SlidingMass {
         task: &Task,
     ) -> Result<Outcome, SimError> {
         check(signal)?;
-        let model = Self::model(values, actuator)?;
+        let model = Self::model(values, actuator, false)?;
         let mut s = Mass {
             x: task.start,
             v: 0.0,
@@ -174,7 +185,7 @@ impl Plant for SlidingMass {
             position: s.x,
             speed: s.v,
         };
-        let rest = model
+        let rest = Self::model(values, actuator, true)?
             .advance(&mut s, 0.0, f64::INFINITY)
             .filter(|&t| t <= task.runout.max_duration)
             .ok_or(SimError::NoRest {
@@ -198,7 +209,10 @@ impl Plant for SlidingMass {
         times: &[f64],
     ) -> Result<Vec<State>, SimError> {
         check(signal)?;
-        let model = Self::model(values, actuator)?;
+        let (model, runout) = (
+            Self::model(values, actuator, false)?,
+            Self::model(values, actuator, true)?,
+        );
         let mut s = Mass {
             x: task.start,
             v: 0.0,
@@ -209,13 +223,13 @@ impl Plant for SlidingMass {
         for &ts in times {
             while t < ts {
                 let k = signal.breaks.partition_point(|&b| b <= t).saturating_sub(1);
-                let (u, end) = if t < signal.duration() {
-                    (signal.coefficients[k], signal.breaks[k + 1])
+                let (u, end, m) = if t < signal.duration() {
+                    (signal.coefficients[k], signal.breaks[k + 1], &model)
                 } else {
-                    (0.0, f64::INFINITY)
+                    (0.0, f64::INFINITY, &runout)
                 };
                 let to = ts.min(end);
-                model.advance(&mut s, u, to - t);
+                m.advance(&mut s, u, to - t);
                 t = to;
             }
             out.push(State {

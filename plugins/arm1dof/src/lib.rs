@@ -24,11 +24,11 @@ mod polynomial;
 mod simulate;
 
 /// The DC-motor drives, re-exported from `equifinal-core` where they live.
-pub use equifinal_core::{Current, Voltage};
+pub use equifinal_core::{AfterStroke, Current, Voltage};
 
 use equifinal_core::{
     Actuator, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal, SimError, State,
-    Task,
+    Task, TorqueLaw,
 };
 use serde::{Deserialize, Serialize};
 
@@ -91,7 +91,13 @@ impl Arm1Dof {
         ]
     }
 
-    fn model(values: &[f64], actuator: &dyn Actuator, signal: &Signal) -> Result<Model, SimError> {
+    /// The models of the stroke and, if the drive's torque law changes after
+    /// it, of the run-out.
+    fn models(
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+    ) -> Result<(Model, Option<Model>), SimError> {
         use index::*;
         if values.len() != 6 {
             return Err(SimError::InvalidParameter(format!(
@@ -100,19 +106,27 @@ impl Arm1Dof {
             )));
         }
         check_values(values).map_err(SimError::InvalidParameter)?;
-        let law = actuator.torque_law(&MotorConstants {
+        let motor = MotorConstants {
             torque_constant: values[KT],
             gear_ratio: values[N],
-        });
-        Ok(Model::new(
-            values[MU_C],
-            values[MU_V],
-            values[MU_T],
-            values[J],
-            law.gain,
-            law.damping,
-            signal.breaks.get(1).copied().unwrap_or(0.0),
-        ))
+        };
+        let piece = signal.breaks.get(1).copied().unwrap_or(0.0);
+        let model = |law: TorqueLaw| {
+            Model::new(
+                values[MU_C],
+                values[MU_V],
+                values[MU_T],
+                values[J],
+                law.gain,
+                law.damping,
+                piece,
+            )
+        };
+        let (stroke, runout) = (
+            actuator.torque_law(&motor),
+            actuator.runout_torque_law(&motor),
+        );
+        Ok((model(stroke), (runout != stroke).then(|| model(runout))))
     }
 }
 
@@ -192,11 +206,12 @@ impl Plant for Arm1Dof {
         task: &Task,
     ) -> Result<Outcome, SimError> {
         simulate::check_signal(signal)?;
-        let model = Self::model(values, actuator, signal)?;
+        let (model, runout) = Self::models(values, actuator, signal)?;
+        let runout = runout.as_ref().unwrap_or(&model);
         if signal.order == 1 {
-            simulate::outcome(&model, signal, task)
+            simulate::outcome(&model, runout, signal, task)
         } else {
-            simulate::outcome_poly(&model, signal, task)
+            simulate::outcome_poly(&model, runout, signal, task)
         }
     }
 
@@ -208,11 +223,12 @@ impl Plant for Arm1Dof {
         task: &Task,
     ) -> Result<Option<(Outcome, OutcomeGradient)>, SimError> {
         simulate::check_signal(signal)?;
-        let model = Self::model(values, actuator, signal)?;
+        let (model, runout) = Self::models(values, actuator, signal)?;
+        let runout = runout.as_ref().unwrap_or(&model);
         if signal.order == 1 {
-            simulate::outcome_with_gradient(&model, signal, task).map(Some)
+            simulate::outcome_with_gradient(&model, runout, signal, task).map(Some)
         } else {
-            simulate::outcome_with_gradient_poly(&model, signal, task).map(Some)
+            simulate::outcome_with_gradient_poly(&model, runout, signal, task).map(Some)
         }
     }
 
@@ -225,11 +241,12 @@ impl Plant for Arm1Dof {
         times: &[f64],
     ) -> Result<Vec<State>, SimError> {
         simulate::check_signal(signal)?;
-        let model = Self::model(values, actuator, signal)?;
+        let (model, runout) = Self::models(values, actuator, signal)?;
+        let runout = runout.as_ref().unwrap_or(&model);
         if signal.order == 1 {
-            simulate::sample(&model, signal, task, times)
+            simulate::sample(&model, runout, signal, task, times)
         } else {
-            simulate::sample_poly(&model, signal, task, times)
+            simulate::sample_poly(&model, runout, signal, task, times)
         }
     }
 

@@ -82,8 +82,13 @@ fn rest_time(end: StepEnd, speed: f64, t_f: f64, task: &Task) -> Result<f64, Sim
     }
 }
 
-/// Simulates the stroke and run-out, values only.
-pub(crate) fn outcome(model: &Model, signal: &Signal, task: &Task) -> Result<Outcome, SimError> {
+/// Simulates the stroke (on `model`) and run-out (on `runout`), values only.
+pub(crate) fn outcome(
+    model: &Model,
+    runout: &Model,
+    signal: &Signal,
+    task: &Task,
+) -> Result<Outcome, SimError> {
     // Without electrical damping (a current drive) a leaner loop gives the
     // same bits.
     let undamped = model.damping == 0.0;
@@ -130,7 +135,12 @@ pub(crate) fn outcome(model: &Model, signal: &Signal, task: &Task) -> Result<Out
         position: st.theta,
         speed: st.omega,
     };
-    let end = step(&mut st, 0.0, f64::INFINITY).map_err(too_many(t_f))?;
+    let end = if runout.damping == 0.0 {
+        runout.advance_undamped(&mut st, 0.0, f64::INFINITY)
+    } else {
+        runout.advance(&mut st, 0.0, f64::INFINITY, false)
+    }
+    .map_err(too_many(t_f))?;
     let rest_time = rest_time(end, st.omega, t_f, task)?;
     Ok(Outcome {
         end_of_stroke,
@@ -197,9 +207,11 @@ fn dual_step(
     Ok(end)
 }
 
-/// Simulates the stroke and run-out with exact derivatives.
+/// Simulates the stroke (on `model`) and run-out (on `runout`) with exact
+/// derivatives.
 pub(crate) fn outcome_with_gradient(
     model: &Model,
+    runout: &Model,
     signal: &Signal,
     task: &Task,
 ) -> Result<(Outcome, OutcomeGradient), SimError> {
@@ -241,7 +253,7 @@ pub(crate) fn outcome_with_gradient(
         mode: st.mode,
         stops: st.stops,
     };
-    let rest_time = run_out(model, &mut sd, t_f, task)?;
+    let rest_time = run_out(runout, &mut sd, t_f, task)?;
     tangent.chain(&sd.theta, &sd.omega, None);
     let (bst, btan) = branch;
     Ok((
@@ -262,9 +274,11 @@ pub(crate) fn outcome_with_gradient(
     ))
 }
 
-/// The state at each of `times` (s, increasing).
+/// The state at each of `times` (s, increasing): the stroke on `model`, the
+/// run-out on `runout`.
 pub(crate) fn sample(
     model: &Model,
+    runout: &Model,
     signal: &Signal,
     task: &Task,
     times: &[f64],
@@ -276,15 +290,13 @@ pub(crate) fn sample(
     let mut out = Vec::with_capacity(times.len());
     for &ts in times {
         while t < ts {
-            let (u, end) = if k < n {
-                (signal.coefficients[k], signal.breaks[k + 1])
+            let (u, end, m) = if k < n {
+                (signal.coefficients[k], signal.breaks[k + 1], model)
             } else {
-                (0.0, f64::INFINITY)
+                (0.0, f64::INFINITY, runout)
             };
             let to = ts.min(end);
-            model
-                .advance(&mut st, u, to - t, false)
-                .map_err(too_many(t))?;
+            m.advance(&mut st, u, to - t, false).map_err(too_many(t))?;
             t = to;
             if k < n && t >= end {
                 k += 1;
@@ -390,7 +402,7 @@ mod tests {
                 0.0,
                 stroke / segments as f64,
             );
-            let fast = outcome(&model, &signal, &task);
+            let fast = outcome(&model, &model, &signal, &task);
             let generic = outcome_generic(&model, &signal, &task);
             match (&fast, &generic) {
                 (Ok(f), Ok(g)) => {

@@ -16,6 +16,7 @@ fn length(signal: &Signal, k: usize) -> f64 {
 /// Simulates the stroke and run-out of a piecewise-polynomial signal, values only.
 pub(crate) fn outcome_poly(
     model: &Model,
+    runout: &Model,
     signal: &Signal,
     task: &Task,
 ) -> Result<Outcome, SimError> {
@@ -46,7 +47,7 @@ pub(crate) fn outcome_poly(
         position: st.theta,
         speed: st.omega,
     };
-    let rest_time = run_out(model, &mut st, t_f, task)?;
+    let rest_time = run_out(runout, &mut st, t_f, task)?;
     Ok(Outcome {
         end_of_stroke,
         constraint_state: State {
@@ -121,15 +122,16 @@ fn dual_piece<const N: usize>(
 /// Simulates a piecewise-polynomial stroke and run-out with exact derivatives.
 pub(crate) fn outcome_with_gradient_poly(
     model: &Model,
+    runout: &Model,
     signal: &Signal,
     task: &Task,
 ) -> Result<(Outcome, OutcomeGradient), SimError> {
     match signal.order {
-        2 => gradient_poly::<4>(model, signal, task),
-        3 => gradient_poly::<5>(model, signal, task),
-        4 => gradient_poly::<6>(model, signal, task),
-        5 => gradient_poly::<7>(model, signal, task),
-        6 => gradient_poly::<8>(model, signal, task),
+        2 => gradient_poly::<4>(model, runout, signal, task),
+        3 => gradient_poly::<5>(model, runout, signal, task),
+        4 => gradient_poly::<6>(model, runout, signal, task),
+        5 => gradient_poly::<7>(model, runout, signal, task),
+        6 => gradient_poly::<8>(model, runout, signal, task),
         order => Err(SimError::Unsupported(format!(
             "no polynomial path for order {order}"
         ))),
@@ -138,6 +140,7 @@ pub(crate) fn outcome_with_gradient_poly(
 
 fn gradient_poly<const N: usize>(
     model: &Model,
+    runout: &Model,
     signal: &Signal,
     task: &Task,
 ) -> Result<(Outcome, OutcomeGradient), SimError> {
@@ -178,7 +181,7 @@ fn gradient_poly<const N: usize>(
         mode: st.mode,
         stops: st.stops,
     };
-    let rest_time = run_out(model, &mut sd, t_f, task)?;
+    let rest_time = run_out(runout, &mut sd, t_f, task)?;
     tangent.chain(&sd.theta, &sd.omega, None);
     let (bst, btan) = branch;
     Ok((
@@ -202,6 +205,7 @@ fn gradient_poly<const N: usize>(
 /// The state at each of `times` (s, increasing) under a piecewise-polynomial signal.
 pub(crate) fn sample_poly(
     model: &Model,
+    runout: &Model,
     signal: &Signal,
     task: &Task,
     times: &[f64],
@@ -225,7 +229,7 @@ pub(crate) fn sample_poly(
                     k += 1;
                 }
             } else {
-                model
+                runout
                     .advance(&mut st, 0.0, ts - t, false)
                     .map_err(too_many(t))?;
                 t = ts;
