@@ -232,6 +232,7 @@ impl Problem {
                 signal,
                 values,
                 weights,
+                ..
             } = scratch;
             self.parameterisation
                 .signal_into(z, self.task.stroke_time, signal);
@@ -262,47 +263,62 @@ impl Problem {
     pub fn evaluate_with_gradient(&self, z: &[f64]) -> Result<(Evaluation, Gradients), EvalError> {
         let n = self.dim();
         let t_f = self.task.stroke_time;
-        let signal = self.parameterisation.signal(z, t_f);
-        let mut values = self.nominal.clone();
-        let run = |i: usize, values: &[f64]| {
-            self.plant
-                .simulate_with_gradient(values, self.actuator.as_ref(), &signal, &self.task)
-                .map_err(|source| EvalError { variant: i, source })
-        };
-        let Some((nominal, nominal_grad)) = run(0, &values)? else {
-            return self.finite_differences(z);
-        };
-        let mut outcomes = Vec::with_capacity(self.variants.len());
-        let mut rest_grads = Vec::with_capacity(self.variants.len());
-        for (i, v) in self.variants.iter().enumerate() {
-            v.apply(&self.nominal, &mut values);
-            let (o, g) = run(i + 1, &values)?.expect("plant gave gradients for nominal only");
-            outcomes.push(o);
-            rest_grads.push(g.rest_position);
-        }
-        let mut de = vec![0.0; outcomes.len()];
-        let eval = self.score(nominal, outcomes, &mut de);
-        let m = signal.coefficients.len();
-        let mut coeff = vec![0.0; m];
-        for (g, w) in rest_grads.iter().zip(&de) {
-            for (c, x) in coeff.iter_mut().zip(g) {
-                *c += w * x;
+        let found = Scratch::with(|scratch| {
+            let Scratch {
+                signal,
+                values,
+                weights,
+                coeff,
+            } = scratch;
+            self.parameterisation.signal_into(z, t_f, signal);
+            values.clear();
+            values.extend_from_slice(&self.nominal);
+            let run = |i: usize, values: &[f64]| {
+                self.plant
+                    .simulate_with_gradient(values, self.actuator.as_ref(), signal, &self.task)
+                    .map_err(|source| EvalError { variant: i, source })
+            };
+            let Some((nominal, nominal_grad)) = run(0, values)? else {
+                return Ok(None);
+            };
+            let mut outcomes = Vec::with_capacity(self.variants.len());
+            let mut rest_grads = Vec::with_capacity(self.variants.len());
+            for (i, v) in self.variants.iter().enumerate() {
+                v.apply(&self.nominal, values);
+                let (o, g) = run(i + 1, values)?.expect("plant gave gradients for nominal only");
+                outcomes.push(o);
+                rest_grads.push(g.rest_position);
             }
+            weights.clear();
+            weights.resize(outcomes.len(), 0.0);
+            let eval = self.score(nominal, outcomes, weights);
+            // ∂surrogate/∂coefficients.
+            coeff.clear();
+            coeff.resize(signal.coefficients.len(), 0.0);
+            for (g, w) in rest_grads.iter().zip(weights.iter()) {
+                for (c, x) in coeff.iter_mut().zip(g) {
+                    *c += w * x;
+                }
+            }
+            let pull = |g: &[f64]| {
+                let mut out = vec![0.0; n];
+                self.parameterisation.pull_back(g, t_f, &mut out);
+                out
+            };
+            let grads = Gradients {
+                surrogate: pull(&coeff),
+                residuals: [
+                    pull(&nominal_grad.constraint_position),
+                    pull(&nominal_grad.constraint_speed),
+                ],
+                exact: true,
+            };
+            Ok(Some((eval, grads)))
+        })?;
+        match found {
+            Some(found) => Ok(found),
+            None => self.finite_differences(z),
         }
-        let pull = |g: &[f64]| {
-            let mut out = vec![0.0; n];
-            self.parameterisation.pull_back(g, t_f, &mut out);
-            out
-        };
-        let grads = Gradients {
-            surrogate: pull(&coeff),
-            residuals: [
-                pull(&nominal_grad.constraint_position),
-                pull(&nominal_grad.constraint_speed),
-            ],
-            exact: true,
-        };
-        Ok((eval, grads))
     }
 
     fn score(&self, nominal: Outcome, outcomes: Vec<Outcome>, de: &mut [f64]) -> Evaluation {
@@ -352,6 +368,7 @@ struct Scratch {
     signal: Signal,
     values: Vec<f64>,
     weights: Vec<f64>,
+    coeff: Vec<f64>,
 }
 
 impl Scratch {
@@ -360,6 +377,7 @@ impl Scratch {
             signal: Signal::empty(),
             values: Vec::new(),
             weights: Vec::new(),
+            coeff: Vec::new(),
         }
     }
 

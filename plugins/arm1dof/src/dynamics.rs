@@ -386,20 +386,21 @@ impl Model {
         self.advance_undamped(state, u, duration)
     }
 
-    /// [`Model::advance`] for values under a drive without electrical damping
-    /// (the current drive), where the torque's sign is the command's and the
-    /// only events are stops: the same arithmetic in the same order, so the
-    /// same bits, without the generic loop's torque-crossing machinery. The
-    /// tests hold it bit for bit against [`Model::advance`].
+    /// [`Model::advance`] (not through stops) under a drive without
+    /// electrical damping (the current drive), where the torque's sign is the
+    /// command's and the only events are stops: the same arithmetic in the
+    /// same order, so the same bits, values and derivatives, without the
+    /// generic loop's torque-crossing machinery. The tests hold it bit for
+    /// bit against [`Model::advance`].
     #[inline(always)]
-    pub fn advance_undamped(
+    pub fn advance_undamped<S: Real>(
         &self,
-        state: &mut ArmState<f64>,
-        u: f64,
-        duration: f64,
+        state: &mut ArmState<S>,
+        u: S,
+        duration: S,
     ) -> Result<StepEnd, usize> {
         debug_assert!(self.damping == 0.0);
-        let t0 = self.gain * u;
+        let t0 = self.gain * u.re();
         let sigma = sign(t0);
         let holds = self.sticks(t0);
         let mut remaining = duration;
@@ -407,37 +408,37 @@ impl Model {
         for _ in 0..MAX_EVENTS {
             let s = match state.mode {
                 Mode::Stuck => {
-                    state.omega = 0.0;
-                    if holds || sigma * self.regime(u, sigma, sigma).1 <= 0.0 {
+                    state.omega = S::cst(0.0);
+                    if holds || sigma * self.regime(u, sigma, sigma).1.re() <= 0.0 {
                         return Ok(StepEnd::Rest { after: elapsed });
                     }
                     sigma
                 }
                 Mode::Moving { s, .. } => s,
             };
-            if remaining <= 0.0 {
+            if remaining.re() <= 0.0 {
                 return Ok(StepEnd::Moving);
             }
             let (regime, a) = self.regime(u, s, sigma);
             let b = regime.b;
             let accel0 = a + state.omega * b;
-            if s * state.omega <= 0.0 && s * accel0 <= 0.0 {
-                state.omega = 0.0;
+            if s * state.omega.re() <= 0.0 && s * accel0.re() <= 0.0 {
+                state.omega = S::cst(0.0);
                 state.stops += 1;
                 state.mode = Mode::Stuck;
                 continue;
             }
             let w0 = state.omega;
-            let finite = remaining.is_finite();
+            let finite = remaining.re().is_finite();
             let mut trial = *state;
             let crosses = if finite {
                 self.arc(&mut trial, accel0, regime, remaining);
-                w0 != 0.0 && trial.omega * w0 <= 0.0
+                w0.re() != 0.0 && trial.omega.re() * w0.re() <= 0.0
             } else {
                 true
             };
             let stop = if crosses {
-                time_to_reach(w0, accel0, b, 0.0).filter(|&t| t < remaining)
+                time_to_reach(w0, accel0, b, S::cst(0.0)).filter(|t| t.re() < remaining.re())
             } else {
                 None
             };
@@ -445,7 +446,7 @@ impl Model {
                 state.mode = Mode::Moving { s, sigma: None };
                 if !finite {
                     return Ok(StepEnd::NeverStops {
-                        accelerating: s * accel0 >= 0.0,
+                        accelerating: s * accel0.re() >= 0.0,
                         after: elapsed,
                     });
                 }
@@ -454,10 +455,10 @@ impl Model {
                 return Ok(StepEnd::Moving);
             };
             self.arc(state, accel0, regime, t);
-            remaining -= t;
-            elapsed += t;
+            remaining = remaining - t;
+            elapsed += t.re();
             state.stops += 1;
-            state.omega = 0.0;
+            state.omega = S::cst(0.0);
             state.mode = if holds {
                 Mode::Stuck
             } else {

@@ -59,9 +59,13 @@ fn run_out<S: Real>(
     t_f: f64,
     task: &Task,
 ) -> Result<f64, SimError> {
-    let end = model
-        .advance(state, S::cst(0.0), S::cst(f64::INFINITY), false)
-        .map_err(too_many(t_f))?;
+    let (u, forever) = (S::cst(0.0), S::cst(f64::INFINITY));
+    let end = if model.damping == 0.0 {
+        model.advance_undamped(state, u, forever)
+    } else {
+        model.advance(state, u, forever, false)
+    }
+    .map_err(too_many(t_f))?;
     rest_time(end, state.omega.re(), t_f, task)
 }
 
@@ -175,36 +179,41 @@ impl Tangent {
     }
 }
 
-/// Runs one step from `st` in dual numbers seeded on (θ, ω, u) and chains the
-/// result into `tangent`.
-#[allow(clippy::too_many_arguments)]
-fn dual_step(
+/// Runs one step from `st` in dual numbers seeded on (θ, ω, u).
+fn dual_advance(
     model: &Model,
-    st: &mut ArmState<f64>,
-    tangent: &mut Tangent,
+    st: &ArmState<f64>,
     u: f64,
     duration: f64,
-    piece: Option<usize>,
     through_stops: bool,
     time: f64,
-) -> Result<StepEnd, SimError> {
+) -> Result<ArmState<D3>, SimError> {
     let mut sd = ArmState {
         theta: D3::var(st.theta, 0),
         omega: D3::var(st.omega, 1),
         mode: st.mode,
         stops: st.stops,
     };
-    let end = model
-        .advance(&mut sd, D3::var(u, 2), D3::cst(duration), through_stops)
-        .map_err(too_many(time))?;
-    tangent.chain(&sd.theta, &sd.omega, piece);
+    let (u, duration) = (D3::var(u, 2), D3::cst(duration));
+    if model.damping == 0.0 && !through_stops {
+        model.advance_undamped(&mut sd, u, duration)
+    } else {
+        model.advance(&mut sd, u, duration, through_stops)
+    }
+    .map_err(too_many(time))?;
+    Ok(sd)
+}
+
+/// Takes the step `sd` from [`dual_advance`]: its values into `st`, its
+/// Jacobian chained into `tangent` (with the command of piece `k`).
+fn take(st: &mut ArmState<f64>, tangent: &mut Tangent, sd: &ArmState<D3>, k: Option<usize>) {
+    tangent.chain(&sd.theta, &sd.omega, k);
     *st = ArmState {
         theta: sd.theta.v,
         omega: sd.omega.v,
         mode: sd.mode,
         stops: sd.stops,
     };
-    Ok(end)
 }
 
 /// Simulates the stroke (on `model`) and run-out (on `runout`) with exact
@@ -222,25 +231,27 @@ pub(crate) fn outcome_with_gradient(
         theta: vec![0.0; m],
         omega: vec![0.0; m],
     };
-    let mut branch = (st, tangent.clone());
-    for k in 0..n {
+    let last = n.saturating_sub(1);
+    for k in 0..last {
         let (u, h) = piece(signal, k);
-        let t = signal.breaks[k];
-        if k + 1 == n {
-            let (before, before_tangent) = (st, tangent.clone());
-            dual_step(model, &mut st, &mut tangent, u, h, Some(k), false, t)?;
-            // The branch differs from the motion only if the last piece stopped.
-            branch = if st.stops == before.stops {
-                (st, tangent.clone())
-            } else {
-                let (mut b, mut bt) = (before, before_tangent);
-                dual_step(model, &mut b, &mut bt, u, h, Some(k), true, t)?;
-                (b, bt)
-            };
-        } else {
-            dual_step(model, &mut st, &mut tangent, u, h, Some(k), false, t)?;
-        }
+        let sd = dual_advance(model, &st, u, h, false, signal.breaks[k])?;
+        take(&mut st, &mut tangent, &sd, Some(k));
     }
+    let mut branch = None;
+    if n > 0 {
+        let (u, h) = piece(signal, last);
+        let t = signal.breaks[last];
+        let sd = dual_advance(model, &st, u, h, false, t)?;
+        // The branch differs from the motion only if the last piece stopped.
+        if sd.stops != st.stops {
+            let bd = dual_advance(model, &st, u, h, true, t)?;
+            let (mut b, mut bt) = (st, tangent.clone());
+            take(&mut b, &mut bt, &bd, Some(last));
+            branch = Some((b, bt));
+        }
+        take(&mut st, &mut tangent, &sd, Some(last));
+    }
+    let branch = branch.unwrap_or_else(|| (st, tangent.clone()));
     let t_f = signal.duration();
     let end_of_stroke = State {
         position: st.theta,
@@ -344,7 +355,10 @@ mod tests {
             position: st.theta,
             speed: st.omega,
         };
-        let rest_time = run_out(model, &mut st, t_f, task)?;
+        let end = model
+            .advance(&mut st, 0.0, f64::INFINITY, false)
+            .map_err(too_many(t_f))?;
+        let rest_time = rest_time(end, st.omega, t_f, task)?;
         Ok(Outcome {
             end_of_stroke,
             constraint_state: State {
@@ -365,6 +379,87 @@ mod tests {
             o.rest_position.to_bits(),
             o.rest_time.to_bits(),
         ]
+    }
+
+    /// One step of the undamped loop gives the generic loop's bits, values
+    /// and derivatives (dual numbers), from random states (stuck, moving
+    /// either way, at zero speed), commands (ties at breakaway, zeros) and
+    /// durations (run-outs included).
+    #[test]
+    fn undamped_step_matches_generic_step_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut kinds = [0usize; 3];
+        for case in 0..20000 {
+            let (mu_c, mu_t, gain) = (0.19, 0.22 * rng.random_range(0.0..1.5), 1.44);
+            let mu_v = -0.05 * rng.random_range(-1.0..2.0);
+            let model = Model::new(mu_c, mu_v, mu_t, 0.17, gain, 0.0, 0.1);
+            let breakaway = mu_c / ((1.0 - mu_t) * gain);
+            let u = match rng.random_range(0..5) {
+                0 => 0.0,
+                1 => breakaway * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
+                _ => rng.random_range(-2.0..2.0),
+            };
+            let h = match rng.random_range(0..4) {
+                0 => f64::INFINITY,
+                1 => 0.1,
+                _ => rng.random_range(0.0..0.3),
+            };
+            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            let (omega, mode) = match rng.random_range(0..4) {
+                0 => (0.0, Mode::Stuck),
+                1 => (0.0, Mode::Moving { s, sigma: None }),
+                _ => (
+                    s * rng.random_range(0.0..3.0),
+                    Mode::Moving { s, sigma: None },
+                ),
+            };
+            let start = ArmState {
+                theta: rng.random_range(-1.0..1.0),
+                omega,
+                mode,
+                stops: 0,
+            };
+            let (mut a, mut b) = (start, start);
+            let ends = (
+                model.advance_undamped(&mut a, u, h),
+                model.advance(&mut b, u, h, false),
+            );
+            assert_eq!(ends.0, ends.1, "case {case}");
+            assert_eq!(
+                (a.theta.to_bits(), a.omega.to_bits(), a.mode, a.stops),
+                (b.theta.to_bits(), b.omega.to_bits(), b.mode, b.stops),
+                "case {case}: {start:?} u {u} h {h}"
+            );
+            let seed = |st: &ArmState<f64>| ArmState {
+                theta: D3::var(st.theta, 0),
+                omega: D3::var(st.omega, 1),
+                mode: st.mode,
+                stops: st.stops,
+            };
+            let (mut da, mut db) = (seed(&start), seed(&start));
+            let (ud, hd) = (D3::var(u, 2), D3::cst(h));
+            let ends = (
+                model.advance_undamped(&mut da, ud, hd),
+                model.advance(&mut db, ud, hd, false),
+            );
+            assert_eq!(ends.0, ends.1, "case {case} (dual)");
+            let bits = |st: &ArmState<D3>| {
+                let mut v = vec![st.theta.v.to_bits(), st.omega.v.to_bits()];
+                v.extend(st.theta.d.iter().chain(&st.omega.d).map(|x| x.to_bits()));
+                v
+            };
+            assert_eq!(
+                bits(&da),
+                bits(&db),
+                "case {case} (dual): {start:?} u {u} h {h}"
+            );
+            kinds[match ends.0 {
+                Ok(StepEnd::Moving) => 0,
+                Ok(StepEnd::Rest { .. }) => 1,
+                _ => 2,
+            }] += 1;
+        }
+        assert!(kinds.iter().all(|&k| k > 1000), "{kinds:?}");
     }
 
     /// The undamped fast path (current drive) gives the generic loop's bits
