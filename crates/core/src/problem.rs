@@ -306,7 +306,7 @@ impl Problem {
                 out
             };
             let grads = Gradients {
-                surrogate: pull(&coeff),
+                surrogate: pull(coeff),
                 residuals: [
                     pull(&nominal_grad.constraint_position),
                     pull(&nominal_grad.constraint_speed),
