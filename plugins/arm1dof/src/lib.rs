@@ -93,6 +93,7 @@ impl Arm1Dof {
 
     /// The models of the stroke and, if the drive's torque law changes after
     /// it, of the run-out.
+    #[inline(always)]
     fn models(
         values: &[f64],
         actuator: &dyn Actuator,
