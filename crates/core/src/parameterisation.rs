@@ -1,6 +1,9 @@
 //! Parameterisations: decision vector → command signal.
 
+use std::cell::RefCell;
+use std::collections::HashMap;
 use std::fmt::Debug;
+use std::rc::Rc;
 
 use serde::{Deserialize, Serialize};
 
@@ -132,13 +135,33 @@ impl Default for Spline {
     }
 }
 
+/// [`Spline`]'s basis functions per knot interval, in the power basis.
+type LocalBasis = Vec<Vec<Vec<f64>>>;
+
 impl Spline {
     /// Power-basis coefficients of the basis functions on each knot
     /// interval, in the interval's local coordinate `x = τ/h ∈ [0, 1]`:
     /// entry `[k][l][m]` is the coefficient of `x^m` in basis function
     /// `k + l` (the `l`-th of the `degree + 1` functions alive on interval
     /// `k`).
-    fn local_basis(&self) -> Vec<Vec<Vec<f64>>> {
+    ///
+    /// Computed once per `(knots, degree)` and thread, then shared: every
+    /// evaluation needs it for the signal and three gradient pull-backs.
+    fn local_basis(&self) -> Rc<LocalBasis> {
+        thread_local! {
+            static CACHE: RefCell<HashMap<(usize, usize), Rc<LocalBasis>>> =
+                RefCell::new(HashMap::new());
+        }
+        CACHE.with(|cache| {
+            cache
+                .borrow_mut()
+                .entry((self.knots, self.degree))
+                .or_insert_with(|| Rc::new(self.compute_local_basis()))
+                .clone()
+        })
+    }
+
+    fn compute_local_basis(&self) -> LocalBasis {
         let (n, p) = (self.knots, self.degree);
         // Clamped uniform knot vector in units of h.
         let knot = |i: usize| -> f64 { i.saturating_sub(p).min(n) as f64 };
@@ -196,12 +219,20 @@ impl Parameterisation for Spline {
     }
 
     fn signal(&self, z: &[f64], stroke_time: f64) -> Signal {
+        let mut signal = Signal::empty();
+        self.signal_into(z, stroke_time, &mut signal);
+        signal
+    }
+
+    fn signal_into(&self, z: &[f64], stroke_time: f64, out: &mut Signal) {
         assert_eq!(z.len(), self.dim(), "decision vector length");
         let order = self.degree + 1;
         let scale = self.scales(stroke_time);
-        let mut coefficients = vec![0.0; self.knots * order];
+        out.order = order;
+        out.coefficients.clear();
+        out.coefficients.resize(self.knots * order, 0.0);
         for (k, basis) in self.local_basis().iter().enumerate() {
-            let piece = &mut coefficients[k * order..(k + 1) * order];
+            let piece = &mut out.coefficients[k * order..(k + 1) * order];
             for (l, b) in basis.iter().enumerate() {
                 for (m, c) in piece.iter_mut().enumerate() {
                     *c += z[k + l] * b[m];
@@ -211,14 +242,9 @@ impl Parameterisation for Spline {
                 *c *= s;
             }
         }
-        let breaks = (0..=self.knots)
-            .map(|k| stroke_time * k as f64 / self.knots as f64)
-            .collect();
-        Signal {
-            breaks,
-            order,
-            coefficients,
-        }
+        out.breaks.clear();
+        out.breaks
+            .extend((0..=self.knots).map(|k| stroke_time * k as f64 / self.knots as f64));
     }
 
     fn pull_back(&self, coefficient_gradient: &[f64], stroke_time: f64, out: &mut [f64]) {
