@@ -181,15 +181,7 @@ impl Solver for Elite {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing;
-
-    fn on_threads<T: Send>(k: usize, f: impl FnOnce() -> T + Send) -> T {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(k)
-            .build()
-            .unwrap()
-            .install(f)
-    }
+    use crate::testing::{self, on_threads};
 
     #[test]
     fn refines_the_best_starts_and_keeps_the_best() {

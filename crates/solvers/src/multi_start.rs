@@ -259,16 +259,8 @@ impl Solver for MultiStart {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing;
+    use crate::testing::{self, on_threads};
     use crate::{CmaEs, NelderMead};
-
-    fn on_threads<T: Send>(k: usize, f: impl FnOnce() -> T + Send) -> T {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(k)
-            .build()
-            .unwrap()
-            .install(f)
-    }
 
     #[test]
     fn finds_the_global_optimum_a_single_start_misses() {

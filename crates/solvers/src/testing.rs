@@ -4,6 +4,15 @@
 
 use equifinal_core::{Nlp, NlpError};
 
+/// Runs `f` on a pool of `k` threads (for determinism across thread counts).
+pub(crate) fn on_threads<T: Send>(k: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(k)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
 type Scalar = fn(&[f64]) -> f64;
 type Vector = fn(&[f64], &mut [f64]);
 

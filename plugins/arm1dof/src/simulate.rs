@@ -188,12 +188,7 @@ fn dual_advance(
     through_stops: bool,
     time: f64,
 ) -> Result<ArmState<D3>, SimError> {
-    let mut sd = ArmState {
-        theta: D3::var(st.theta, 0),
-        omega: D3::var(st.omega, 1),
-        mode: st.mode,
-        stops: st.stops,
-    };
+    let mut sd = seeded(st);
     let (u, duration) = (D3::var(u, 2), D3::cst(duration));
     if model.damping == 0.0 && !through_stops {
         model.advance_undamped(&mut sd, u, duration)
@@ -252,18 +247,35 @@ pub(crate) fn outcome_with_gradient(
         take(&mut st, &mut tangent, &sd, Some(last));
     }
     let branch = branch.unwrap_or_else(|| (st, tangent.clone()));
-    let t_f = signal.duration();
-    let end_of_stroke = State {
-        position: st.theta,
-        speed: st.omega,
-    };
-    // The run-out, seeded on the end-of-stroke state.
-    let mut sd = ArmState {
+    finish_with_gradient(runout, st, tangent, branch, signal.duration(), task)
+}
+
+/// The state `st` seeded as dual numbers on (θ, ω).
+fn seeded(st: &ArmState<f64>) -> ArmState<D3> {
+    ArmState {
         theta: D3::var(st.theta, 0),
         omega: D3::var(st.omega, 1),
         mode: st.mode,
         stops: st.stops,
+    }
+}
+
+/// Runs out from the end-of-stroke state `st` (with its tangent) on
+/// `runout` and assembles the outcome and its gradient, the constraints
+/// taken from `branch`.
+fn finish_with_gradient(
+    runout: &Model,
+    st: ArmState<f64>,
+    mut tangent: Tangent,
+    branch: (ArmState<f64>, Tangent),
+    t_f: f64,
+    task: &Task,
+) -> Result<(Outcome, OutcomeGradient), SimError> {
+    let end_of_stroke = State {
+        position: st.theta,
+        speed: st.omega,
     };
+    let mut sd = seeded(&st);
     let rest_time = run_out(runout, &mut sd, t_f, task)?;
     tangent.chain(&sd.theta, &sd.omega, None);
     let (bst, btan) = branch;

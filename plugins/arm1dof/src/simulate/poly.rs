@@ -4,7 +4,7 @@
 use equifinal_core::autodiff::{Dual, Real};
 use equifinal_core::{Outcome, OutcomeGradient, Signal, SimError, State, Task};
 
-use super::{D3, Tangent, at_rest, run_out, too_many};
+use super::{Tangent, at_rest, finish_with_gradient, run_out, too_many};
 use crate::dynamics::{ArmState, Model};
 use crate::polynomial::MAX_ORDER;
 
@@ -168,38 +168,8 @@ fn gradient_poly<const N: usize>(
             dual_piece::<N>(model, &mut st, &mut tangent, signal, k, false)?;
         }
     }
-    let t_f = signal.duration();
-    let end_of_stroke = State {
-        position: st.theta,
-        speed: st.omega,
-    };
-    // The run-out (zero command, the constant-command path), seeded on the
-    // end-of-stroke state.
-    let mut sd = ArmState {
-        theta: D3::var(st.theta, 0),
-        omega: D3::var(st.omega, 1),
-        mode: st.mode,
-        stops: st.stops,
-    };
-    let rest_time = run_out(runout, &mut sd, t_f, task)?;
-    tangent.chain(&sd.theta, &sd.omega, None);
-    let (bst, btan) = branch;
-    Ok((
-        Outcome {
-            end_of_stroke,
-            constraint_state: State {
-                position: bst.theta,
-                speed: bst.omega,
-            },
-            rest_position: sd.theta.v,
-            rest_time,
-        },
-        OutcomeGradient {
-            rest_position: tangent.theta,
-            constraint_position: btan.theta,
-            constraint_speed: btan.omega,
-        },
-    ))
+    // The run-out: zero command, the constant-command path.
+    finish_with_gradient(runout, st, tangent, branch, signal.duration(), task)
 }
 
 /// The state at each of `times` (s, increasing) under a piecewise-polynomial signal.
