@@ -52,9 +52,7 @@ fn table2(problems: &[Problem]) -> Vec<f64> {
     cases
         .into_par_iter()
         .map(|(p, direction)| {
-            let z0 = p
-                .parameterisation()
-                .initial_guess(p.actuator().limit(), p.task());
+            let z0 = p.initial_guess();
             search.run(&p.nlp(direction), &z0, SEED).best.f
         })
         .collect()

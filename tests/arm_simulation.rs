@@ -385,7 +385,7 @@ fn compare(
     let task = task(stroke_time);
     let signal = Signal::piecewise_constant(stroke_time, levels);
     let got = arm.simulate(values, actuator, &signal, &task);
-    let want = reference.run(levels, stroke_time, task.start);
+    let want = reference.run(levels, stroke_time, task.start[0]);
     let (got, want) = match (got, want) {
         (Ok(got), Ok(want)) => (got, want),
         (Err(SimError::Runaway { .. }), Err(RefError::Runaway)) => return None,
@@ -395,18 +395,18 @@ fn compare(
     events.push(want.stroke_events);
     let ctx = |what: &str| format!("{what} for profile {levels:?}");
 
-    let rest_error = (got.rest_position - want.rest_position).abs();
+    let rest_error = (got.rest_position[0] - want.rest_position).abs();
     assert!(
         rest_error <= POSITION_TOL,
         "{}: simulator {} vs reference {} (|Δ| = {rest_error:.3e} rad)",
         ctx("rest position"),
-        got.rest_position,
+        got.rest_position[0],
         want.rest_position
     );
     let (theta_f, omega_f) = *want.at_breaks.last().unwrap();
     assert!(
-        (got.end_of_stroke.position - theta_f).abs() <= POSITION_TOL
-            && (got.end_of_stroke.speed - omega_f).abs() <= POSITION_TOL,
+        (got.end_of_stroke.position[0] - theta_f).abs() <= POSITION_TOL
+            && (got.end_of_stroke.speed[0] - omega_f).abs() <= POSITION_TOL,
         "{}: simulator {:?} vs reference ({theta_f}, {omega_f})",
         ctx("end of stroke"),
         got.end_of_stroke
@@ -424,7 +424,7 @@ fn compare(
         .unwrap();
     let mut worst = rest_error;
     for (k, (s, &(theta, omega))) in sampled.iter().zip(&want.at_breaks).enumerate() {
-        let e = (s.position - theta).abs().max((s.speed - omega).abs());
+        let e = (s.position[0] - theta).abs().max((s.speed[0] - omega).abs());
         assert!(
             e <= POSITION_TOL,
             "{}: at break {k} sampled {s:?} vs reference ({theta}, {omega})",
@@ -434,8 +434,8 @@ fn compare(
     }
     let last = sampled.last().unwrap();
     assert!(
-        (last.position - got.end_of_stroke.position).abs() <= 1e-12
-            && (last.speed - got.end_of_stroke.speed).abs() <= 1e-12,
+        (last.position[0] - got.end_of_stroke.position[0]).abs() <= 1e-12
+            && (last.speed[0] - got.end_of_stroke.speed[0]).abs() <= 1e-12,
         "{}: {last:?} vs {:?}",
         ctx("sample at t_f"),
         got.end_of_stroke
@@ -575,8 +575,8 @@ fn voltage_drive_switched_off_after_the_stroke_matches_reference() {
         .simulate(&v, &braking, &signal, &Task::default())
         .unwrap();
     assert_eq!(coast.end_of_stroke, brake.end_of_stroke);
-    assert!(coast.end_of_stroke.speed > 0.1);
-    assert!(coast.rest_position > brake.rest_position + 1e-3);
+    assert!(coast.end_of_stroke.speed[0] > 0.1);
+    assert!(coast.rest_position[0] > brake.rest_position[0] + 1e-3);
     assert!(coast.rest_time > brake.rest_time);
 }
 
@@ -678,17 +678,14 @@ fn assert_holds(
 ) {
     let arm = Arm1Dof::default();
     let task = Task {
-        start,
+        start: start.into(),
         ..task(stroke_time)
     };
     let signal = Signal::piecewise_constant(stroke_time, levels);
     let times: Vec<f64> = (0..=1200)
         .map(|i| i as f64 * stroke_time / 1000.0)
         .collect();
-    let rest = State {
-        position: start,
-        speed: 0.0,
-    };
+    let rest = State::one(start, 0.0);
     for (t, s) in times.iter().zip(
         arm.sample(values, actuator, &signal, &task, &times)
             .unwrap(),
@@ -697,7 +694,7 @@ fn assert_holds(
     }
     let out = arm.simulate(values, actuator, &signal, &task).unwrap();
     assert_eq!(out.end_of_stroke, rest, "{levels:?}");
-    assert_eq!(out.rest_position, start, "{levels:?}");
+    assert_eq!(out.rest_position[0], start, "{levels:?}");
     assert_eq!(out.rest_time, stroke_time, "{levels:?}");
 }
 
@@ -730,8 +727,8 @@ fn arm_at_rest_holds_up_to_breakaway_current() {
         let signal = Signal::piecewise_constant(10.0, &[dir * i_b * (1.0 + 1e-6); 10]);
         let s = arm
             .sample(&v, &Current::default(), &signal, &task(10.0), &[10.0])
-            .unwrap()[0];
-        assert!(dir * s.position > 0.0 && dir * s.speed > 0.0, "{s:?}");
+            .unwrap()[0].clone();
+        assert!(dir * s.position[0] > 0.0 && dir * s.speed[0] > 0.0, "{s:?}");
     }
 }
 
@@ -750,8 +747,8 @@ fn arm_at_rest_holds_up_to_breakaway_voltage() {
     let signal = Signal::piecewise_constant(10.0, &[v_b * 1.01; 10]);
     let s = arm
         .sample(&v, &drive, &signal, &task(10.0), &[10.0])
-        .unwrap()[0];
-    assert!(s.position > 0.0 && s.speed > 0.0, "{s:?}");
+        .unwrap()[0].clone();
+    assert!(s.position[0] > 0.0 && s.speed[0] > 0.0, "{s:?}");
 }
 
 #[test]
@@ -805,7 +802,7 @@ fn breakaway_ties_and_near_ties_barely_move_on_every_variant() {
                 levels[0] = dir * u;
                 let signal = Signal::piecewise_constant(1.0, &levels);
                 let result = arm.simulate(&v, &Current::default(), &signal, &task(1.0));
-                if !matches!(result, Ok(ref o) if o.rest_position.abs() <= 1e-12) {
+                if !matches!(result, Ok(ref o) if o.rest_position[0].abs() <= 1e-12) {
                     failures.push(format!(
                         "values {v:?}, first level {} (+{above} ulp): {result:?}",
                         dir * u
@@ -839,16 +836,17 @@ fn stop_exactly_at_end_of_stroke_comes_to_rest() {
     let end = |last: f64| {
         arm.sample(&v, &Current::default(), &signal(last), &task(1.0), &[1.0])
             .unwrap()[0]
+            .clone()
     };
     // Still moving forward at t_f with `hi`, stopped or reversed with `lo`.
     let (mut lo, mut hi) = (-2.0_f64, 0.0_f64);
-    assert!(end(lo).speed < 0.0 && end(hi).speed > 0.0);
+    assert!(end(lo).speed[0] < 0.0 && end(hi).speed[0] > 0.0);
     loop {
         let mid = 0.5 * (lo + hi);
         if mid <= lo || mid >= hi {
             break;
         }
-        if end(mid).speed > 0.0 {
+        if end(mid).speed[0] > 0.0 {
             hi = mid
         } else {
             lo = mid
@@ -860,7 +858,7 @@ fn stop_exactly_at_end_of_stroke_comes_to_rest() {
         let e = end(last);
         let result = arm.simulate(&v, &Current::default(), &signal(last), &task(1.0));
         let ok = matches!(result, Ok(ref o)
-            if o.rest_position >= e.position - 1e-12 && o.rest_position <= e.position + 1e-9);
+            if o.rest_position[0] >= e.position[0] - 1e-12 && o.rest_position[0] <= e.position[0] + 1e-9);
         if !ok {
             failures.push(format!(
                 "last level {last:e}: end of stroke {e:?}, {result:?}"
@@ -909,13 +907,13 @@ fn sampling_at_the_stop_time_does_not_restart_the_arm() {
         };
         // The first instant from which the speed stays zero.
         let (mut lo, mut hi) = (0.05, out.rest_time + 0.01);
-        assert!(state(&[lo])[0].speed != 0.0 && state(&[hi])[0].speed == 0.0);
+        assert!(state(&[lo])[0].speed[0] != 0.0 && state(&[hi])[0].speed[0] == 0.0);
         loop {
             let mid = 0.5 * (lo + hi);
             if mid <= lo || mid >= hi {
                 break;
             }
-            if state(&[mid])[0].speed != 0.0 {
+            if state(&[mid])[0].speed[0] != 0.0 {
                 lo = mid
             } else {
                 hi = mid
@@ -923,12 +921,12 @@ fn sampling_at_the_stop_time_does_not_restart_the_arm() {
         }
         let mut t = ulps(lo, -20);
         for _ in 0..40 {
-            let later = state(&[t, out.rest_time + 1.0])[1];
-            if (later.position - out.rest_position).abs() > 1e-12 || later.speed != 0.0 {
+            let later = state(&[t, out.rest_time + 1.0])[1].clone();
+            if (later.position[0] - out.rest_position[0]).abs() > 1e-12 || later.speed[0] != 0.0 {
                 failures.push(format!(
                     "{levels:?}: sampled at {t:e} then at {}: {later:?}, rest at {}",
                     out.rest_time + 1.0,
-                    out.rest_position
+                    out.rest_position[0]
                 ));
             }
             t = ulps(t, 1);
@@ -960,15 +958,15 @@ fn assert_odd(values: &[f64], actuator: &dyn Actuator, levels: &[f64]) {
     };
     let close = |x: f64, y: f64| (x + y).abs() <= 1e-12;
     assert!(
-        close(a.rest_position, b.rest_position),
+        close(a.rest_position[0], b.rest_position[0]),
         "{levels:?}: {a:?} vs {b:?}"
     );
     assert!(
-        close(a.end_of_stroke.position, b.end_of_stroke.position),
+        close(a.end_of_stroke.position[0], b.end_of_stroke.position[0]),
         "{levels:?}"
     );
     assert!(
-        close(a.end_of_stroke.speed, b.end_of_stroke.speed),
+        close(a.end_of_stroke.speed[0], b.end_of_stroke.speed[0]),
         "{levels:?}"
     );
     assert!((a.rest_time - b.rest_time).abs() <= 1e-12, "{levels:?}");
@@ -982,12 +980,12 @@ fn assert_odd(values: &[f64], actuator: &dyn Actuator, levels: &[f64]) {
         .unwrap();
     for ((t, x), y) in times.iter().zip(&sa).zip(&sb) {
         assert!(
-            close(x.position, y.position) && close(x.speed, y.speed),
+            close(x.position[0], y.position[0]) && close(x.speed[0], y.speed[0]),
             "{levels:?} at t = {t}: {x:?} vs negated {y:?}"
         );
     }
     assert!(
-        (sa.last().unwrap().position - a.rest_position).abs() <= 1e-12,
+        (sa.last().unwrap().position[0] - a.rest_position[0]).abs() <= 1e-12,
         "{levels:?}"
     );
 }
@@ -1038,7 +1036,7 @@ fn assert_runout_dissipates(values: &[f64], actuator: &dyn Actuator, levels: &[f
     let Ok(out) = arm.simulate(values, actuator, &signal, &task) else {
         return false;
     };
-    if out.end_of_stroke.speed == 0.0 {
+    if out.end_of_stroke.speed[0] == 0.0 {
         return false;
     }
     // Friction μv·ω + sign(ω)·μc (and the back-EMF) opposes motion below this.
@@ -1054,11 +1052,11 @@ fn assert_runout_dissipates(values: &[f64], actuator: &dyn Actuator, levels: &[f
     let states = arm
         .sample(values, actuator, &signal, &task, &times)
         .unwrap();
-    let energy = |s: &State| 0.5 * values[J] * s.speed * s.speed;
-    assert!((states[0].position - out.end_of_stroke.position).abs() <= 1e-12);
-    assert!((states[0].speed - out.end_of_stroke.speed).abs() <= 1e-12);
+    let energy = |s: &State| 0.5 * values[J] * s.speed[0] * s.speed[0];
+    assert!((states[0].position[0] - out.end_of_stroke.position[0]).abs() <= 1e-12);
+    assert!((states[0].speed[0] - out.end_of_stroke.speed[0]).abs() <= 1e-12);
     for (w, t) in states.windows(2).zip(times.windows(2)) {
-        if w[0].speed.abs() >= positive_friction_below {
+        if w[0].speed[0].abs() >= positive_friction_below {
             continue;
         }
         assert!(
@@ -1069,22 +1067,22 @@ fn assert_runout_dissipates(values: &[f64], actuator: &dyn Actuator, levels: &[f
             w[0],
             w[1]
         );
-        if w[0].speed != 0.0 && t[1] < out.rest_time {
+        if w[0].speed[0] != 0.0 && t[1] < out.rest_time {
             assert!(
                 energy(&w[1]) < energy(&w[0]),
                 "{levels:?}: not slowing at t = {}",
                 t[0]
             );
             assert_eq!(
-                sign(w[1].speed),
-                sign(w[0].speed),
+                sign(w[1].speed[0]),
+                sign(w[0].speed[0]),
                 "no reversal at zero command"
             );
         }
     }
     let last = states.last().unwrap();
-    assert_eq!(last.speed, 0.0);
-    assert!((last.position - out.rest_position).abs() <= 1e-12);
+    assert_eq!(last.speed[0], 0.0);
+    assert!((last.position[0] - out.rest_position[0]).abs() <= 1e-12);
     true
 }
 
@@ -1116,7 +1114,7 @@ fn runout_kinetic_energy_never_rises() {
             &task(1.0),
         )
         .unwrap();
-    assert!(s.end_of_stroke.speed > 2.5 && s.rest_time > 3.0, "{s:?}");
+    assert!(s.end_of_stroke.speed[0] > 2.5 && s.rest_time > 3.0, "{s:?}");
     assert!(assert_runout_dissipates(&base, &Current::default(), &near));
     assert!(checked >= 40, "only {checked} strokes ended moving");
 }
@@ -1132,13 +1130,13 @@ fn full_current_stroke_is_a_runaway() {
     let signal = Signal::piecewise_constant(1.0, &[2.0; 10]);
     let end = arm
         .sample(&v, &Current::default(), &signal, &task(1.0), &[1.0])
-        .unwrap()[0];
-    assert!(end.speed > 3.8, "{end:?}");
+        .unwrap()[0].clone();
+    assert!(end.speed[0] > 3.8, "{end:?}");
     match arm.simulate(&v, &Current::default(), &signal, &task(1.0)) {
         Err(SimError::Runaway { time, speed }) => {
             assert!((time - 1.0).abs() < 1e-12, "detected at {time}");
             assert!(
-                (speed - end.speed).abs() <= 1e-12 * end.speed,
+                (speed - end.speed[0]).abs() <= 1e-12 * end.speed[0],
                 "{speed} vs {end:?}"
             );
         }
@@ -1166,9 +1164,9 @@ fn runaway_exactly_when_end_speed_reaches_friction_zero() {
             let signal = Signal::piecewise_constant(1.0, &[u; 10]);
             let end = arm
                 .sample(&v, &Current::default(), &signal, &task(1.0), &[1.0])
-                .unwrap()[0];
+                .unwrap()[0].clone();
             let result = arm.simulate(&v, &Current::default(), &signal, &task(1.0));
-            if end.speed >= threshold {
+            if end.speed[0] >= threshold {
                 above += 1;
                 assert!(
                     matches!(result, Err(SimError::Runaway { .. })),
@@ -1177,9 +1175,9 @@ fn runaway_exactly_when_end_speed_reaches_friction_zero() {
             } else {
                 below += 1;
                 // Well below the threshold the run-out ends within the limit.
-                if end.speed < 0.95 * threshold {
+                if end.speed[0] < 0.95 * threshold {
                     let out = result.unwrap_or_else(|e| panic!("u = {u}, {end:?}: {e}"));
-                    assert!(out.rest_position > end.position);
+                    assert!(out.rest_position[0] > end.position[0]);
                 } else {
                     assert!(
                         matches!(result, Ok(_) | Err(SimError::NoRest { .. })),
@@ -1220,7 +1218,7 @@ fn constant_voltage_settles_to_closed_form_speed() {
         for dir in [1.0, -1.0] {
             let signal = Signal::piecewise_constant(5.0, &[dir * volts; 10]);
             let out = arm.simulate(&v, &drive, &signal, &task(5.0)).unwrap();
-            let speed = out.end_of_stroke.speed;
+            let speed = out.end_of_stroke.speed[0];
             assert!(
                 (speed - dir * omega_ss).abs() <= 1e-9 * omega_ss,
                 "{} V: speed {speed}, closed form {}",
@@ -1271,13 +1269,13 @@ fn sampling_grid_does_not_change_the_motion() {
         for (k, x) in a.iter().enumerate() {
             let y = &b[100 * k];
             assert!(
-                (x.position - y.position).abs() <= 1e-12 && (x.speed - y.speed).abs() <= 1e-12,
+                (x.position[0] - y.position[0]).abs() <= 1e-12 && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
                 "{levels:?} at t = {}: coarse {x:?} vs fine {y:?}",
                 coarse[k]
             );
         }
-        assert!((a.last().unwrap().position - out.rest_position).abs() <= 1e-12);
-        assert_eq!(a.last().unwrap().speed, 0.0);
+        assert!((a.last().unwrap().position[0] - out.rest_position[0]).abs() <= 1e-12);
+        assert_eq!(a.last().unwrap().speed[0], 0.0);
     }
 }
 
@@ -1290,7 +1288,7 @@ fn start_position_only_shifts_the_motion() {
         let levels = random_profile(&mut rng, 2.0, breakaway_current(&v));
         let signal = Signal::piecewise_constant(1.0, &levels);
         let start = rng.random_range(-2.0..=2.0);
-        let shifted = Task { start, ..task(1.0) };
+        let shifted = Task { start: start.into(), ..task(1.0) };
         let (Ok(a), Ok(b)) = (
             arm.simulate(&v, &Current::default(), &signal, &task(1.0)),
             arm.simulate(&v, &Current::default(), &signal, &shifted),
@@ -1298,10 +1296,10 @@ fn start_position_only_shifts_the_motion() {
             continue;
         };
         assert!(
-            (b.rest_position - start - a.rest_position).abs() <= 1e-12,
+            (b.rest_position[0] - start - a.rest_position[0]).abs() <= 1e-12,
             "{levels:?}"
         );
-        assert_eq!(a.end_of_stroke.speed, b.end_of_stroke.speed, "{levels:?}");
+        assert_eq!(a.end_of_stroke.speed[0], b.end_of_stroke.speed[0], "{levels:?}");
         assert_eq!(a.rest_time, b.rest_time, "{levels:?}");
     }
 }

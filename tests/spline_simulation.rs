@@ -479,7 +479,7 @@ fn compare(
     let reference = Reference::new(values, actuator);
     let signal = curve.spline().signal(&curve.points, curve.t_f);
     let got = arm.simulate(values, actuator, &signal, &task());
-    let want = reference.run(curve, task().start);
+    let want = reference.run(curve, task().start[0]);
     let (got, want) = match (got, want) {
         (Ok(got), Ok(want)) => (got, want),
         (Err(SimError::Runaway { .. }), Err(RefError::Runaway)) => return None,
@@ -487,11 +487,11 @@ fn compare(
         (got, want) => panic!("{curve:?}: simulator {got:?}, reference {want:?}"),
     };
     all_events.push(want.events);
-    let rest_error = (got.rest_position - want.rest_position).abs();
+    let rest_error = (got.rest_position[0] - want.rest_position).abs();
     assert!(
         rest_error <= POSITION_TOL,
         "{curve:?}: rest position {} vs reference {} (|Δ| = {rest_error:.3e}), events {:?}",
-        got.rest_position,
+        got.rest_position[0],
         want.rest_position,
         want.events
     );
@@ -503,14 +503,14 @@ fn compare(
     );
     let (theta_f, omega_f) = *want.at_knots.last().unwrap();
     let mut worst = rest_error
-        .max((got.end_of_stroke.position - theta_f).abs())
-        .max((got.end_of_stroke.speed - omega_f).abs());
+        .max((got.end_of_stroke.position[0] - theta_f).abs())
+        .max((got.end_of_stroke.speed[0] - omega_f).abs());
     // The whole trajectory at the knots, through `sample`.
     let sampled = arm
         .sample(values, actuator, &signal, &task(), &signal.breaks)
         .unwrap();
     for (k, (s, &(theta, omega))) in sampled.iter().zip(&want.at_knots).enumerate() {
-        let e = (s.position - theta).abs().max((s.speed - omega).abs());
+        let e = (s.position[0] - theta).abs().max((s.speed[0] - omega).abs());
         assert!(
             e <= POSITION_TOL,
             "{curve:?}: at knot {k} sampled {s:?} vs reference ({theta}, {omega})"
@@ -520,8 +520,8 @@ fn compare(
     assert!(worst <= POSITION_TOL, "{curve:?}: |Δ| = {worst:.3e}");
     let last = sampled.last().unwrap();
     assert!(
-        (last.position - got.end_of_stroke.position).abs() <= 1e-12
-            && (last.speed - got.end_of_stroke.speed).abs() <= 1e-12,
+        (last.position[0] - got.end_of_stroke.position[0]).abs() <= 1e-12
+            && (last.speed[0] - got.end_of_stroke.speed[0]).abs() <= 1e-12,
         "{curve:?}: sample at t_f {last:?} vs {:?}",
         got.end_of_stroke
     );
@@ -729,18 +729,18 @@ fn degree_one_spline_with_equal_points_is_the_constant_command() {
             match (a, b) {
                 (Ok(a), Ok(b)) => {
                     for (x, y, what) in [
-                        (a.rest_position, b.rest_position, "rest position"),
+                        (a.rest_position[0], b.rest_position[0], "rest position"),
                         (a.rest_time, b.rest_time, "rest time"),
-                        (a.end_of_stroke.position, b.end_of_stroke.position, "θ(t_f)"),
-                        (a.end_of_stroke.speed, b.end_of_stroke.speed, "ω(t_f)"),
+                        (a.end_of_stroke.position[0], b.end_of_stroke.position[0], "θ(t_f)"),
+                        (a.end_of_stroke.speed[0], b.end_of_stroke.speed[0], "ω(t_f)"),
                         (
-                            a.constraint_state.position,
-                            b.constraint_state.position,
+                            a.constraint_state.position[0],
+                            b.constraint_state.position[0],
                             "branch θ",
                         ),
                         (
-                            a.constraint_state.speed,
-                            b.constraint_state.speed,
+                            a.constraint_state.speed[0],
+                            b.constraint_state.speed[0],
                             "branch ω",
                         ),
                     ] {
@@ -769,7 +769,7 @@ fn degree_one_spline_with_equal_points_is_the_constant_command() {
                 .unwrap();
             for ((t, x), y) in times.iter().zip(&sa).zip(&sb) {
                 assert!(
-                    (x.position - y.position).abs() <= 1e-12 && (x.speed - y.speed).abs() <= 1e-12,
+                    (x.position[0] - y.position[0]).abs() <= 1e-12 && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
                     "c = {c} at t = {t}: {x:?} vs {y:?}"
                 );
             }
@@ -825,10 +825,10 @@ fn negating_the_spline_negates_the_motion() {
         match (a, b) {
             (Ok(a), Ok(b)) => {
                 assert!(
-                    (a.rest_position + b.rest_position).abs() <= 1e-12,
+                    (a.rest_position[0] + b.rest_position[0]).abs() <= 1e-12,
                     "{curve:?}"
                 );
-                assert!((a.end_of_stroke.speed + b.end_of_stroke.speed).abs() <= 1e-12);
+                assert!((a.end_of_stroke.speed[0] + b.end_of_stroke.speed[0]).abs() <= 1e-12);
                 assert!((a.rest_time - b.rest_time).abs() <= 1e-12, "{curve:?}");
                 checked += 1;
             }
@@ -872,13 +872,13 @@ fn sampling_grid_does_not_change_the_motion() {
         for (k, x) in a.iter().enumerate() {
             let y = &b[100 * k];
             assert!(
-                (x.position - y.position).abs() <= 1e-12 && (x.speed - y.speed).abs() <= 1e-12,
+                (x.position[0] - y.position[0]).abs() <= 1e-12 && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
                 "{curve:?} at t = {}: coarse {x:?} vs fine {y:?}",
                 coarse[k]
             );
         }
-        assert!((a.last().unwrap().position - out.rest_position).abs() <= 1e-12);
-        assert_eq!(a.last().unwrap().speed, 0.0);
+        assert!((a.last().unwrap().position[0] - out.rest_position[0]).abs() <= 1e-12);
+        assert_eq!(a.last().unwrap().speed[0], 0.0);
     }
 }
 
@@ -897,7 +897,7 @@ fn sub_breakaway_spline_never_moves() {
         let out = arm
             .simulate(&v, &Current::default(), &signal, &task())
             .unwrap();
-        assert_eq!(out.rest_position, 0.0, "{curve:?}");
+        assert_eq!(out.rest_position[0], 0.0, "{curve:?}");
         assert_eq!(out.rest_time, 1.0, "{curve:?}");
     }
 }
@@ -1152,7 +1152,7 @@ fn torque_touching_zero_at_a_knot_and_sampling_there() {
     let states = arm
         .sample(&v, &Current::default(), &signal, &task(), &times)
         .unwrap();
-    assert!((states.last().unwrap().position - out.rest_position).abs() <= 1e-12);
+    assert!((states.last().unwrap().position[0] - out.rest_position[0]).abs() <= 1e-12);
     let curve = Curve {
         knots: 12,
         degree: 2,
@@ -1162,7 +1162,7 @@ fn torque_touching_zero_at_a_knot_and_sampling_there() {
     let want = Reference::new(&v, &Current::default())
         .run(&curve, 0.0)
         .unwrap();
-    assert!((out.rest_position - want.rest_position).abs() <= POSITION_TOL);
+    assert!((out.rest_position[0] - want.rest_position).abs() <= POSITION_TOL);
 }
 
 /// A cubic spline over few, long intervals whose last control points push,
@@ -1217,7 +1217,7 @@ fn constraint_branch_continues_only_through_a_final_stop() {
             };
             let (truth, branch) = (o.end_of_stroke, o.constraint_state);
             let h = curve.t_f / curve.knots as f64;
-            if truth.speed != 0.0 {
+            if truth.speed[0] != 0.0 {
                 assert_eq!(branch, truth, "{curve:?}: moving at t_f, yet a branch");
                 // Did it stop inside the last interval and go on?
                 let start = curve.t_f - h;
@@ -1225,12 +1225,12 @@ fn constraint_branch_continues_only_through_a_final_stop() {
                 let states = arm
                     .sample(&v, drive.as_ref(), &signal, &task(), &times)
                     .unwrap();
-                restarted += usize::from(states.iter().any(|s| s.speed == 0.0));
+                restarted += usize::from(states.iter().any(|s| s.speed[0] == 0.0));
             } else if branch != truth {
                 continued += 1;
-                let gap = branch.position - truth.position;
+                let gap = branch.position[0] - truth.position[0];
                 assert!(
-                    gap * branch.speed >= 0.0 && gap.abs() <= branch.speed.abs() * h + 1e-12,
+                    gap * branch.speed[0] >= 0.0 && gap.abs() <= branch.speed[0].abs() * h + 1e-12,
                     "{curve:?}: stuck at {truth:?}, branch {branch:?}"
                 );
             }

@@ -54,8 +54,7 @@ fn problem(parameter: &str) -> Problem {
 /// half cosine `(I_max/2)·cos(π(k + ½)/10)` (push towards the goal, then
 /// brake), the same one recipes use.
 fn guess(p: &Problem) -> Vec<f64> {
-    p.parameterisation()
-        .initial_guess(p.actuator().limit(), p.task())
+    p.initial_guess()
 }
 
 /// The Table II search.

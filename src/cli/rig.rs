@@ -365,7 +365,7 @@ fn fig6_data(res: &Table4Results, row: &Table4Row, base: &Path) -> anyhow::Resul
         columns: [a, b],
         stroke_time,
         limit: recipe.limit(),
-        goal: recipe.recipe.task.goal - recipe.recipe.task.start,
+        goal: recipe.recipe.task.travel(0),
     })
 }
 

@@ -18,11 +18,25 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
         "case {case}: objective {:.9} (stored {:.9})",
         eval.value, stored.objective
     );
-    let [dp, dw] = eval.stroke_residuals(problem.task());
-    println!("nominal: θ(t_f) − goal = {dp:.3e} rad, ω(t_f) = {dw:.3e} rad/s");
+    let joints = problem.joints();
+    let n = joints.len();
+    let r = eval.stroke_residuals(problem.task());
+    for (j, joint) in joints.iter().enumerate() {
+        let name = if n == 1 { String::new() } else { format!(" {}", joint.name) };
+        println!(
+            "nominal{name}: θ(t_f) − goal = {:.3e} {u}, ω(t_f) = {:.3e} {u}/s, rests at {:.9} {u} (t = {:.4} s) under the holding command {} {}",
+            r[j],
+            r[n + j],
+            eval.nominal.rest_position[j],
+            eval.nominal.rest_time,
+            problem.holding_command()[j],
+            problem.actuator().command_unit(),
+            u = joint.unit,
+        );
+    }
     println!(
         "{:<40}  {:>14}  {:>14}  {:>10}",
-        "variant", "θ_final/rad", "stored/rad", "diff"
+        "variant", "θ_final", "stored", "diff"
     );
     let mut worst: f64 = (eval.value - stored.objective).abs();
     for ((v, o), s) in problem
@@ -36,15 +50,23 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
             .iter()
             .map(|&(i, c)| format!("{} {:+}%", params[i].name, c * 100.0))
             .collect();
-        let diff = o.rest_position - s.final_position;
-        worst = worst.max(diff.abs());
-        println!(
-            "{:<40}  {:>14.9}  {:>14.9}  {:>10.1e}",
-            label.join(", "),
-            o.rest_position,
-            s.final_position,
-            diff
-        );
+        for (j, joint) in joints.iter().enumerate() {
+            let (now, then) = (o.rest_position[j], s.final_position.get(j).copied());
+            let diff = then.map_or(f64::INFINITY, |t| now - t);
+            worst = worst.max(diff.abs());
+            let label = if n == 1 {
+                label.join(", ")
+            } else {
+                format!("{} ({})", label.join(", "), joint.name)
+            };
+            println!(
+                "{:<40}  {:>14.9}  {:>14.9}  {:>10.1e}",
+                label,
+                now,
+                then.unwrap_or(f64::NAN),
+                diff
+            );
+        }
     }
     Ok(if worst <= 1e-12 {
         ExitCode::SUCCESS

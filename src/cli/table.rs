@@ -100,17 +100,22 @@ pub fn timing(results: &Results) -> String {
         .max(4);
     let _ = writeln!(
         s,
-        "\n{:<w$}  {:>9}  {:>11}  {:>10}  {:>6}  {:>10}",
-        "case", "wall/s", "evaluations", "gradients", "best", "residual"
+        "\n{:<w$}  {:>9}  {:>11}  {:>14}  {:>11}  {:>6}  {:>10}",
+        "case", "wall/s", "value evals", "gradient evals", "simulations", "best", "residual"
     );
     for c in &results.cases {
+        let sims = c
+            .solver
+            .simulations
+            .map_or_else(|| "—".to_string(), |n| n.to_string());
         let _ = writeln!(
             s,
-            "{:<w$}  {:>9.3}  {:>11}  {:>10}  {:>6}  {:>10.1e}",
+            "{:<w$}  {:>9.3}  {:>11}  {:>14}  {:>11}  {:>6}  {:>10.1e}",
             c.name,
             c.wall_time_s,
-            c.solver.evaluations,
+            c.solver.value_evaluations,
             c.solver.gradient_evaluations,
+            sims,
             c.solver.best_start,
             c.nominal.max_residual
         );

@@ -10,7 +10,8 @@
 //! 3. a [`Plant`] simulates the signal for one set of parameter values and
 //!    returns an [`Outcome`] (state at the end of the stroke and at rest);
 //! 4. an [`Objective`] picks the parameter [`Variant`]s to simulate and turns
-//!    their final-position errors into one number;
+//!    their final-position errors on every joint (and, if it cares, the
+//!    command) into one number;
 //! 5. the [`Problem`] runs all of it and hands solvers the objective, the
 //!    nominal constraint residuals and the bounds.
 //!
@@ -22,6 +23,7 @@ pub mod actuator;
 pub mod actuators;
 pub mod autodiff;
 pub mod fs;
+pub mod joints;
 pub mod objective;
 pub mod parameter;
 pub mod parameterisation;
@@ -33,7 +35,8 @@ pub mod task;
 
 pub use actuator::{Actuator, MotorConstants, TorqueLaw};
 pub use actuators::{AfterStroke, Current, Voltage};
-pub use objective::{Objective, PAPER_VARIATIONS, Rms, WorstCase};
+pub use joints::{Joint, Joints};
+pub use objective::{EffortPenalty, Ensemble, EnsembleGradient, Objective, PAPER_VARIATIONS, Rms, WorstCase};
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};
 pub use plant::{Outcome, OutcomeGradient, Plant, SimError, State};

@@ -7,7 +7,7 @@ use std::rc::Rc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Signal, Task};
+use crate::Signal;
 
 /// Maps a decision vector `z` to a command [`Signal`] over the stroke.
 ///
@@ -28,13 +28,14 @@ pub trait Parameterisation: Debug + Send + Sync {
     fn bounds(&self, limit: f64) -> (Vec<f64>, Vec<f64>) {
         (vec![-limit; self.dim()], vec![limit; self.dim()])
     }
-    /// A deterministic first guess for a rest-to-rest `task` within `±limit`:
-    /// by default the decision variables sampled from the half cosine
+    /// A deterministic first guess, within `±limit`, for one joint that
+    /// travels `travel` (goal minus start) from rest to rest: by default the
+    /// decision variables sampled from the half cosine
     /// `(limit/2)·cos(π·(k + ½)/n)`, which pushes towards the goal and then
     /// brakes, signed by the direction of travel.
-    fn initial_guess(&self, limit: f64, task: &Task) -> Vec<f64> {
+    fn initial_guess(&self, limit: f64, travel: f64) -> Vec<f64> {
         let n = self.dim();
-        let s = if task.goal >= task.start { 1.0 } else { -1.0 };
+        let s = if travel >= 0.0 { 1.0 } else { -1.0 };
         (0..n)
             .map(|k| s * 0.5 * limit * (std::f64::consts::PI * (k as f64 + 0.5) / n as f64).cos())
             .collect()
@@ -530,11 +531,10 @@ mod tests {
             knots: 8,
             degree: 3,
         };
-        let task = Task::default();
-        let z = sp.initial_guess(2.0, &task);
+        let z = sp.initial_guess(2.0, 1.0);
         assert_eq!(z.len(), 11);
         assert!(z.iter().all(|x| x.abs() <= 1.0));
-        let s = sp.signal(&z, task.stroke_time);
+        let s = sp.signal(&z, 1.0);
         assert!(s.value(0.0) > 0.0 && s.value(0.999) < 0.0);
     }
 }

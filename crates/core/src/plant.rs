@@ -4,19 +4,39 @@ use std::fmt::Debug;
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Actuator, Parameter, Signal, Task};
+use crate::{Actuator, Joint, Joints, Parameter, Signal, Task};
 
-/// Position (rad) and speed (rad/s) of a one-DOF plant.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+/// Positions and speeds of every joint of a plant (rad and rad/s for a
+/// revolute joint).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct State {
-    /// Position in rad.
-    pub position: f64,
-    /// Speed in rad/s.
-    pub speed: f64,
+    /// Position of each joint.
+    pub position: Joints,
+    /// Speed of each joint.
+    pub speed: Joints,
+}
+
+impl State {
+    /// A one-joint state.
+    #[inline]
+    pub fn one(position: f64, speed: f64) -> Self {
+        State {
+            position: Joints::one(position),
+            speed: Joints::one(speed),
+        }
+    }
+
+    /// Every joint at `position`, at rest.
+    pub fn at_rest(position: &[f64]) -> Self {
+        State {
+            position: Joints::from_slice(position),
+            speed: Joints::zeros(position.len()),
+        }
+    }
 }
 
 /// What one simulation of a stroke and its run-out produced.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
     /// State at the end of the stroke, `t = t_f`.
     pub end_of_stroke: State,
@@ -26,14 +46,19 @@ pub struct Outcome {
     /// `end_of_stroke.speed` has a kink (a stop just before `t_f`), so
     /// constraints use it.
     pub constraint_state: State,
-    /// Position where the plant comes to rest after the run-out, rad.
-    pub rest_position: f64,
+    /// Where each joint comes to rest after the run-out (under the holding
+    /// command, [`Signal::hold`]).
+    pub rest_position: Joints,
     /// Time at which the plant comes to rest, s (≥ `t_f`).
     pub rest_time: f64,
 }
 
 /// Derivatives of an [`Outcome`] with respect to the signal's coefficients
 /// (in the order of [`Signal::coefficients`]).
+///
+/// Each field is a joints × coefficients matrix stored joint after joint:
+/// entry `j · coefficients.len() + c` is the derivative of joint `j`'s
+/// quantity by coefficient `c`. For one joint it is simply the gradient.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct OutcomeGradient {
     /// ∂ rest_position / ∂ coefficients.
@@ -84,13 +109,36 @@ pub enum SimError {
 /// A model with named parameters that simulates a command signal.
 ///
 /// `values` always holds one value per entry of [`Plant::parameters`], in
-/// that order; a variant is the same plant with other values.
+/// that order; a variant is the same plant with other values. Every joint
+/// is actuated: the signal has one channel per joint, in the order of
+/// [`Plant::joints`].
 #[typetag::serde(tag = "type")]
 pub trait Plant: Debug + Send + Sync {
+    /// The plant's joints, in the order of states, tasks and signal channels.
+    fn joints(&self) -> Vec<Joint>;
+
     /// The plant's parameters with their nominal values.
     fn parameters(&self) -> Vec<Parameter>;
 
-    /// Simulates the stroke from rest at `task.start` and the run-out after it.
+    /// The constant command, one per joint, that keeps the model with these
+    /// parameter `values` at rest at `task.goal`: zero in a horizontal
+    /// plane, the gravity compensation for a pendulum. The problem computes
+    /// it once for the nominal model and holds it through every variant's
+    /// run-out (a feedforward command does not know the variant).
+    ///
+    /// The default is zero on every joint.
+    fn holding_command(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        task: &Task,
+    ) -> Result<Joints, SimError> {
+        let _ = (values, actuator);
+        Ok(Joints::zeros(task.goal.len()))
+    }
+
+    /// Simulates the stroke from rest at `task.start` and the run-out after
+    /// it, under [`Signal::hold`], until every joint rests.
     fn simulate(
         &self,
         values: &[f64],

@@ -2,10 +2,12 @@
 //! meet, seen by solvers as `f(z)`, `c(z)` and bounds.
 
 use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
 
+use crate::objective::{Ensemble, EnsembleGradient};
 use crate::{
-    Actuator, Nlp, NlpError, Objective, Outcome, Parameter, Parameterisation, Plant, Signal,
-    SimError, Task, Variant,
+    Actuator, Joint, Joints, Nlp, NlpError, Objective, Outcome, Parameter, Parameterisation,
+    Plant, Signal, SimError, Task, Variant,
 };
 
 /// Why a [`Problem`] could not be assembled.
@@ -51,10 +53,12 @@ pub struct Evaluation {
     pub value: f64,
     /// The smooth surrogate the solvers minimise or maximise.
     pub surrogate: f64,
-    /// Nominal constraint residuals: `[θ(t_f) − goal, ω(t_f)]` on the
-    /// constraint branch (see [`Outcome::constraint_state`]).
-    pub residuals: [f64; 2],
-    /// Signed final-position errors `θ_rest − goal`, one per variant.
+    /// Nominal constraint residuals on the constraint branch (see
+    /// [`Outcome::constraint_state`]): `θ_j(t_f) − goal_j` for every joint,
+    /// then `ω_j(t_f)` for every joint (2n values).
+    pub residuals: Vec<f64>,
+    /// Signed final-position errors `θ_rest − goal`, variant after variant
+    /// and joint after joint (as [`crate::objective::Ensemble::errors`]).
     pub errors: Vec<f64>,
     /// The nominal model's outcome.
     pub nominal: Outcome,
@@ -63,10 +67,20 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    /// Residuals of the true nominal end-of-stroke state: `[θ(t_f) − goal, ω(t_f)]`.
-    pub fn stroke_residuals(&self, task: &Task) -> [f64; 2] {
-        let s = self.nominal.end_of_stroke;
-        [s.position - task.goal, s.speed]
+    /// Residuals of the true nominal end-of-stroke state, laid out as
+    /// [`Evaluation::residuals`].
+    pub fn stroke_residuals(&self, task: &Task) -> Vec<f64> {
+        let s = &self.nominal.end_of_stroke;
+        let mut r: Vec<f64> = s.position.iter().zip(task.goal.iter()).map(|(p, g)| p - g).collect();
+        r.extend_from_slice(&s.speed);
+        r
+    }
+
+    /// The largest magnitude of [`Evaluation::stroke_residuals`].
+    pub fn max_stroke_residual(&self, task: &Task) -> f64 {
+        self.stroke_residuals(task)
+            .iter()
+            .fold(0.0, |m, r| m.max(r.abs()))
     }
 }
 
@@ -75,14 +89,17 @@ impl Evaluation {
 pub struct Gradients {
     /// ∂ surrogate / ∂z.
     pub surrogate: Vec<f64>,
-    /// ∂ residuals / ∂z, one row per residual.
-    pub residuals: [Vec<f64>; 2],
+    /// ∂ residuals / ∂z, one row per residual (2n rows).
+    pub residuals: Vec<Vec<f64>>,
     /// Whether these are exact (plant derivatives) or finite differences.
     pub exact: bool,
 }
 
 /// A robust feedforward problem: make the final position of every variant
 /// land on the goal while the nominal model ends at the goal at rest.
+///
+/// The decision vector holds one parameterisation's variables per joint,
+/// joint after joint; joint `j` drives channel `j` of the signal.
 #[derive(Debug)]
 pub struct Problem {
     task: Task,
@@ -90,18 +107,22 @@ pub struct Problem {
     actuator: Box<dyn Actuator>,
     parameterisation: Box<dyn Parameterisation>,
     objective: Box<dyn Objective>,
+    joints: Vec<Joint>,
     parameters: Vec<Parameter>,
     nominal: Vec<f64>,
     studied: Vec<usize>,
     variants: Vec<Variant>,
+    hold: Joints,
+    simulations: AtomicU64,
 }
 
 impl Problem {
     /// Assembles a problem in which the parameters named in `studied` are varied.
     ///
     /// # Errors
-    /// If a component is invalid, a name is unknown or not variable, or the
-    /// objective produces no variants.
+    /// If a component is invalid, the task does not fit the plant's joints,
+    /// a name is unknown or not variable, the objective produces no
+    /// variants, or the plant's holding command exceeds the actuator's limit.
     pub fn new(
         task: Task,
         plant: Box<dyn Plant>,
@@ -118,6 +139,19 @@ impl Problem {
             .validate()
             .map_err(invalid("parameterisation"))?;
         objective.validate().map_err(invalid("objective"))?;
+        let joints = plant.joints();
+        if task.joints() != joints.len() {
+            let names: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
+            return Err(invalid("task")(format!(
+                "goal = {:?} must have one value per joint of the plant ({}: {})",
+                task.goal.as_slice(),
+                joints.len(),
+                names.join(", ")
+            )));
+        }
+        objective
+            .validate_joints(joints.len())
+            .map_err(invalid("objective"))?;
         let parameters = plant.parameters();
         let mut indices = Vec::with_capacity(studied.len());
         for name in studied {
@@ -143,28 +177,67 @@ impl Problem {
         if variants.is_empty() {
             return Err(invalid("objective")("produces no variants".into()));
         }
-        let nominal = parameters.iter().map(|p| p.nominal).collect();
+        let nominal: Vec<f64> = parameters.iter().map(|p| p.nominal).collect();
+        let hold = plant
+            .holding_command(&nominal, actuator.as_ref(), &task)
+            .map_err(|e| invalid("plant")(format!("no holding command at the goal: {e}")))?;
+        if hold.len() != joints.len() {
+            return Err(invalid("plant")(format!(
+                "holding_command gave {} values for {} joints",
+                hold.len(),
+                joints.len()
+            )));
+        }
+        let limit = actuator.limit();
+        for (j, h) in hold.iter().enumerate() {
+            if !(h.is_finite() && h.abs() <= limit) {
+                return Err(invalid("task")(format!(
+                    "goal = {:?} needs a holding {} of {h:.6} {} on joint `{}`, beyond the actuator's limit ±{limit} {}",
+                    task.goal.as_slice(),
+                    actuator.command_name(),
+                    actuator.command_unit(),
+                    joints[j].name,
+                    actuator.command_unit()
+                )));
+            }
+        }
         Ok(Problem {
             task,
             plant,
             actuator,
             parameterisation,
             objective,
+            joints,
             parameters,
             nominal,
             studied: indices,
             variants,
+            hold,
+            simulations: AtomicU64::new(0),
         })
     }
 
-    /// Length of the decision vector.
+    /// Length of the decision vector: the parameterisation's per joint.
     pub fn dim(&self) -> usize {
-        self.parameterisation.dim()
+        self.parameterisation.dim() * self.joints.len()
     }
 
-    /// Lower and upper bounds on the decision vector.
+    /// Lower and upper bounds on the decision vector, joint after joint.
     pub fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        self.parameterisation.bounds(self.actuator.limit())
+        let (lo, hi) = self.parameterisation.bounds(self.actuator.limit());
+        (lo.repeat(self.joints.len()), hi.repeat(self.joints.len()))
+    }
+
+    /// The deterministic first guess: the parameterisation's, per joint, for
+    /// that joint's direction of travel.
+    pub fn initial_guess(&self) -> Vec<f64> {
+        let limit = self.actuator.limit();
+        (0..self.joints.len())
+            .flat_map(|j| {
+                self.parameterisation
+                    .initial_guess(limit, self.task.travel(j))
+            })
+            .collect()
     }
 
     /// The task.
@@ -175,6 +248,11 @@ impl Problem {
     /// The plant.
     pub fn plant(&self) -> &dyn Plant {
         self.plant.as_ref()
+    }
+
+    /// The plant's joints.
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
     }
 
     /// The actuator.
@@ -212,6 +290,18 @@ impl Problem {
         &self.variants
     }
 
+    /// The command held after the stroke, per joint: the plant's holding
+    /// command for the nominal model at the goal.
+    pub fn holding_command(&self) -> &Joints {
+        &self.hold
+    }
+
+    /// Plant simulations run so far by this problem's evaluations, finite
+    /// differences included (each variant of each evaluation counts one).
+    pub fn simulations(&self) -> u64 {
+        self.simulations.load(Ordering::Relaxed)
+    }
+
     /// Parameter values of variant `i`, where `0` is nominal and `i ≥ 1` is
     /// `variants()[i − 1]`.
     pub fn values_of(&self, i: usize) -> Vec<f64> {
@@ -220,6 +310,43 @@ impl Problem {
             self.variants[i - 1].apply(&self.nominal, &mut v);
         }
         v
+    }
+
+    /// The command signal for decision vector `z`: one channel per joint,
+    /// holding the nominal holding command after the stroke.
+    pub fn signal(&self, z: &[f64]) -> Signal {
+        let mut s = Signal::empty();
+        self.signal_into(z, &mut s);
+        s
+    }
+
+    fn signal_into(&self, z: &[f64], out: &mut Signal) {
+        let t_f = self.task.stroke_time;
+        let n = self.joints.len();
+        if n == 1 {
+            self.parameterisation.signal_into(z, t_f, out);
+            out.hold[0] = self.hold[0];
+            return;
+        }
+        let d = self.parameterisation.dim();
+        assert_eq!(z.len(), n * d, "decision vector length");
+        let channels: Vec<Signal> = z
+            .chunks(d)
+            .map(|zj| self.parameterisation.signal(zj, t_f))
+            .collect();
+        *out = Signal::stack(&channels, self.hold.clone());
+    }
+
+    /// Pulls a gradient by the signal's coefficients back to one by `z`.
+    fn pull_back(&self, coefficients: &[f64]) -> Vec<f64> {
+        let t_f = self.task.stroke_time;
+        let n = self.joints.len();
+        let mut out = vec![0.0; self.dim()];
+        let (d, c) = (self.parameterisation.dim(), coefficients.len() / n);
+        for (o, g) in out.chunks_mut(d).zip(coefficients.chunks(c)) {
+            self.parameterisation.pull_back(g, t_f, o);
+        }
+        out
     }
 
     /// Simulates the nominal model and every variant for decision vector `z`.
@@ -232,26 +359,31 @@ impl Problem {
                 signal,
                 values,
                 weights,
+                direct,
                 ..
             } = scratch;
-            self.parameterisation
-                .signal_into(z, self.task.stroke_time, signal);
+            self.signal_into(z, signal);
             values.clear();
             values.extend_from_slice(&self.nominal);
-            let run = |i: usize, values: &[f64]| {
+            let mut runs = 0;
+            let mut run = |i: usize, values: &[f64]| {
+                runs += 1;
                 self.plant
                     .simulate(values, self.actuator.as_ref(), signal, &self.task)
                     .map_err(|source| EvalError { variant: i, source })
             };
-            let nominal = run(0, values)?;
-            let mut outcomes = Vec::with_capacity(self.variants.len());
-            for (i, v) in self.variants.iter().enumerate() {
-                v.apply(&self.nominal, values);
-                outcomes.push(run(i + 1, values)?);
-            }
-            weights.clear();
-            weights.resize(outcomes.len(), 0.0);
-            Ok(self.score(nominal, outcomes, weights))
+            let result = (|| {
+                let nominal = run(0, values)?;
+                let mut outcomes = Vec::with_capacity(self.variants.len());
+                for (i, v) in self.variants.iter().enumerate() {
+                    v.apply(&self.nominal, values);
+                    outcomes.push(run(i + 1, values)?);
+                }
+                Ok((nominal, outcomes))
+            })();
+            self.simulations.fetch_add(runs, Ordering::Relaxed);
+            let (nominal, outcomes) = result?;
+            Ok(self.score(z, signal, nominal, outcomes, weights, direct))
         })
     }
 
@@ -259,58 +391,76 @@ impl Problem {
     /// provides them, central finite differences otherwise.
     ///
     /// # Errors
-    /// The first simulation that fails.
+    /// The first simulation that fails, or a plant that gives exact
+    /// derivatives for some variants and not for others.
     pub fn evaluate_with_gradient(&self, z: &[f64]) -> Result<(Evaluation, Gradients), EvalError> {
-        let n = self.dim();
-        let t_f = self.task.stroke_time;
+        let n = self.joints.len();
         let found = Scratch::with(|scratch| {
             let Scratch {
                 signal,
                 values,
                 weights,
                 coeff,
+                direct,
             } = scratch;
-            self.parameterisation.signal_into(z, t_f, signal);
+            self.signal_into(z, signal);
             values.clear();
             values.extend_from_slice(&self.nominal);
-            let run = |i: usize, values: &[f64]| {
+            let mut runs = 0;
+            let mut run = |i: usize, values: &[f64]| {
+                runs += 1;
                 self.plant
                     .simulate_with_gradient(values, self.actuator.as_ref(), signal, &self.task)
                     .map_err(|source| EvalError { variant: i, source })
             };
-            let Some((nominal, nominal_grad)) = run(0, values)? else {
+            let result = (|| {
+                let Some((nominal, nominal_grad)) = run(0, values)? else {
+                    return Ok(None);
+                };
+                let mut outcomes = Vec::with_capacity(self.variants.len());
+                let mut rest_grads = Vec::with_capacity(self.variants.len());
+                for (i, v) in self.variants.iter().enumerate() {
+                    v.apply(&self.nominal, values);
+                    let Some((o, g)) = run(i + 1, values)? else {
+                        return Err(EvalError {
+                            variant: i + 1,
+                            source: SimError::Unsupported(
+                                "the plant gave exact derivatives for the nominal model but not for this variant".into(),
+                            ),
+                        });
+                    };
+                    outcomes.push(o);
+                    rest_grads.push(g.rest_position);
+                }
+                Ok(Some((nominal, nominal_grad, outcomes, rest_grads)))
+            })();
+            self.simulations.fetch_add(runs, Ordering::Relaxed);
+            let Some((nominal, nominal_grad, outcomes, rest_grads)) = result? else {
                 return Ok(None);
             };
-            let mut outcomes = Vec::with_capacity(self.variants.len());
-            let mut rest_grads = Vec::with_capacity(self.variants.len());
-            for (i, v) in self.variants.iter().enumerate() {
-                v.apply(&self.nominal, values);
-                let (o, g) = run(i + 1, values)?.expect("plant gave gradients for nominal only");
-                outcomes.push(o);
-                rest_grads.push(g.rest_position);
-            }
-            weights.clear();
-            weights.resize(outcomes.len(), 0.0);
-            let eval = self.score(nominal, outcomes, weights);
-            // ∂surrogate/∂coefficients.
+            let eval = self.score(z, signal, nominal, outcomes, weights, direct);
+            // ∂surrogate/∂coefficients: the objective's own part, then each
+            // variant's rest positions weighted by ∂surrogate/∂errors.
+            let c = signal.coefficients.len();
             coeff.clear();
-            coeff.resize(signal.coefficients.len(), 0.0);
-            for (g, w) in rest_grads.iter().zip(weights.iter()) {
-                for (c, x) in coeff.iter_mut().zip(g) {
-                    *c += w * x;
+            coeff.extend_from_slice(direct);
+            for (v, g) in rest_grads.iter().enumerate() {
+                for j in 0..n {
+                    let w = weights[v * n + j];
+                    for (c, x) in coeff.iter_mut().zip(&g[j * c..(j + 1) * c]) {
+                        *c += w * x;
+                    }
                 }
             }
-            let pull = |g: &[f64]| {
-                let mut out = vec![0.0; n];
-                self.parameterisation.pull_back(g, t_f, &mut out);
-                out
-            };
+            let mut residuals = Vec::with_capacity(2 * n);
+            for rows in [&nominal_grad.constraint_position, &nominal_grad.constraint_speed] {
+                for j in 0..n {
+                    residuals.push(self.pull_back(&rows[j * c..(j + 1) * c]));
+                }
+            }
             let grads = Gradients {
-                surrogate: pull(coeff),
-                residuals: [
-                    pull(&nominal_grad.constraint_position),
-                    pull(&nominal_grad.constraint_speed),
-                ],
+                surrogate: self.pull_back(coeff),
+                residuals,
                 exact: true,
             };
             Ok(Some((eval, grads)))
@@ -321,15 +471,47 @@ impl Problem {
         }
     }
 
-    fn score(&self, nominal: Outcome, outcomes: Vec<Outcome>, de: &mut [f64]) -> Evaluation {
-        let goal = self.task.goal;
-        let errors: Vec<f64> = outcomes.iter().map(|o| o.rest_position - goal).collect();
-        let surrogate = self.objective.surrogate(&errors, de);
-        let c = nominal.constraint_state;
+    fn score(
+        &self,
+        z: &[f64],
+        signal: &Signal,
+        nominal: Outcome,
+        outcomes: Vec<Outcome>,
+        de: &mut Vec<f64>,
+        direct: &mut Vec<f64>,
+    ) -> Evaluation {
+        let goal = &self.task.goal;
+        let n = goal.len();
+        let mut errors = Vec::with_capacity(outcomes.len() * n);
+        for o in &outcomes {
+            errors.extend(o.rest_position.iter().zip(goal.iter()).map(|(p, g)| p - g));
+        }
+        de.clear();
+        de.resize(errors.len(), 0.0);
+        direct.clear();
+        direct.resize(signal.coefficients.len(), 0.0);
+        let ensemble = Ensemble {
+            errors: &errors,
+            joints: n,
+            z,
+            signal,
+        };
+        let surrogate = self.objective.surrogate(
+            &ensemble,
+            &mut EnsembleGradient {
+                errors: de,
+                coefficients: direct,
+            },
+        );
+        let value = self.objective.value(&ensemble);
+        let c = &nominal.constraint_state;
+        let mut residuals = Vec::with_capacity(2 * n);
+        residuals.extend(c.position.iter().zip(goal.iter()).map(|(p, g)| p - g));
+        residuals.extend_from_slice(&c.speed);
         Evaluation {
-            value: self.objective.value(&errors),
+            value,
             surrogate,
-            residuals: [c.position - goal, c.speed],
+            residuals,
             errors,
             nominal,
             outcomes,
@@ -339,10 +521,11 @@ impl Problem {
     fn finite_differences(&self, z: &[f64]) -> Result<(Evaluation, Gradients), EvalError> {
         let eval = self.evaluate(z)?;
         let n = z.len();
+        let m = eval.residuals.len();
         let limit = self.actuator.limit();
         let mut g = Gradients {
             surrogate: vec![0.0; n],
-            residuals: [vec![0.0; n], vec![0.0; n]],
+            residuals: vec![vec![0.0; n]; m],
             exact: false,
         };
         let mut zp = z.to_vec();
@@ -354,7 +537,7 @@ impl Problem {
             let dn = self.evaluate(&zp)?;
             zp[i] = z[i];
             g.surrogate[i] = (up.surrogate - dn.surrogate) / (2.0 * h);
-            for r in 0..2 {
+            for r in 0..m {
                 g.residuals[r][i] = (up.residuals[r] - dn.residuals[r]) / (2.0 * h);
             }
         }
@@ -369,6 +552,7 @@ struct Scratch {
     values: Vec<f64>,
     weights: Vec<f64>,
     coeff: Vec<f64>,
+    direct: Vec<f64>,
 }
 
 impl Scratch {
@@ -378,6 +562,7 @@ impl Scratch {
             values: Vec::new(),
             weights: Vec::new(),
             coeff: Vec::new(),
+            direct: Vec::new(),
         }
     }
 
@@ -415,7 +600,7 @@ impl Direction {
 }
 
 /// A [`Problem`] seen as a nonlinear program: minimise `±surrogate` subject
-/// to the two nominal residuals.
+/// to the 2n nominal residuals.
 #[derive(Debug)]
 pub struct ProblemNlp<'a> {
     problem: &'a Problem,
@@ -438,7 +623,7 @@ impl Nlp for ProblemNlp<'_> {
     }
 
     fn constraint_count(&self) -> usize {
-        2
+        2 * self.problem.joints.len()
     }
 
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
@@ -471,8 +656,9 @@ impl Nlp for ProblemNlp<'_> {
         for (gi, x) in grad.iter_mut().zip(&g.surrogate) {
             *gi = s * x;
         }
-        jacobian[..n].copy_from_slice(&g.residuals[0]);
-        jacobian[n..2 * n].copy_from_slice(&g.residuals[1]);
+        for (row, r) in jacobian.chunks_mut(n).zip(&g.residuals) {
+            row.copy_from_slice(r);
+        }
         Ok(s * e.surrogate)
     }
 }

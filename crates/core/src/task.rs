@@ -2,15 +2,21 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A point-to-point stroke: from `start` at rest to `goal` at rest in
-/// `stroke_time`, followed by a run-out with zero command.
+use crate::Joints;
+
+/// A point-to-point stroke: every joint from `start` at rest to `goal` at
+/// rest in `stroke_time`, followed by a run-out under the plant's holding
+/// command (zero for a horizontal arm).
+///
+/// In a recipe, `start` and `goal` are a number for a one-joint plant and a
+/// list with one entry per joint otherwise.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Task {
-    /// Start position in rad (default `0.0`); the plant starts at rest here.
-    pub start: f64,
-    /// Goal position in rad (default `1.0`).
-    pub goal: f64,
+    /// Start position of each joint (default `0.0`); the plant starts at rest here.
+    pub start: Joints,
+    /// Goal position of each joint (default `1.0`).
+    pub goal: Joints,
     /// Duration of the commanded stroke in s (default `1.0`).
     pub stroke_time: f64,
     /// Limits on the run-out after the stroke.
@@ -29,8 +35,8 @@ pub struct Runout {
 impl Default for Task {
     fn default() -> Self {
         Task {
-            start: 0.0,
-            goal: 1.0,
+            start: Joints::one(0.0),
+            goal: Joints::one(1.0),
             stroke_time: 1.0,
             runout: Runout::default(),
         }
@@ -44,12 +50,35 @@ impl Default for Runout {
 }
 
 impl Task {
+    /// Number of joints the task moves.
+    pub fn joints(&self) -> usize {
+        self.goal.len()
+    }
+
+    /// Goal minus start of joint `j`: the signed distance it travels.
+    pub fn travel(&self, j: usize) -> f64 {
+        self.goal[j] - self.start[j]
+    }
+
     /// Checks that every value is usable; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [("start", self.start), ("goal", self.goal)] {
-            if !v.is_finite() {
-                return Err(format!("{name} = {v} must be finite"));
+        for (name, v) in [("start", &self.start), ("goal", &self.goal)] {
+            if v.is_empty() {
+                return Err(format!("{name} = [] must have one value per joint"));
             }
+            for (j, x) in v.iter().enumerate() {
+                if !x.is_finite() {
+                    let at = if v.len() == 1 { String::new() } else { format!("[{j}]") };
+                    return Err(format!("{name}{at} = {x} must be finite"));
+                }
+            }
+        }
+        if self.start.len() != self.goal.len() {
+            return Err(format!(
+                "start = {:?} and goal = {:?} must have one value per joint each",
+                self.start.as_slice(),
+                self.goal.as_slice()
+            ));
         }
         if !(self.stroke_time.is_finite() && self.stroke_time > 0.0) {
             return Err(format!(

@@ -111,9 +111,7 @@ impl<'a> CaseModel<'a> {
                 ),
             });
         }
-        let signal = problem
-            .parameterisation()
-            .signal(&case.z, problem.task().stroke_time);
+        let signal = problem.signal(&case.z);
         Ok(CaseModel {
             case,
             problem,
@@ -201,9 +199,19 @@ impl<'a> CaseModel<'a> {
         Ok(t)
     }
 
-    /// Every model's motion from 0 to `t_end`, sampled at `n` even steps
-    /// plus the command's breaks.
-    pub fn motions(&self, t_end: f64, n: usize) -> Result<Vec<Motion>, PlotError> {
+    /// Number of joints of the plant.
+    pub fn joints(&self) -> usize {
+        self.problem.joints().len()
+    }
+
+    /// Joint `joint`'s goal.
+    pub fn goal(&self, joint: usize) -> f64 {
+        self.problem.task().goal[joint]
+    }
+
+    /// Every model's motion of joint `joint` from 0 to `t_end`, sampled at
+    /// `n` even steps plus the command's breaks.
+    pub fn motions(&self, t_end: f64, n: usize, joint: usize) -> Result<Vec<Motion>, PlotError> {
         let mut times: Vec<f64> = (0..=n).map(|k| t_end * k as f64 / n as f64).collect();
         times.extend(self.signal.breaks.iter().copied().filter(|&b| b <= t_end));
         times.sort_by(f64::total_cmp);
@@ -223,18 +231,18 @@ impl<'a> CaseModel<'a> {
                     path: times
                         .iter()
                         .zip(&states)
-                        .map(|(&t, s)| (t, s.position))
+                        .map(|(&t, s)| (t, s.position[joint]))
                         .collect(),
-                    rest: (out.rest_time, out.rest_position),
+                    rest: (out.rest_time, out.rest_position[joint]),
                 })
             })
             .collect()
     }
 
-    /// The command as a polyline from 0 to `t_end`: exact steps for a
-    /// piecewise-constant signal, 40 samples per piece otherwise, and zero
-    /// after the stroke.
-    pub fn command(&self, t_end: f64) -> Vec<(f64, f64)> {
+    /// Joint `joint`'s command as a polyline from 0 to `t_end`: exact steps
+    /// for a piecewise-constant signal, 40 samples per piece otherwise, and
+    /// the holding command after the stroke.
+    pub fn command(&self, t_end: f64, joint: usize) -> Vec<(f64, f64)> {
         let s = &self.signal;
         let mut pts = Vec::new();
         for k in 0..s.pieces() {
@@ -242,31 +250,36 @@ impl<'a> CaseModel<'a> {
             let steps = if s.order == 1 { 1 } else { 40 };
             for j in 0..=steps {
                 let tau = (b - a) * j as f64 / steps as f64;
-                let v = s.piece(k).iter().rev().fold(0.0, |acc, &c| acc * tau + c);
+                let v = s
+                    .channel_piece(joint, k)
+                    .iter()
+                    .rev()
+                    .fold(0.0, |acc, &c| acc * tau + c);
                 pts.push((a + tau, v));
             }
         }
-        let tf = s.duration();
-        pts.push((tf, 0.0));
-        pts.push((t_end.max(tf), 0.0));
+        let (tf, hold) = (s.duration(), s.hold[joint]);
+        pts.push((tf, hold));
+        pts.push((t_end.max(tf), hold));
         pts
     }
 
     /// The set points `(t_k, u_k)` of a piecewise-constant command (none
     /// for other signals).
-    pub fn set_points(&self) -> Vec<(f64, f64)> {
+    pub fn set_points(&self, joint: usize) -> Vec<(f64, f64)> {
         let s = &self.signal;
         if s.order != 1 {
             return vec![];
         }
         (0..s.pieces())
-            .map(|k| (s.breaks[k], s.piece(k)[0]))
+            .map(|k| (s.breaks[k], s.channel_piece(joint, k)[0]))
             .collect()
     }
 
-    /// `θ_rest − goal` when every studied parameter is changed by each of
-    /// `changes` (relative); runs that fail are counted and left out.
-    pub fn sweep(&self, changes: &[f64]) -> Sweep {
+    /// Joint `joint`'s `θ_rest − goal` when every studied parameter is
+    /// changed by each of `changes` (relative); runs that fail are counted
+    /// and left out.
+    pub fn sweep(&self, changes: &[f64], joint: usize) -> Sweep {
         let p = &self.problem;
         let mut values = p.nominal_values().to_vec();
         let mut skipped = 0;
@@ -282,7 +295,7 @@ impl<'a> CaseModel<'a> {
                     .plant()
                     .simulate(&values, p.actuator(), &self.signal, p.task());
                 match run {
-                    Ok(o) => (c, Some(o.rest_position - p.task().goal)),
+                    Ok(o) => (c, Some(o.rest_position[joint] - p.task().goal[joint])),
                     Err(e) => {
                         skipped += 1;
                         reason.get_or_insert(failure_word(&e));
@@ -301,16 +314,16 @@ impl<'a> CaseModel<'a> {
     /// The sampled models as `(change, θ_rest − goal)`: nominal (re-simulated)
     /// and every stored variant whose studied parameters all changed by the
     /// same amount.
-    pub fn samples(&self) -> Result<Vec<(f64, f64)>, PlotError> {
-        let goal = self.problem.task().goal;
+    pub fn samples(&self, joint: usize) -> Result<Vec<(f64, f64)>, PlotError> {
+        let goal = self.goal(joint);
         let n = self.case.parameters.len();
-        let mut pts = vec![(0.0, self.outcome(0)?.rest_position - goal)];
+        let mut pts = vec![(0.0, self.outcome(0)?.rest_position[joint] - goal)];
         for v in &self.case.variants {
             let Some(&(_, c)) = v.changes.first() else {
                 continue;
             };
             if v.changes.len() == n && v.changes.iter().all(|&(_, x)| x == c) {
-                pts.push((c, v.final_position - goal));
+                pts.push((c, v.final_position[joint] - goal));
             }
         }
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));

@@ -49,7 +49,7 @@ impl Fig3 {
         let model = CaseModel::load(results, name)?;
         let task = model.problem.task();
         let t_end = time_axis_end(model.last_rest()?, task.stroke_time);
-        let motions = model.motions(t_end, SAMPLES)?;
+        let motions = model.motions(t_end, SAMPLES, 0)?;
         let actuator = model.problem.actuator();
         let title = format!(
             "Case {} (E = {} rad): a command and the motions it causes",
@@ -58,12 +58,12 @@ impl Fig3 {
         );
         Ok(Fig3 {
             title,
-            command: model.command(t_end),
-            set_points: model.set_points(),
+            command: model.command(t_end, 0),
+            set_points: model.set_points(0),
             limit: actuator.limit(),
             command_desc: command_desc(actuator.command_name(), actuator.command_unit()),
             motions,
-            goal: task.goal,
+            goal: task.goal[0],
             stroke_time: task.stroke_time,
             t_end,
         })

@@ -68,11 +68,11 @@ impl Fig5 {
         let column = |m: &CaseModel, word: &str| -> Result<Column, PlotError> {
             Ok(Column {
                 heading: format!("{word}: E = {} rad", short(m.case.objective)),
-                command: m.command(t_end),
-                set_points: m.set_points(),
-                motions: m.motions(t_end, SAMPLES)?,
-                sweep: m.sweep(&changes),
-                samples: m.samples()?,
+                command: m.command(t_end, 0),
+                set_points: m.set_points(0),
+                motions: m.motions(t_end, SAMPLES, 0)?,
+                sweep: m.sweep(&changes, 0),
+                samples: m.samples(0)?,
             })
         };
         let columns = [
@@ -92,7 +92,7 @@ impl Fig5 {
             limit: actuator.limit(),
             command_desc: command_desc(actuator.command_name(), actuator.command_unit()),
             x_desc: format!("change of {symbols} (%)"),
-            goal: task.goal,
+            goal: task.goal[0],
             stroke_time: task.stroke_time,
             t_end,
         })

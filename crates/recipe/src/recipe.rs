@@ -187,10 +187,63 @@ impl LoadedRecipe {
         r.solver
             .validate()
             .map_err(|m| self.component("solver", m))?;
+        self.validate_joints()?;
         self.validate_search()?;
         self.validate_study()?;
         self.validate_references()?;
         self.validate_sweep()
+    }
+
+    /// The task, the objective's per-joint settings and the plant's holding
+    /// command against the plant's joints and the actuator's limit.
+    fn validate_joints(&self) -> Result<(), RecipeError> {
+        let r = &self.recipe;
+        let joints = r.plant.joints();
+        let names: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
+        for (field, v) in [("task.start", &r.task.start), ("task.goal", &r.task.goal)] {
+            if v.len() != joints.len() {
+                let form = if joints.len() == 1 {
+                    "a number".to_string()
+                } else {
+                    format!("a list of {} numbers", joints.len())
+                };
+                return Err(self.invalid(
+                    field,
+                    format!(
+                        "{:?} has {} values; the plant has {} joint(s) ({}), so give {form}",
+                        v.as_slice(),
+                        v.len(),
+                        joints.len(),
+                        names.join(", ")
+                    ),
+                ));
+            }
+        }
+        r.objective
+            .validate_joints(joints.len())
+            .map_err(|m| self.component("objective", m))?;
+        let nominal: Vec<f64> = r.plant.parameters().iter().map(|p| p.nominal).collect();
+        let hold = r
+            .plant
+            .holding_command(&nominal, r.actuator.as_ref(), &r.task)
+            .map_err(|e| self.invalid("task.goal", format!("the plant cannot hold the goal: {e}")))?;
+        let limit = r.actuator.limit();
+        for (j, h) in hold.iter().enumerate() {
+            if !(h.is_finite() && h.abs() <= limit) {
+                return Err(self.invalid(
+                    "task.goal",
+                    format!(
+                        "{:?} needs a holding {} of {h:.4} {} on joint `{}` after the stroke, beyond actuator.{} = ±{limit}",
+                        r.task.goal.as_slice(),
+                        r.actuator.command_name(),
+                        r.actuator.command_unit(),
+                        names[j],
+                        limit_field(r.actuator.command_name()),
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn validate_search(&self) -> Result<(), RecipeError> {
@@ -206,13 +259,15 @@ impl LoadedRecipe {
             ));
         }
         if let Some(g) = &s.initial_guess {
-            let n = self.recipe.parameterisation.dim();
+            let joints = self.recipe.task.joints();
+            let n = self.recipe.parameterisation.dim() * joints;
             if g.len() != n {
                 return Err(self.invalid(
                     "search.initial_guess",
                     format!(
-                        "has {} values; the parameterisation has {n} variables",
-                        g.len()
+                        "has {} values; the parameterisation has {n} variables ({} per joint × {joints} joints)",
+                        g.len(),
+                        self.recipe.parameterisation.dim()
                     ),
                 ));
             }
@@ -345,6 +400,11 @@ impl LoadedRecipe {
             )
         })
     }
+}
+
+/// The recipe field of an actuator's limit, by its command's name.
+fn limit_field(command: &str) -> String {
+    format!("max_{command}")
 }
 
 /// A copy of a trait object through its serialised form.

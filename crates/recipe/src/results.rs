@@ -8,7 +8,12 @@ use serde::{Deserialize, Serialize};
 use crate::{RecipeError, Reference};
 
 /// Version of the results format written by this crate.
-pub const FORMAT: u32 = 1;
+///
+/// Format 2 (n-joint plants) records per-joint positions, the holding
+/// command, the nominal model's rest position, the plugin types the file
+/// needs, and counts every simulation. Format 1 files are still read:
+/// [`Results::read`] upgrades them (see [`upgrade_format1`]).
+pub const FORMAT: u32 = 2;
 
 /// A whole run: the recipe (verbatim), and per case the best command found.
 ///
@@ -29,6 +34,9 @@ pub struct Results {
     pub recipe_text: String,
     /// The recipe's seed.
     pub seed: u64,
+    /// The plugin `type` names the recipe uses; a binary must link them to
+    /// reopen this file.
+    pub plugins: PluginTypes,
     /// Which share of the cases this file holds, if the run was sharded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<Shard>,
@@ -56,8 +64,11 @@ pub struct CaseResult {
     pub parameters: Vec<String>,
     /// Minimise or maximise.
     pub direction: Direction,
-    /// The best decision vector found.
+    /// The best decision vector found (joint after joint).
     pub z: Vec<f64>,
+    /// The command held after the stroke, per joint: the plant's holding
+    /// command for the nominal model at the goal.
+    pub holding_command: Vec<f64>,
     /// The objective (e.g. eq. 5's E) at `z`, rad.
     pub objective: f64,
     /// Whether `z` meets the nominal constraints within
@@ -80,36 +91,61 @@ pub struct CaseResult {
 pub struct VariantResult {
     /// `(parameter, relative change)` pairs, e.g. `[["coulomb_friction", -0.2]]`.
     pub changes: Vec<(String, f64)>,
-    /// Position at rest after the run-out, rad.
-    pub final_position: f64,
-    /// Time the arm came to rest, s.
+    /// Position of each joint at rest after the run-out.
+    pub final_position: Vec<f64>,
+    /// Time the plant came to rest, s.
     pub rest_time: f64,
 }
 
-/// The nominal motion's end state and constraint residuals.
+/// The nominal motion's end state, where it rests, and its constraint residuals.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NominalResult {
-    /// Position at `t_f`, rad.
-    pub position: f64,
-    /// Speed at `t_f`, rad/s.
-    pub speed: f64,
-    /// `max(|θ(t_f) − goal|, |ω(t_f)|)` of the true motion.
+    /// Position of each joint at `t_f`.
+    pub position: Vec<f64>,
+    /// Speed of each joint at `t_f`.
+    pub speed: Vec<f64>,
+    /// Where each joint of the nominal model comes to rest under the holding
+    /// command (`null` in files converted from format 1, which did not record it).
+    pub rest_position: Option<Vec<f64>>,
+    /// When the nominal model comes to rest, s (`null` as `rest_position`).
+    pub rest_time: Option<f64>,
+    /// The largest `|θ_j(t_f) − goal_j|` or `|ω_j(t_f)|` of the true motion.
     pub max_residual: f64,
 }
 
-/// Statistics of a multi-start run.
+/// Statistics of a case's search, summed over its starts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverStats {
     /// Index of the start that gave the best point.
     pub best_start: usize,
-    /// Evaluations summed over starts.
-    pub evaluations: usize,
-    /// Gradient evaluations summed over starts.
+    /// Evaluations of the objective and constraints without derivatives.
+    pub value_evaluations: usize,
+    /// Evaluations with derivatives (exact or by finite differences).
     pub gradient_evaluations: usize,
+    /// Plant simulations behind all of them: one per variant (nominal
+    /// included) per evaluation, plus the finite-difference ones (`null` in
+    /// files converted from format 1, which did not count them).
+    pub simulations: Option<u64>,
     /// Every start's outcome.
     pub starts: Vec<StartStats>,
+}
+
+/// The plugin `type` names a recipe uses, one per component.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PluginTypes {
+    /// The plant's `type`.
+    pub plant: String,
+    /// The actuator's `type`.
+    pub actuator: String,
+    /// The parameterisation's `type`.
+    pub parameterisation: String,
+    /// The objective's `type` (and those nested in it, comma separated).
+    pub objective: String,
+    /// The solver's `type`.
+    pub solver: String,
 }
 
 /// One start's outcome.
@@ -127,9 +163,9 @@ pub struct StartStats {
     pub max_residual: f64,
     /// Iterations.
     pub iterations: usize,
-    /// Evaluations.
-    pub evaluations: usize,
-    /// Gradient evaluations.
+    /// Evaluations without derivatives.
+    pub value_evaluations: usize,
+    /// Evaluations with derivatives.
     pub gradient_evaluations: usize,
 }
 
@@ -228,26 +264,67 @@ impl Results {
         equifinal_core::fs::write_atomic(path, text.as_bytes()).map_err(io)
     }
 
-    /// Reads a results file.
+    /// Reads a results file of format 2, or of format 1 (upgraded on the fly).
     ///
     /// # Errors
-    /// If it cannot be read or is not a results file of this format.
+    /// If it cannot be read or is not a results file of a known format.
     pub fn read(path: &Path) -> Result<Self, RecipeError> {
         let text = std::fs::read_to_string(path).map_err(|source| RecipeError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        let r: Results = serde_json::from_str(&text).map_err(|e| RecipeError::Results {
+        Self::from_json(path, &text)
+    }
+
+    /// Parses the text of a results file that came from `path`.
+    ///
+    /// # Errors
+    /// As [`Results::read`], without the I/O.
+    pub fn from_json(path: &Path, text: &str) -> Result<Self, RecipeError> {
+        let bad = |message: String| RecipeError::Results {
             path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        if r.format != FORMAT {
-            return Err(RecipeError::Results {
-                path: path.to_path_buf(),
-                message: format!("format {} is not the supported {FORMAT}", r.format),
-            });
+            message,
+        };
+        let mut value: serde_json::Value = serde_json::from_str(text)
+            .map_err(|e| bad(format!("is not a results file (JSON): {e}")))?;
+        let format = value.get("format").and_then(serde_json::Value::as_u64);
+        match format {
+            Some(2) => {}
+            Some(1) => upgrade_format1(&mut value).map_err(bad)?,
+            Some(f) => {
+                return Err(bad(format!(
+                    "results format {f} is not one this equifinal ({}) reads (1 and {FORMAT}); a newer equifinal wrote it",
+                    env!("CARGO_PKG_VERSION")
+                )));
+            }
+            None => return Err(bad("is not a results file: it has no `format`".into())),
         }
-        Ok(r)
+        serde_json::from_value(value).map_err(|e| bad(e.to_string()))
+    }
+
+    /// The plugin types this file needs that the running binary does not
+    /// have, as `(component, type)` pairs.
+    pub fn missing_types(&self) -> Vec<(&'static str, String)> {
+        use equifinal_core::{Actuator, Objective, Parameterisation, Plant, Solver};
+        let p = &self.plugins;
+        let mut missing = vec![];
+        let mut check = |component: &'static str, names: &str, known: Vec<String>| {
+            for name in names.split(", ").filter(|n| !n.is_empty()) {
+                if !known.iter().any(|k| k == name) {
+                    missing.push((component, name.to_string()));
+                }
+            }
+        };
+        check("plant", &p.plant, crate::registered::<dyn Plant>());
+        check("actuator", &p.actuator, crate::registered::<dyn Actuator>());
+        check(
+            "parameterisation",
+            &p.parameterisation,
+            crate::registered::<dyn Parameterisation>(),
+        );
+        check("objective", &p.objective, crate::registered::<dyn Objective>());
+        check("solver", &p.solver, crate::registered::<dyn Solver>());
+        missing
     }
 
     /// The case with this name.
@@ -270,5 +347,106 @@ mod nullable {
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
+/// Rewrites a format-1 results file (one-joint plants, before the n-joint
+/// core) as format 2, in place. Nothing is invented: scalars become
+/// one-joint lists, `evaluations` is renamed `value_evaluations`, the
+/// holding command is the zero that format 1 always ran out with, and what
+/// format 1 did not record (the nominal rest, the simulation count) is
+/// `null`. The plugin types are read from the embedded recipe.
+pub fn upgrade_format1(v: &mut serde_json::Value) -> Result<(), String> {
+    use serde_json::{Value, json};
+    let obj = v.as_object_mut().ok_or("a results file is a JSON object")?;
+    obj.insert("format".into(), json!(2));
+    let recipe = obj
+        .get("recipe_text")
+        .and_then(Value::as_str)
+        .ok_or("a results file has `recipe_text`")?;
+    let recipe: toml::Table =
+        toml::from_str(recipe).map_err(|e| format!("its embedded recipe does not parse: {e}"))?;
+    obj.insert("plugins".into(), serde_json::to_value(plugin_types_of(&recipe)).expect("json"));
+    let one = |x: &mut Value| {
+        if x.is_number() || x.is_null() {
+            *x = json!([x.clone()]);
+        }
+    };
+    let rename = |o: &mut serde_json::Map<String, Value>| {
+        if let Some(e) = o.remove("evaluations") {
+            o.insert("value_evaluations".into(), e);
+        }
+    };
+    for case in obj
+        .get_mut("cases")
+        .and_then(Value::as_array_mut)
+        .ok_or("a results file has `cases`")?
+    {
+        let case = case.as_object_mut().ok_or("a case is an object")?;
+        case.insert("holding_command".into(), json!([0.0]));
+        for variant in case
+            .get_mut("variants")
+            .and_then(Value::as_array_mut)
+            .into_iter()
+            .flatten()
+        {
+            if let Some(p) = variant.get_mut("final_position") {
+                one(p);
+            }
+        }
+        if let Some(n) = case.get_mut("nominal").and_then(Value::as_object_mut) {
+            for key in ["position", "speed"] {
+                if let Some(x) = n.get_mut(key) {
+                    one(x);
+                }
+            }
+            n.insert("rest_position".into(), Value::Null);
+            n.insert("rest_time".into(), Value::Null);
+        }
+        if let Some(solver) = case.get_mut("solver").and_then(Value::as_object_mut) {
+            rename(solver);
+            solver.insert("simulations".into(), Value::Null);
+            for start in solver
+                .get_mut("starts")
+                .and_then(Value::as_array_mut)
+                .into_iter()
+                .flatten()
+            {
+                if let Some(start) = start.as_object_mut() {
+                    rename(start);
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The `type` of every component of a parsed recipe (nested objectives
+/// included), as written.
+pub(crate) fn plugin_types_of(recipe: &toml::Table) -> PluginTypes {
+    fn types(v: Option<&toml::Value>, out: &mut Vec<String>) {
+        let Some(t) = v.and_then(toml::Value::as_table) else {
+            return;
+        };
+        if let Some(name) = t.get("type").and_then(toml::Value::as_str) {
+            out.push(name.to_string());
+        }
+        for (_, inner) in t.iter().filter(|(k, _)| *k != "type") {
+            if inner.get("type").is_some() {
+                types(Some(inner), out);
+            }
+        }
+    }
+    let of = |key: &str| {
+        let mut out = vec![];
+        types(recipe.get(key), &mut out);
+        out.join(", ")
+    };
+    PluginTypes {
+        plant: of("plant"),
+        actuator: of("actuator"),
+        parameterisation: of("parameterisation"),
+        objective: of("objective"),
+        solver: of("solver"),
     }
 }

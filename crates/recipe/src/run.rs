@@ -8,7 +8,7 @@ use equifinal_core::{Direction, Problem};
 use equifinal_solvers::{Elite, MultiStart};
 
 use crate::results::{
-    CaseResult, FORMAT, NominalResult, Results, Shard, SolverStats, StartStats, SweepRow,
+    CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats, SweepRow,
     SweepTable, TableRow, Timing, VariantResult,
 };
 use crate::study::{Case, ParameterGroup};
@@ -74,12 +74,16 @@ pub struct PlannedCase {
 
 impl LoadedRecipe {
     /// Start 0 of every case: the recipe's `search.initial_guess`, or the
-    /// parameterisation's deterministic guess for this task.
+    /// parameterisation's deterministic guess for each joint of this task.
     pub fn initial_guess(&self) -> Vec<f64> {
         let r = &self.recipe;
         r.search.initial_guess.clone().unwrap_or_else(|| {
-            r.parameterisation
-                .initial_guess(r.actuator.limit(), &r.task)
+            (0..r.task.joints())
+                .flat_map(|j| {
+                    r.parameterisation
+                        .initial_guess(r.actuator.limit(), r.task.travel(j))
+                })
+                .collect()
         })
     }
 
@@ -144,12 +148,14 @@ impl LoadedRecipe {
         } else {
             search.run_with_progress(&nlp, &z0, seed, &done)
         };
+        let simulations = problem.simulations();
         let mut result = self.describe(case, &problem, &report.best.z)?;
         result.sweep_value = sweep_value;
         result.solver = SolverStats {
             best_start: report.best_start,
-            evaluations: report.starts.iter().map(|s| s.evaluations).sum(),
+            value_evaluations: report.starts.iter().map(|s| s.evaluations).sum(),
             gradient_evaluations: report.starts.iter().map(|s| s.gradient_evaluations).sum(),
+            simulations: Some(simulations),
             starts: report
                 .starts
                 .iter()
@@ -158,7 +164,7 @@ impl LoadedRecipe {
                     f: s.f,
                     max_residual: s.max_residual,
                     iterations: s.iterations,
-                    evaluations: s.evaluations,
+                    value_evaluations: s.evaluations,
                     gradient_evaluations: s.gradient_evaluations,
                 })
                 .collect(),
@@ -193,12 +199,11 @@ impl LoadedRecipe {
                     .iter()
                     .map(|&(i, c)| (params[i].name.clone(), c))
                     .collect(),
-                final_position: o.rest_position,
+                final_position: o.rest_position.to_vec(),
                 rest_time: o.rest_time,
             })
             .collect();
-        let [dp, dw] = eval.stroke_residuals(problem.task());
-        let max_residual = dp.abs().max(dw.abs());
+        let max_residual = eval.max_stroke_residual(problem.task());
         Ok(CaseResult {
             feasible: max_residual <= self.recipe.search.feasibility_tolerance,
             name: case.name.clone(),
@@ -206,17 +211,21 @@ impl LoadedRecipe {
             parameters: case.group.names().iter().map(|s| s.to_string()).collect(),
             direction: case.direction,
             z: z.to_vec(),
+            holding_command: problem.holding_command().to_vec(),
             objective: eval.value,
             variants,
             nominal: NominalResult {
-                position: eval.nominal.end_of_stroke.position,
-                speed: eval.nominal.end_of_stroke.speed,
+                position: eval.nominal.end_of_stroke.position.to_vec(),
+                speed: eval.nominal.end_of_stroke.speed.to_vec(),
+                rest_position: Some(eval.nominal.rest_position.to_vec()),
+                rest_time: Some(eval.nominal.rest_time),
                 max_residual,
             },
             solver: SolverStats {
                 best_start: 0,
-                evaluations: 0,
+                value_evaluations: 0,
                 gradient_evaluations: 0,
+                simulations: Some(0),
                 starts: vec![],
             },
             wall_time_s: 0.0,
@@ -309,12 +318,21 @@ impl LoadedRecipe {
             recipe_file: self.path.display().to_string(),
             recipe_text: self.text.clone(),
             seed: r.seed,
+            plugins: self.plugin_types(),
             shard,
             cases,
             table,
             sweep,
             timing,
         }
+    }
+}
+
+impl LoadedRecipe {
+    /// The plugin `type` names this recipe uses.
+    pub fn plugin_types(&self) -> PluginTypes {
+        let table: toml::Table = toml::from_str(&self.text).expect("a loaded recipe parses");
+        crate::results::plugin_types_of(&table)
     }
 }
 

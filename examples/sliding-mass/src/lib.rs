@@ -13,7 +13,8 @@ pub use objective::MeanAbsolute;
 
 use equifinal_core::autodiff::{phi1, phi2};
 use equifinal_core::{
-    Actuator, MotorConstants, Outcome, Parameter, Plant, Signal, SimError, State, Task,
+    Actuator, Joint, Joints, MotorConstants, Outcome, Parameter, Plant, Signal, SimError, State,
+    Task,
 };
 use serde::{Deserialize, Serialize};
 
@@ -148,6 +149,10 @@ fn check(signal: &Signal) -> Result<(), SimError> {
 
 #[typetag::serde(name = "sliding_mass")]
 impl Plant for SlidingMass {
+    fn joints(&self) -> Vec<Joint> {
+        vec![Joint::new("slide", "m")]
+    }
+
     fn parameters(&self) -> Vec<Parameter> {
         let p = |name: &str, symbol: &str, nominal, unit: &str| Parameter {
             name: name.into(),
@@ -173,7 +178,7 @@ impl Plant for SlidingMass {
         check(signal)?;
         let model = Self::model(values, actuator, false)?;
         let mut s = Mass {
-            x: task.start,
+            x: task.start[0],
             v: 0.0,
             stuck: true,
         };
@@ -181,10 +186,7 @@ impl Plant for SlidingMass {
             let h = signal.breaks[k + 1] - signal.breaks[k];
             model.advance(&mut s, signal.coefficients[k], h);
         }
-        let end = State {
-            position: s.x,
-            speed: s.v,
-        };
+        let end = State::one(s.x, s.v);
         let rest = Self::model(values, actuator, true)?
             .advance(&mut s, 0.0, f64::INFINITY)
             .filter(|&t| t <= task.runout.max_duration)
@@ -192,10 +194,10 @@ impl Plant for SlidingMass {
                 max_duration: task.runout.max_duration,
             })?;
         Ok(Outcome {
-            end_of_stroke: end,
+            end_of_stroke: end.clone(),
             // No stop-branch continuation here: constraints see the true state.
             constraint_state: end,
-            rest_position: s.x,
+            rest_position: Joints::one(s.x),
             rest_time: signal.duration() + rest,
         })
     }
@@ -214,7 +216,7 @@ impl Plant for SlidingMass {
             Self::model(values, actuator, true)?,
         );
         let mut s = Mass {
-            x: task.start,
+            x: task.start[0],
             v: 0.0,
             stuck: true,
         };
@@ -232,10 +234,7 @@ impl Plant for SlidingMass {
                 m.advance(&mut s, u, to - t);
                 t = to;
             }
-            out.push(State {
-                position: s.x,
-                speed: s.v,
-            });
+            out.push(State::one(s.x, s.v));
         }
         Ok(out)
     }

@@ -1,6 +1,6 @@
 //! The book's example objective: the mean absolute final-position error.
 
-use equifinal_core::{Objective, Parameter, Variant};
+use equifinal_core::{Ensemble, EnsembleGradient, Objective, Parameter, Variant};
 use serde::{Deserialize, Serialize};
 
 /// Mean of `|θ_i − goal|` over each studied parameter changed on its own.
@@ -23,14 +23,16 @@ impl Objective for MeanAbsolute {
             .collect())
     }
 
-    fn value(&self, e: &[f64]) -> f64 {
+    fn value(&self, e: &Ensemble) -> f64 {
+        let e = e.errors;
         e.iter().map(|x| x.abs()).sum::<f64>() / e.len() as f64
     }
 
     /// A smooth stand-in for the value: the mean of `sqrt(e² + ε²)`.
-    fn surrogate(&self, e: &[f64], g: &mut [f64]) -> f64 {
+    fn surrogate(&self, e: &Ensemble, g: &mut EnsembleGradient) -> f64 {
+        let e = e.errors;
         let n = e.len() as f64;
-        for (gi, x) in g.iter_mut().zip(e) {
+        for (gi, x) in g.errors.iter_mut().zip(e) {
             *gi = x / (x * x + EPS2).sqrt() / n;
         }
         e.iter().map(|x| (x * x + EPS2).sqrt()).sum::<f64>() / n
@@ -60,9 +62,16 @@ mod tests {
         let o = MeanAbsolute {
             variations: vec![-0.1, 0.1],
         };
-        let e = [0.01, -0.03];
-        let mut g = [0.0; 2];
-        let s = o.surrogate(&e, &mut g);
+        let errors = [0.01, -0.03];
+        let e = Ensemble::of_errors(&errors);
+        let mut g = [0.0f64; 2];
+        let s = o.surrogate(
+            &e,
+            &mut EnsembleGradient {
+                errors: &mut g,
+                coefficients: &mut [],
+            },
+        );
         assert!((o.value(&e) - 0.02).abs() < 1e-15);
         assert!((s - 0.02).abs() < 1e-9);
         assert!((g[0] - 0.5).abs() < 1e-6 && (g[1] + 0.5).abs() < 1e-6);

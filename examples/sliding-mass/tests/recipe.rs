@@ -23,11 +23,11 @@ fn constant_push_then_coast_matches_hand_computation() {
     let a = (5.0 - 1.5) / 2.0;
     let v = a * 0.5;
     let x = 0.5 * a * 0.25;
-    assert!((o.end_of_stroke.speed - v).abs() < 1e-12);
-    assert!((o.end_of_stroke.position - x).abs() < 1e-12);
+    assert!((o.end_of_stroke.speed[0] - v).abs() < 1e-12);
+    assert!((o.end_of_stroke.position[0] - x).abs() < 1e-12);
     // Coasting decelerates at F_c/m until it sticks.
     let d = 1.5 / 2.0;
-    assert!((o.rest_position - (x + v * v / (2.0 * d))).abs() < 1e-12);
+    assert!((o.rest_position[0] - (x + v * v / (2.0 * d))).abs() < 1e-12);
     assert!((o.rest_time - (0.5 + v / d)).abs() < 1e-12);
 }
 

@@ -27,8 +27,8 @@ mod simulate;
 pub use equifinal_core::{AfterStroke, Current, Voltage};
 
 use equifinal_core::{
-    Actuator, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal, SimError, State,
-    Task, TorqueLaw,
+    Actuator, Joint, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal, SimError,
+    State, Task, TorqueLaw,
 };
 use serde::{Deserialize, Serialize};
 
@@ -182,6 +182,10 @@ fn parameter(name: &str, symbol: &str, nominal: f64, unit: &str, may_vary: bool)
 
 #[typetag::serde(name = "arm1dof")]
 impl Plant for Arm1Dof {
+    fn joints(&self) -> Vec<Joint> {
+        vec![Joint::new("joint", "rad")]
+    }
+
     fn parameters(&self) -> Vec<Parameter> {
         vec![
             parameter("coulomb_friction", "μc", self.coulomb_friction, "N·m", true),

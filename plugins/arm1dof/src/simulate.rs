@@ -2,7 +2,7 @@
 //! and, by chaining per-piece Jacobians from dual numbers, exact derivatives.
 
 use equifinal_core::autodiff::{Dual, Real};
-use equifinal_core::{Outcome, OutcomeGradient, Signal, SimError, State, Task};
+use equifinal_core::{Joints, Outcome, OutcomeGradient, Signal, SimError, State, Task};
 
 use crate::dynamics::{ArmState, MAX_EVENTS, Mode, Model, StepEnd};
 use crate::polynomial::MAX_ORDER;
@@ -41,6 +41,18 @@ pub(crate) fn check_signal(signal: &Signal) -> Result<(), SimError> {
             "the arm's exact simulation takes piecewise-polynomial commands of degree at most {}; this signal has degree {}",
             MAX_ORDER - 1,
             signal.degree()
+        )));
+    }
+    if signal.channels != 1 {
+        return Err(SimError::Unsupported(format!(
+            "the arm has one joint; this signal has {} channels",
+            signal.channels
+        )));
+    }
+    if signal.hold.first().is_some_and(|&h| h != 0.0) {
+        return Err(SimError::Unsupported(format!(
+            "the arm runs out at zero command (its holding command); this signal holds {} after the stroke",
+            signal.hold[0]
         )));
     }
     if !signal.is_consistent() || !signal.duration().is_finite() {
@@ -105,7 +117,7 @@ pub(crate) fn outcome(
     };
     let n = signal.pieces();
     let last = n.saturating_sub(1);
-    let mut st = at_rest(task.start);
+    let mut st = at_rest(task.start[0]);
     if undamped {
         let pieces = signal.coefficients[..last]
             .iter()
@@ -135,10 +147,7 @@ pub(crate) fn outcome(
         }
     }
     let t_f = signal.duration();
-    let end_of_stroke = State {
-        position: st.theta,
-        speed: st.omega,
-    };
+    let end_of_stroke = State::one(st.theta, st.omega);
     let end = if runout.damping == 0.0 {
         runout.advance_undamped(&mut st, 0.0, f64::INFINITY)
     } else {
@@ -148,11 +157,8 @@ pub(crate) fn outcome(
     let rest_time = rest_time(end, st.omega, t_f, task)?;
     Ok(Outcome {
         end_of_stroke,
-        constraint_state: State {
-            position: branch.theta,
-            speed: branch.omega,
-        },
-        rest_position: st.theta,
+        constraint_state: State::one(branch.theta, branch.omega),
+        rest_position: Joints::one(st.theta),
         rest_time,
     })
 }
@@ -221,7 +227,7 @@ pub(crate) fn outcome_with_gradient(
 ) -> Result<(Outcome, OutcomeGradient), SimError> {
     let n = signal.pieces();
     let m = signal.coefficients.len();
-    let mut st = at_rest(task.start);
+    let mut st = at_rest(task.start[0]);
     let mut tangent = Tangent {
         theta: vec![0.0; m],
         omega: vec![0.0; m],
@@ -271,10 +277,7 @@ fn finish_with_gradient(
     t_f: f64,
     task: &Task,
 ) -> Result<(Outcome, OutcomeGradient), SimError> {
-    let end_of_stroke = State {
-        position: st.theta,
-        speed: st.omega,
-    };
+    let end_of_stroke = State::one(st.theta, st.omega);
     let mut sd = seeded(&st);
     let rest_time = run_out(runout, &mut sd, t_f, task)?;
     tangent.chain(&sd.theta, &sd.omega, None);
@@ -282,11 +285,8 @@ fn finish_with_gradient(
     Ok((
         Outcome {
             end_of_stroke,
-            constraint_state: State {
-                position: bst.theta,
-                speed: bst.omega,
-            },
-            rest_position: sd.theta.v,
+            constraint_state: State::one(bst.theta, bst.omega),
+            rest_position: Joints::one(sd.theta.v),
             rest_time,
         },
         OutcomeGradient {
@@ -307,7 +307,7 @@ pub(crate) fn sample(
     times: &[f64],
 ) -> Result<Vec<State>, SimError> {
     let n = signal.pieces();
-    let mut st = at_rest(task.start);
+    let mut st = at_rest(task.start[0]);
     let mut t = 0.0;
     let mut k = 0;
     let mut out = Vec::with_capacity(times.len());
@@ -325,10 +325,7 @@ pub(crate) fn sample(
                 k += 1;
             }
         }
-        out.push(State {
-            position: st.theta,
-            speed: st.omega,
-        });
+        out.push(State::one(st.theta, st.omega));
     }
     Ok(out)
 }
@@ -343,7 +340,7 @@ mod tests {
     /// [`outcome`] computed before its undamped fast path.
     fn outcome_generic(model: &Model, signal: &Signal, task: &Task) -> Result<Outcome, SimError> {
         let n = signal.pieces();
-        let mut st = at_rest(task.start);
+        let mut st = at_rest(task.start[0]);
         let mut branch = st;
         for k in 0..n {
             let (u, h) = piece(signal, k);
@@ -363,32 +360,26 @@ mod tests {
             }
         }
         let t_f = signal.duration();
-        let end_of_stroke = State {
-            position: st.theta,
-            speed: st.omega,
-        };
+        let end_of_stroke = State::one(st.theta, st.omega);
         let end = model
             .advance(&mut st, 0.0, f64::INFINITY, false)
             .map_err(too_many(t_f))?;
         let rest_time = rest_time(end, st.omega, t_f, task)?;
         Ok(Outcome {
             end_of_stroke,
-            constraint_state: State {
-                position: branch.theta,
-                speed: branch.omega,
-            },
-            rest_position: st.theta,
+            constraint_state: State::one(branch.theta, branch.omega),
+            rest_position: Joints::one(st.theta),
             rest_time,
         })
     }
 
     fn bits(o: &Outcome) -> [u64; 6] {
         [
-            o.end_of_stroke.position.to_bits(),
-            o.end_of_stroke.speed.to_bits(),
-            o.constraint_state.position.to_bits(),
-            o.constraint_state.speed.to_bits(),
-            o.rest_position.to_bits(),
+            o.end_of_stroke.position[0].to_bits(),
+            o.end_of_stroke.speed[0].to_bits(),
+            o.constraint_state.position[0].to_bits(),
+            o.constraint_state.speed[0].to_bits(),
+            o.rest_position[0].to_bits(),
             o.rest_time.to_bits(),
         ]
     }
@@ -514,7 +505,7 @@ mod tests {
             match (&fast, &generic) {
                 (Ok(f), Ok(g)) => {
                     assert_eq!(bits(f), bits(g), "case {case}: {levels:?}\n{f:?}\n{g:?}");
-                    stops += usize::from(f.end_of_stroke.speed == 0.0);
+                    stops += usize::from(f.end_of_stroke.speed[0] == 0.0);
                 }
                 _ => {
                     assert_eq!(fast, generic, "case {case}: {levels:?}");

@@ -62,7 +62,7 @@ fn end_of_stroke(profile: &[f64]) -> (f64, f64) {
             &Task::default(),
         )
         .expect("simulates");
-    (o.end_of_stroke.position, o.end_of_stroke.speed)
+    (o.end_of_stroke.position[0], o.end_of_stroke.speed[0])
 }
 
 #[test]

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Objective, PAPER_VARIATIONS, check_variations};
+use super::{Ensemble, EnsembleGradient, Objective, PAPER_VARIATIONS, check_variations};
 use crate::{Parameter, Variant};
 
 /// How the box of parameter changes is sampled.
@@ -200,14 +200,14 @@ impl Objective for MultiParameter {
         Ok(out)
     }
 
-    fn value(&self, errors: &[f64]) -> f64 {
+    fn value(&self, errors: &Ensemble) -> f64 {
         match self.reduction {
             Reduction::Rms => super::Rms::default().value(errors),
             Reduction::WorstCase => super::WorstCase::default().value(errors),
         }
     }
 
-    fn surrogate(&self, errors: &[f64], gradient: &mut [f64]) -> f64 {
+    fn surrogate(&self, errors: &Ensemble, gradient: &mut EnsembleGradient) -> f64 {
         match self.reduction {
             Reduction::Rms => super::Rms::default().surrogate(errors, gradient),
             Reduction::WorstCase => super::WorstCase::default().surrogate(errors, gradient),
@@ -287,6 +287,7 @@ mod tests {
             reduction: Reduction::WorstCase,
             ..Default::default()
         };
+        let e = Ensemble::of_errors(&e);
         assert!((rms.value(&e) - (0.125f64).sqrt()).abs() < 1e-15);
         assert_eq!(worst.value(&e), 0.4);
     }

@@ -2,7 +2,7 @@
 //! branch logic as for constant commands, on `Model::advance_poly`.
 
 use equifinal_core::autodiff::{Dual, Real};
-use equifinal_core::{Outcome, OutcomeGradient, Signal, SimError, State, Task};
+use equifinal_core::{Joints, Outcome, OutcomeGradient, Signal, SimError, State, Task};
 
 use super::{Tangent, at_rest, finish_with_gradient, run_out, too_many};
 use crate::dynamics::{ArmState, Model};
@@ -21,7 +21,7 @@ pub(crate) fn outcome_poly(
     task: &Task,
 ) -> Result<Outcome, SimError> {
     let n = signal.pieces();
-    let mut st = at_rest(task.start);
+    let mut st = at_rest(task.start[0]);
     let mut branch = st;
     for k in 0..n {
         let (u, h) = (signal.piece(k), length(signal, k));
@@ -43,18 +43,12 @@ pub(crate) fn outcome_poly(
         }
     }
     let t_f = signal.duration();
-    let end_of_stroke = State {
-        position: st.theta,
-        speed: st.omega,
-    };
+    let end_of_stroke = State::one(st.theta, st.omega);
     let rest_time = run_out(runout, &mut st, t_f, task)?;
     Ok(Outcome {
         end_of_stroke,
-        constraint_state: State {
-            position: branch.theta,
-            speed: branch.omega,
-        },
-        rest_position: st.theta,
+        constraint_state: State::one(branch.theta, branch.omega),
+        rest_position: Joints::one(st.theta),
         rest_time,
     })
 }
@@ -146,7 +140,7 @@ fn gradient_poly<const N: usize>(
 ) -> Result<(Outcome, OutcomeGradient), SimError> {
     let n = signal.pieces();
     let m = signal.coefficients.len();
-    let mut st = at_rest(task.start);
+    let mut st = at_rest(task.start[0]);
     let mut tangent = Tangent {
         theta: vec![0.0; m],
         omega: vec![0.0; m],
@@ -181,7 +175,7 @@ pub(crate) fn sample_poly(
     times: &[f64],
 ) -> Result<Vec<State>, SimError> {
     let n = signal.pieces();
-    let mut st = at_rest(task.start);
+    let mut st = at_rest(task.start[0]);
     let mut t = 0.0;
     let mut k = 0;
     let mut out = Vec::with_capacity(times.len());
@@ -205,10 +199,7 @@ pub(crate) fn sample_poly(
                 t = ts;
             }
         }
-        out.push(State {
-            position: st.theta,
-            speed: st.omega,
-        });
+        out.push(State::one(st.theta, st.omega));
     }
     Ok(out)
 }

@@ -54,7 +54,7 @@ fn newton(
     let mut x = start;
     let (mut e, mut g) = eval(x)?;
     for it in 0..=max_iterations {
-        let r = e.residuals;
+        let r = [e.residuals[0], e.residuals[1]];
         if norm(r) <= tolerance {
             return Some(Root { x, iterations: it });
         }
@@ -78,7 +78,7 @@ fn newton(
             let y = [x[0] + alpha * dx[0], x[1] + alpha * dx[1]];
             if y.iter().all(|v| v.abs() <= box_)
                 && let Some((e2, g2)) = eval(y)
-                && norm(e2.residuals) < (1.0 - 1e-4 * alpha) * norm(r)
+                && norm([e2.residuals[0], e2.residuals[1]]) < (1.0 - 1e-4 * alpha) * norm(r)
             {
                 accepted = Some((y, e2, g2));
                 break;
@@ -184,6 +184,7 @@ impl<'a> Solver<'a> {
     fn feasible(&self, z: &[f64]) -> Option<[f64; 2]> {
         let e = self.problem.evaluate(z).ok()?;
         let s = e.stroke_residuals(self.problem.task());
+        let s = [s[0], s[1]];
         (s[0].abs().max(s[1].abs()) <= self.recipe.recipe.grid.feasibility_tolerance).then_some(s)
     }
 
@@ -370,6 +371,7 @@ fn nominal_problem(recipe: &LoadedTable4) -> Result<Problem, Table4Error> {
         copy(r.parameterisation.as_ref()),
         Box::new(Rms {
             variations: vec![0.1],
+            ..Rms::default()
         }),
         &["coulomb_friction"],
     )

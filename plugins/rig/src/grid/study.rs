@@ -316,7 +316,9 @@ fn signal_from(applied: &[(f64, i16)]) -> Signal {
     Signal {
         breaks,
         order: 1,
+        channels: 1,
         coefficients,
+        hold: 0.0.into(),
     }
 }
 
@@ -388,7 +390,7 @@ impl Runner<'_> {
         let r = &self.recipe.recipe;
         r.plant
             .simulate(values, r.actuator.as_ref(), signal, &r.task)
-            .map(|o| o.rest_position)
+            .map(|o| o.rest_position[0])
             .map_err(|e| e.to_string())
     }
 

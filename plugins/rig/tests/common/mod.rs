@@ -29,7 +29,7 @@ pub fn model_rest(signal: &Signal, extra_mu_c: f64, extra_j: f64) -> (f64, f64) 
     let o = arm
         .simulate(&values, &Current::default(), signal, &Task::default())
         .expect("the model comes to rest");
-    (o.rest_position, o.rest_time)
+    (o.rest_position[0], o.rest_time)
 }
 
 /// Replay options for tests: generous timeouts (a loaded 2-core machine).
@@ -120,7 +120,9 @@ pub fn signal_from(times: &[(f64, i16)]) -> Signal {
     Signal {
         breaks,
         order: 1,
+        channels: 1,
         coefficients,
+        hold: 0.0.into(),
     }
 }
 
