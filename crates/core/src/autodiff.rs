@@ -33,6 +33,24 @@ pub trait Real:
     fn abs(self) -> Self {
         if self.re() < 0.0 { -self } else { self }
     }
+    /// `sin x`.
+    fn sin(self) -> Self;
+    /// `cos x`.
+    fn cos(self) -> Self;
+    /// `(sin x, cos x)`, sharing one evaluation of both.
+    fn sin_cos(self) -> (Self, Self);
+    /// `√x` (the derivative is infinite at zero).
+    fn sqrt(self) -> Self;
+    /// `xⁿ` for an integer `n`.
+    fn powi(self, n: i32) -> Self;
+    /// `eˣ`.
+    fn exp(self) -> Self;
+    /// `ln x`, the natural logarithm.
+    fn ln(self) -> Self;
+    /// The four-quadrant angle of the point `(x, self)`, as `f64::atan2`.
+    fn atan2(self, x: Self) -> Self;
+    /// `√(self² + y²)` without undue overflow (derivative zero at the origin).
+    fn hypot(self, y: Self) -> Self;
 }
 
 impl Real for f64 {
@@ -55,6 +73,42 @@ impl Real for f64 {
     #[inline]
     fn ln_1p(self) -> Self {
         f64::ln_1p(self)
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        f64::sin(self)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        f64::cos(self)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        f64::sin_cos(self)
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline]
+    fn powi(self, n: i32) -> Self {
+        f64::powi(self, n)
+    }
+    #[inline]
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
+    #[inline]
+    fn ln(self) -> Self {
+        f64::ln(self)
+    }
+    #[inline]
+    fn atan2(self, x: Self) -> Self {
+        f64::atan2(self, x)
+    }
+    #[inline]
+    fn hypot(self, y: Self) -> Self {
+        f64::hypot(self, y)
     }
 }
 
@@ -83,6 +137,16 @@ impl<const N: usize> Dual<N> {
         }
         Dual { v: f, d }
     }
+
+    /// `f(self, o)` with value `f` and partial derivatives `dfa`, `dfb`.
+    #[inline]
+    fn chain2(self, o: Self, f: f64, dfa: f64, dfb: f64) -> Self {
+        let mut d = [0.0; N];
+        for (i, x) in d.iter_mut().enumerate() {
+            *x = dfa * self.d[i] + dfb * o.d[i];
+        }
+        Dual { v: f, d }
+    }
 }
 
 impl<const N: usize> Real for Dual<N> {
@@ -106,6 +170,56 @@ impl<const N: usize> Real for Dual<N> {
     #[inline]
     fn ln_1p(self) -> Self {
         self.chain(self.v.ln_1p(), 1.0 / (1.0 + self.v))
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        let (s, c) = self.v.sin_cos();
+        self.chain(s, c)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        let (s, c) = self.v.sin_cos();
+        self.chain(c, -s)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = self.v.sin_cos();
+        (self.chain(s, c), self.chain(c, -s))
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        let r = self.v.sqrt();
+        self.chain(r, 0.5 / r)
+    }
+    #[inline]
+    fn powi(self, n: i32) -> Self {
+        match n {
+            0 => Dual::cst(1.0),
+            _ => self.chain(self.v.powi(n), f64::from(n) * self.v.powi(n - 1)),
+        }
+    }
+    #[inline]
+    fn exp(self) -> Self {
+        let e = self.v.exp();
+        self.chain(e, e)
+    }
+    #[inline]
+    fn ln(self) -> Self {
+        self.chain(self.v.ln(), 1.0 / self.v)
+    }
+    #[inline]
+    fn atan2(self, x: Self) -> Self {
+        // d atan2(y, x) = (x dy − y dx)/(x² + y²)
+        let r2 = self.v * self.v + x.v * x.v;
+        self.chain2(x, self.v.atan2(x.v), x.v / r2, -self.v / r2)
+    }
+    #[inline]
+    fn hypot(self, y: Self) -> Self {
+        let h = self.v.hypot(y.v);
+        if h == 0.0 {
+            return Dual::cst(0.0);
+        }
+        self.chain2(y, h, self.v / h, y.v / h)
     }
 }
 
@@ -353,5 +467,67 @@ mod tests {
         let dy = (g(x0, y0 + h) - g(x0, y0 - h)) / (2.0 * h);
         assert!((r.d[0] - dx).abs() < 1e-8);
         assert!((r.d[1] - dy).abs() < 1e-8);
+    }
+
+    /// Checks the dual derivative of a one-argument function against a
+    /// 4th-order central difference at `x`, to relative `1e-8`.
+    fn check_unary(name: &str, f: impl Fn(Dual<1>) -> Dual<1>, x: f64) {
+        let exact = f(Dual::var(x, 0));
+        let g = |x: f64| f(Dual::cst(x)).v;
+        let h = 1e-3 * x.abs().max(1e-2);
+        let fd = (8.0 * (g(x + h) - g(x - h)) - (g(x + 2.0 * h) - g(x - 2.0 * h))) / (12.0 * h);
+        let scale = exact.d[0].abs().max(1e-3);
+        assert!(
+            (exact.d[0] - fd).abs() < 1e-8 * scale,
+            "{name}'({x}) = {} but central differences give {fd}",
+            exact.d[0]
+        );
+        assert_eq!(exact.v, g(x), "{name}({x}) value");
+    }
+
+    #[test]
+    fn elementary_function_derivatives_match_central_differences() {
+        let xs = [-2.7, -1.0, -0.3, 0.05, 0.4, 1.3, 3.0, 10.0];
+        for &x in &xs {
+            check_unary("sin", Real::sin, x);
+            check_unary("cos", Real::cos, x);
+            check_unary("sin_cos.0", |x| x.sin_cos().0, x);
+            check_unary("sin_cos.1", |x| x.sin_cos().1, x);
+            check_unary("exp", Real::exp, x.min(5.0));
+            check_unary("powi(3)", |x| x.powi(3), x);
+            check_unary("powi(-2)", |x| x.powi(-2), x);
+            check_unary("powi(1)", |x| x.powi(1), x);
+            check_unary("powi(0)", |x| x.powi(0), x);
+            check_unary("sqrt", Real::sqrt, x.abs());
+            check_unary("ln", Real::ln, x.abs());
+            // atan2 and hypot in each argument, away from the branch cut.
+            for &other in &[-1.5, 0.7, 2.0] {
+                check_unary("atan2(·, x)", |y| y.atan2(Dual::cst(other.abs())), x);
+                check_unary("atan2(y, ·)", |x| Dual::cst(other).atan2(x), x);
+                check_unary("hypot(·, y)", |x| x.hypot(Dual::cst(other)), x);
+                check_unary("hypot(x, ·)", |y| Dual::cst(other).hypot(y), x);
+            }
+        }
+        // sin_cos agrees with sin and cos exactly, values and derivatives.
+        let x = Dual::<2>::var(0.9, 1);
+        assert_eq!(x.sin_cos(), (x.sin(), x.cos()));
+        // f64 versions are the standard library's.
+        assert_eq!(Real::atan2(1.0, -2.0), 1f64.atan2(-2.0));
+        assert_eq!(Real::hypot(3.0, 4.0), 5.0);
+        assert_eq!(Real::powi(1.5, 3), 1.5f64.powi(3));
+        // hypot at the origin: zero, with zero (not NaN) derivatives.
+        assert_eq!(Dual::<1>::var(0.0, 0).hypot(Dual::cst(0.0)), Dual::cst(0.0));
+    }
+
+    #[test]
+    fn two_argument_derivatives_seed_both_inputs() {
+        let (y0, x0) = (0.8, -1.7);
+        let (y, x) = (Dual::<2>::var(y0, 0), Dual::<2>::var(x0, 1));
+        let a = y.atan2(x);
+        let r = y.hypot(x);
+        let r2 = x0 * x0 + y0 * y0;
+        assert!((a.d[0] - x0 / r2).abs() < 1e-15 && (a.d[1] + y0 / r2).abs() < 1e-15);
+        let h = r2.sqrt();
+        assert!((r.d[0] - y0 / h).abs() < 1e-15 && (r.d[1] - x0 / h).abs() < 1e-15);
     }
 }
