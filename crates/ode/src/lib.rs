@@ -219,7 +219,9 @@ pub enum Stop<S> {
     /// Reached the end of the duration.
     End,
     /// Event `index` fired first, at `time` since the start (exact to first
-    /// order in the derivatives); the state is the state at that time.
+    /// order in the derivatives); the state is the state at that time, on or
+    /// just past the crossing (within `event_time_tol`), so an integration
+    /// restarted from it does not fire the same event again at once.
     Event {
         /// Which event function.
         index: usize,
@@ -493,6 +495,21 @@ fn locate<const M: usize>(
 
 /// Integrates `dy/dt = rhs(t, y)` for `duration` (or until the earliest
 /// event), replacing `y` by the final state. See the crate docs.
+///
+/// ```
+/// use equifinal_core::autodiff::{Dual, Real};
+/// use equifinal_ode::{Direction, EventFns, Settings, Stop, integrate};
+///
+/// // x = cos t from x(0) = x0, seeded as a dual; stop where x falls through 0.
+/// let rhs = |_t: Dual<1>, y: &[Dual<1>; 2]| [y[1], -y[0]];
+/// let ev = EventFns { directions: [Direction::Falling], g: |_t, y: &[Dual<1>; 2]| [y[0]] };
+/// let mut y = [Dual::var(1.0, 0), Dual::cst(0.0)];
+/// let stop = integrate(&rhs, &ev, &mut y, Dual::cst(3.0), &Settings::default()).unwrap();
+/// let Stop::Event { index: 0, time } = stop else { panic!() };
+/// assert!((time.re() - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+/// assert!(time.d[0].abs() < 1e-9); // the crossing time does not depend on x0
+/// assert!((y[1].d[0] + 1.0).abs() < 1e-9); // v* = −x0
+/// ```
 pub fn integrate<S, R, E, const D: usize, const M: usize>(
     rhs: &R,
     events: &E,

@@ -93,6 +93,19 @@ fn default_tolerance_accuracy_and_cost() {
     let n = steps_of(&oscillator::<f64>, &mut y, 1.0, &tight());
     let err = (y[0] - 1f64.cos()).abs().max((y[1] + 1f64.sin()).abs());
     println!("oscillator over 1 s at tolerance 1e-12: {n} steps, error {err:.2e}");
+    // Tolerances well below 1e-12 still converge (round-off limits them).
+    for tol in [1e-13, 1e-14] {
+        let mut y = [1.0, 0.0];
+        let n = steps_of(
+            &oscillator::<f64>,
+            &mut y,
+            10.0,
+            &Settings::default().with_tolerance(tol),
+        );
+        let err = (y[0] - 10f64.cos()).abs().max((y[1] + 10f64.sin()).abs());
+        println!("oscillator over 10 s at tolerance {tol:e}: {n} steps, error {err:.2e}");
+        assert!(err < 1e-11, "tolerance {tol:e}: error {err:e}");
+    }
 }
 
 #[test]
@@ -136,8 +149,20 @@ fn falling_event_located_at_half_pi() {
             y[0].abs() < 1e-12 && (y[1] + 1.0).abs() < 1e-12,
             "state {y:?}"
         );
-        // The state is on the post-crossing side (or at zero).
+        // The state is on the post-crossing side (or at zero), so restarting
+        // from it does not re-fire at once: the next crossing is π later.
         assert!(y[0] <= 0.0);
+        let stop = integrate(
+            &oscillator::<f64>,
+            &x_event(Direction::Either),
+            &mut y,
+            5.0,
+            &tight(),
+        );
+        let Ok(Stop::Event { time, .. }) = stop else {
+            panic!("{stop:?}")
+        };
+        assert!((time - PI).abs() < 1e-11, "restart fired at {time}");
     }
 }
 
@@ -501,7 +526,8 @@ fn dense_output_is_exact_at_step_ends_and_4th_order() {
         },
     )
     .unwrap();
-    assert!(worst < 1e-10, "worst interior error {worst:e}");
+    println!("worst interior dense error {worst:e}");
+    assert!(worst < 3e-11, "worst interior error {worst:e}");
 }
 
 proptest! {
