@@ -8,10 +8,22 @@
 //!   solver) and the problem they assemble;
 //! - [`solvers`]: SQP, Nelder–Mead, CMA-ES and multi-start;
 //! - [`recipe`]: TOML recipes, runs and results files;
-//! - [`arm1dof`]: the paper's one-DOF arm with its exact simulation.
+//! - [`arm1dof`]: the paper's one-DOF arm with its exact simulation;
+//! - [`cli`]: the `equifinal` command line, callable from a plugin author's
+//!   own binary.
 #![warn(missing_docs)]
+
+pub mod cli;
 
 pub use equifinal_arm1dof as arm1dof;
 pub use equifinal_core as core;
 pub use equifinal_recipe as recipe;
 pub use equifinal_solvers as solvers;
+
+/// Names every plugin crate of this repository, so their typetag
+/// registrations are linked into any binary that calls [`cli::main`].
+fn link_plugins() {
+    use equifinal_arm1dof as _;
+    use equifinal_rig as _;
+    use equifinal_solvers as _;
+}

@@ -1,16 +1,9 @@
 //! The `equifinal` command: run recipes, check them, list plugins, and
-//! re-simulate stored results.
-
-mod cli;
+//! re-simulate, plot and replay stored results. A plugin author's binary is
+//! this same file plus a `use the_plugin as _;` line.
 
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    match cli::run() {
-        Ok(code) => code,
-        Err(err) => {
-            eprintln!("error: {err:#}");
-            ExitCode::from(2)
-        }
-    }
+    equifinal::cli::main()
 }

@@ -424,7 +424,9 @@ fn compare(
         .unwrap();
     let mut worst = rest_error;
     for (k, (s, &(theta, omega))) in sampled.iter().zip(&want.at_breaks).enumerate() {
-        let e = (s.position[0] - theta).abs().max((s.speed[0] - omega).abs());
+        let e = (s.position[0] - theta)
+            .abs()
+            .max((s.speed[0] - omega).abs());
         assert!(
             e <= POSITION_TOL,
             "{}: at break {k} sampled {s:?} vs reference ({theta}, {omega})",
@@ -727,7 +729,8 @@ fn arm_at_rest_holds_up_to_breakaway_current() {
         let signal = Signal::piecewise_constant(10.0, &[dir * i_b * (1.0 + 1e-6); 10]);
         let s = arm
             .sample(&v, &Current::default(), &signal, &task(10.0), &[10.0])
-            .unwrap()[0].clone();
+            .unwrap()[0]
+            .clone();
         assert!(dir * s.position[0] > 0.0 && dir * s.speed[0] > 0.0, "{s:?}");
     }
 }
@@ -747,7 +750,8 @@ fn arm_at_rest_holds_up_to_breakaway_voltage() {
     let signal = Signal::piecewise_constant(10.0, &[v_b * 1.01; 10]);
     let s = arm
         .sample(&v, &drive, &signal, &task(10.0), &[10.0])
-        .unwrap()[0].clone();
+        .unwrap()[0]
+        .clone();
     assert!(s.position[0] > 0.0 && s.speed[0] > 0.0, "{s:?}");
 }
 
@@ -1130,7 +1134,8 @@ fn full_current_stroke_is_a_runaway() {
     let signal = Signal::piecewise_constant(1.0, &[2.0; 10]);
     let end = arm
         .sample(&v, &Current::default(), &signal, &task(1.0), &[1.0])
-        .unwrap()[0].clone();
+        .unwrap()[0]
+        .clone();
     assert!(end.speed[0] > 3.8, "{end:?}");
     match arm.simulate(&v, &Current::default(), &signal, &task(1.0)) {
         Err(SimError::Runaway { time, speed }) => {
@@ -1164,7 +1169,8 @@ fn runaway_exactly_when_end_speed_reaches_friction_zero() {
             let signal = Signal::piecewise_constant(1.0, &[u; 10]);
             let end = arm
                 .sample(&v, &Current::default(), &signal, &task(1.0), &[1.0])
-                .unwrap()[0].clone();
+                .unwrap()[0]
+                .clone();
             let result = arm.simulate(&v, &Current::default(), &signal, &task(1.0));
             if end.speed[0] >= threshold {
                 above += 1;
@@ -1269,7 +1275,8 @@ fn sampling_grid_does_not_change_the_motion() {
         for (k, x) in a.iter().enumerate() {
             let y = &b[100 * k];
             assert!(
-                (x.position[0] - y.position[0]).abs() <= 1e-12 && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
+                (x.position[0] - y.position[0]).abs() <= 1e-12
+                    && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
                 "{levels:?} at t = {}: coarse {x:?} vs fine {y:?}",
                 coarse[k]
             );
@@ -1288,7 +1295,10 @@ fn start_position_only_shifts_the_motion() {
         let levels = random_profile(&mut rng, 2.0, breakaway_current(&v));
         let signal = Signal::piecewise_constant(1.0, &levels);
         let start = rng.random_range(-2.0..=2.0);
-        let shifted = Task { start: start.into(), ..task(1.0) };
+        let shifted = Task {
+            start: start.into(),
+            ..task(1.0)
+        };
         let (Ok(a), Ok(b)) = (
             arm.simulate(&v, &Current::default(), &signal, &task(1.0)),
             arm.simulate(&v, &Current::default(), &signal, &shifted),
@@ -1299,7 +1309,10 @@ fn start_position_only_shifts_the_motion() {
             (b.rest_position[0] - start - a.rest_position[0]).abs() <= 1e-12,
             "{levels:?}"
         );
-        assert_eq!(a.end_of_stroke.speed[0], b.end_of_stroke.speed[0], "{levels:?}");
+        assert_eq!(
+            a.end_of_stroke.speed[0], b.end_of_stroke.speed[0],
+            "{levels:?}"
+        );
         assert_eq!(a.rest_time, b.rest_time, "{levels:?}");
     }
 }

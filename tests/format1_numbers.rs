@@ -33,8 +33,15 @@ fn rerun_and_compare(recipe: &str, stored: &str) {
         assert_eq!(n.nominal.speed, o.nominal.speed, "{c}: ω(t_f)");
         assert_eq!(n.nominal.max_residual, o.nominal.max_residual, "{c}");
         assert_eq!(o.nominal.rest_position, None, "format 1 did not record it");
-        let rest = n.nominal.rest_position.as_ref().expect("format 2 records it");
-        assert!((rest[0] - n.nominal.position[0]).abs() < 1e-9, "{c}: nominal rests at θ(t_f)");
+        let rest = n
+            .nominal
+            .rest_position
+            .as_ref()
+            .expect("format 2 records it");
+        assert!(
+            (rest[0] - n.nominal.position[0]).abs() < 1e-9,
+            "{c}: nominal rests at θ(t_f)"
+        );
         let (ns, os) = (&n.solver, &o.solver);
         assert_eq!(ns.best_start, os.best_start, "{c}: best start");
         assert_eq!(ns.value_evaluations, os.value_evaluations, "{c}");

@@ -57,7 +57,7 @@ fn check(p: &Problem, z: &[f64], limit: f64, what: &str) -> (usize, usize) {
         };
         // Richardson: the O(h²) error cancels; a kink within ±h shows as
         // disagreement between the two step sizes.
-        let exact = [g.surrogate[i], g.residuals[0][i], g.residuals[1][i]];
+        let exact = [g.surrogate[i], g.residual_row(0)[i], g.residual_row(1)[i]];
         for k in 0..3 {
             let fd = (4.0 * d2[k] - d1[k]) / 3.0;
             // Below 1e-3 the comparison is absolute: finite differences of O(1)

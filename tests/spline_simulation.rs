@@ -510,7 +510,9 @@ fn compare(
         .sample(values, actuator, &signal, &task(), &signal.breaks)
         .unwrap();
     for (k, (s, &(theta, omega))) in sampled.iter().zip(&want.at_knots).enumerate() {
-        let e = (s.position[0] - theta).abs().max((s.speed[0] - omega).abs());
+        let e = (s.position[0] - theta)
+            .abs()
+            .max((s.speed[0] - omega).abs());
         assert!(
             e <= POSITION_TOL,
             "{curve:?}: at knot {k} sampled {s:?} vs reference ({theta}, {omega})"
@@ -731,7 +733,11 @@ fn degree_one_spline_with_equal_points_is_the_constant_command() {
                     for (x, y, what) in [
                         (a.rest_position[0], b.rest_position[0], "rest position"),
                         (a.rest_time, b.rest_time, "rest time"),
-                        (a.end_of_stroke.position[0], b.end_of_stroke.position[0], "θ(t_f)"),
+                        (
+                            a.end_of_stroke.position[0],
+                            b.end_of_stroke.position[0],
+                            "θ(t_f)",
+                        ),
                         (a.end_of_stroke.speed[0], b.end_of_stroke.speed[0], "ω(t_f)"),
                         (
                             a.constraint_state.position[0],
@@ -769,7 +775,8 @@ fn degree_one_spline_with_equal_points_is_the_constant_command() {
                 .unwrap();
             for ((t, x), y) in times.iter().zip(&sa).zip(&sb) {
                 assert!(
-                    (x.position[0] - y.position[0]).abs() <= 1e-12 && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
+                    (x.position[0] - y.position[0]).abs() <= 1e-12
+                        && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
                     "c = {c} at t = {t}: {x:?} vs {y:?}"
                 );
             }
@@ -786,8 +793,8 @@ fn degree_one_spline_with_equal_points_is_the_constant_command() {
                 let sum = |g: &[f64]| g.iter().sum::<f64>();
                 for (a, b) in [
                     (sum(&gs.surrogate), sum(&gc.surrogate)),
-                    (sum(&gs.residuals[0]), sum(&gc.residuals[0])),
-                    (sum(&gs.residuals[1]), sum(&gc.residuals[1])),
+                    (sum(gs.residual_row(0)), sum(gc.residual_row(0))),
+                    (sum(gs.residual_row(1)), sum(gc.residual_row(1))),
                 ] {
                     assert!(
                         (a - b).abs() <= 1e-10 * (1.0 + b.abs()),
@@ -872,7 +879,8 @@ fn sampling_grid_does_not_change_the_motion() {
         for (k, x) in a.iter().enumerate() {
             let y = &b[100 * k];
             assert!(
-                (x.position[0] - y.position[0]).abs() <= 1e-12 && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
+                (x.position[0] - y.position[0]).abs() <= 1e-12
+                    && (x.speed[0] - y.speed[0]).abs() <= 1e-12,
                 "{curve:?} at t = {}: coarse {x:?} vs fine {y:?}",
                 coarse[k]
             );
@@ -979,7 +987,7 @@ fn check_gradients(problem: &Problem, z: &[f64], what: &str) -> (usize, usize, f
     let plain = problem.evaluate(z).unwrap();
     assert_eq!(plain.surrogate, eval.surrogate, "{what}");
     assert_eq!(plain.residuals, eval.residuals, "{what}");
-    let exact = [&grad.surrogate, &grad.residuals[0], &grad.residuals[1]];
+    let exact = [&grad.surrogate, grad.residual_row(0), grad.residual_row(1)];
     let (mut checked, mut skipped, mut worst) = (0, 0, 0.0_f64);
     for (r, g) in exact.iter().enumerate() {
         // Components far below the largest of their gradient are compared
@@ -1108,8 +1116,8 @@ fn solvers_see_the_same_gradient_signed_by_direction() {
             .unwrap();
         for i in 0..n {
             assert_eq!(grad[i], s * g.surrogate[i]);
-            assert_eq!(jac[i], g.residuals[0][i]);
-            assert_eq!(jac[n + i], g.residuals[1][i]);
+            assert_eq!(jac[i], g.residual_row(0)[i]);
+            assert_eq!(jac[n + i], g.residual_row(1)[i]);
         }
     }
 }

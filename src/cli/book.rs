@@ -5,10 +5,10 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+use crate::core::Solver;
+use crate::recipe::{LoadedRecipe, Results};
 use anyhow::Context;
 use clap::CommandFactory;
-use equifinal::core::Solver;
-use equifinal::recipe::{LoadedRecipe, Results};
 
 use super::math::stage_chapter;
 use super::progress::Bar;
@@ -198,7 +198,7 @@ pub fn sweep_markdown(results: &Results) -> String {
 
 /// Every solver's settings with their defaults, serialised from `Default`.
 fn solver_settings() -> String {
-    use equifinal::solvers::{CmaEs, NelderMead, Sqp};
+    use crate::solvers::{CmaEs, NelderMead, Sqp};
     let solvers: [(&str, Box<dyn Solver>); 3] = [
         ("sqp", Box::new(Sqp::default())),
         ("nelder_mead", Box::new(NelderMead::default())),

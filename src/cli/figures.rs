@@ -3,13 +3,13 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use crate::recipe::Results;
 use anyhow::Context;
-use equifinal::recipe::Results;
 use equifinal_plot::{Format, draw_all, fig4};
 
 /// Draws every figure `results` supports into `out`.
 pub fn plot(results: &Path, out: &Path, formats: &[Format]) -> anyhow::Result<ExitCode> {
-    let r = Results::read(results)?;
+    let r = super::open_results(results)?;
     let files = draw(&r, out, formats)?;
     if files.is_empty() {
         println!("{}: no figure applies to these results", results.display());

@@ -1,4 +1,20 @@
-//! Command-line glue: clap arguments, then the recipe and results crates.
+//! The `equifinal` command line, as a library: [`main`] parses the
+//! arguments and runs a subcommand, so a plugin author's own binary is a few
+//! lines that link the plugin and call it:
+//!
+//! ```no_run
+//! // src/main.rs of a crate that depends on `equifinal` and `my_plant`.
+//! use std::process::ExitCode;
+//! // use my_plant as _; // links the plugin, registering its `type`s
+//!
+//! fn main() -> ExitCode {
+//!     equifinal::cli::main()
+//! }
+//! ```
+//!
+//! Every subcommand (`run`, `check`, `list`, `simulate`, `plot`, ...) then
+//! knows the plugin's types, and results files written by that binary can be
+//! reopened by it.
 
 mod book;
 mod figures;
@@ -15,9 +31,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-// Link every plugin so its typetag registrations exist.
-use equifinal::arm1dof as _;
-use equifinal::solvers as _;
+pub use list::{duplicate_types, open_results};
 
 /// Robust feedforward control: command signals whose final position ignores model errors.
 #[derive(Debug, Parser)]
@@ -41,7 +55,7 @@ enum Command {
         threads: Option<usize>,
         /// Run only shard K of N (0 ≤ K < N) and write DIR/NAME.shard-K-of-N.json.
         #[arg(long, value_name = "K/N")]
-        shard: Option<equifinal::recipe::Shard>,
+        shard: Option<crate::recipe::Shard>,
         /// Also draw the figures the results support, into DIR/NAME-figures/.
         #[arg(long)]
         plots: bool,
@@ -126,9 +140,28 @@ enum Command {
     },
 }
 
-/// Parses the command line and runs the command.
-pub fn run() -> anyhow::Result<ExitCode> {
-    let cli = Cli::parse();
+/// Parses the process's arguments, refuses a binary whose plugins register
+/// one `type` name twice, runs the subcommand, and turns an error into a
+/// message on stderr and exit code 2.
+pub fn main() -> ExitCode {
+    crate::link_plugins();
+    let duplicates = duplicate_types();
+    if !duplicates.is_empty() {
+        for d in &duplicates {
+            eprintln!("error: {d}");
+        }
+        return ExitCode::from(2);
+    }
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run {
             recipe,
@@ -150,13 +183,22 @@ pub fn run() -> anyhow::Result<ExitCode> {
         } => book::run(&book, &results, run::threads(threads)?, skip_build),
         Command::Merge { parts, out } => run::merge(&parts, &out),
         Command::Check { recipe } => {
-            let loaded = equifinal::recipe::LoadedRecipe::load(&recipe)?;
+            let loaded = crate::recipe::LoadedRecipe::load(&recipe)?;
             let cases = loaded.plan()?.cases.len();
             println!(
                 "{}: ok ({} cases × {} starts)",
                 recipe.display(),
                 cases,
                 loaded.recipe.search.starts
+            );
+            let r = &loaded.recipe;
+            let joints: Vec<String> = r.plant.joints().into_iter().map(|j| j.name).collect();
+            println!(
+                "holding {} after the stroke: {:?} {} ({})",
+                r.actuator.command_name(),
+                loaded.holding_command()?.as_slice(),
+                r.actuator.command_unit(),
+                joints.join(", ")
             );
             Ok(ExitCode::SUCCESS)
         }

@@ -2,7 +2,7 @@
 
 use std::io::IsTerminal;
 
-use equifinal::recipe::{Case, CaseResult, Progress};
+use crate::recipe::{Case, CaseResult, Progress};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// Draws one bar whose length is cases × starts.

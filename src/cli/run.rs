@@ -3,8 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use crate::recipe::{LoadedRecipe, Results, Shard, merge as merge_parts};
 use anyhow::Context;
-use equifinal::recipe::{LoadedRecipe, Results, Shard, merge as merge_parts};
 
 use super::progress::Bar;
 use super::table;
@@ -62,7 +62,7 @@ fn write(results: &Results, path: &Path) -> anyhow::Result<ExitCode> {
 pub fn merge(parts: &[PathBuf], out: &Path) -> anyhow::Result<ExitCode> {
     let read = parts
         .iter()
-        .map(|p| Results::read(p).map(|r| (p.clone(), r)))
+        .map(|p| super::open_results(p).map(|r| (p.clone(), r)))
         .collect::<Result<Vec<_>, _>>()?;
     let merged = merge_parts(&read)?;
     print!("{}", table::render(&merged));

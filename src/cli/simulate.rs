@@ -3,8 +3,8 @@
 use std::path::Path;
 use std::process::ExitCode;
 
+use crate::recipe::{CaseResult, LoadedRecipe, Plan, PlannedCase};
 use anyhow::Context;
-use equifinal::recipe::{CaseResult, LoadedRecipe, Plan, PlannedCase, Results};
 
 /// Rebuilds the case's problem from the embedded recipe, simulates the stored
 /// decision vector, and prints each variant's final position beside the
@@ -22,7 +22,11 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
     let n = joints.len();
     let r = eval.stroke_residuals(problem.task());
     for (j, joint) in joints.iter().enumerate() {
-        let name = if n == 1 { String::new() } else { format!(" {}", joint.name) };
+        let name = if n == 1 {
+            String::new()
+        } else {
+            format!(" {}", joint.name)
+        };
         println!(
             "nominal{name}: θ(t_f) − goal = {:.3e} {u}, ω(t_f) = {:.3e} {u}/s, rests at {:.9} {u} (t = {:.4} s) under the holding command {} {}",
             r[j],
@@ -83,7 +87,7 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
 /// If the file cannot be read, has no such case, or its recipe no longer
 /// builds the case.
 pub fn load_case(results: &Path, case: &str) -> anyhow::Result<(CaseResult, Plan, PlannedCase)> {
-    let res = Results::read(results)?;
+    let res = super::open_results(results)?;
     let stored = res.case(case).cloned().with_context(|| {
         let names: Vec<&str> = res.cases.iter().map(|c| c.name.as_str()).collect();
         format!(

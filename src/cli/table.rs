@@ -2,7 +2,7 @@
 
 use std::fmt::Write;
 
-use equifinal::recipe::{Results, SweepTable, TableRow};
+use crate::recipe::{Results, SweepTable, TableRow};
 
 fn num(v: Option<f64>) -> String {
     v.map_or_else(|| "—".to_string(), |x| format!("{x:.6}"))

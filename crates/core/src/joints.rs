@@ -4,7 +4,6 @@ use std::fmt;
 use std::ops::{Deref, DerefMut};
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
-use smallvec::SmallVec;
 
 /// One joint of a plant: what its position is called and measured in.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,52 +24,81 @@ impl Joint {
     }
 }
 
-/// One value per joint (a position, a speed, a goal, a holding command),
-/// stored inline for up to two joints so one- and two-joint plants never
-/// allocate.
+/// One value per joint (a position, a speed, a goal, a holding command).
 ///
-/// It dereferences to `[f64]`. In recipes a single number stands for a
-/// one-joint value, and a list for one value per joint.
-#[derive(Clone, PartialEq, Default)]
-pub struct Joints(SmallVec<[f64; 2]>);
+/// One joint's value is stored inline (16 bytes, no allocation), so the
+/// one-joint plants that dominate the paper's studies pay nothing for the
+/// generality; more joints live on the heap. It dereferences to `[f64]`. In
+/// recipes a single number stands for a one-joint value, and a list for one
+/// value per joint.
+#[derive(Clone)]
+pub struct Joints(Repr);
+
+#[derive(Clone)]
+enum Repr {
+    One(f64),
+    Many(Box<Vec<f64>>),
+}
 
 impl Joints {
     /// One joint's value.
     #[inline]
     pub fn one(x: f64) -> Self {
-        let mut v = SmallVec::new();
-        v.push(x);
-        Joints(v)
+        Joints(Repr::One(x))
     }
 
     /// `n` zeros.
     pub fn zeros(n: usize) -> Self {
-        Joints(SmallVec::from_elem(0.0, n))
+        Joints::from(vec![0.0; n])
     }
 
     /// A copy of `values`.
     pub fn from_slice(values: &[f64]) -> Self {
-        Joints(SmallVec::from_slice(values))
+        match values {
+            [x] => Joints::one(*x),
+            _ => Joints(Repr::Many(Box::new(values.to_vec()))),
+        }
     }
 
     /// The values as a slice.
+    #[inline]
     pub fn as_slice(&self) -> &[f64] {
-        &self.0
+        match &self.0 {
+            Repr::One(x) => std::slice::from_ref(x),
+            Repr::Many(v) => v,
+        }
     }
 
     /// The values as a vector.
     pub fn to_vec(&self) -> Vec<f64> {
-        self.0.to_vec()
+        self.as_slice().to_vec()
     }
 
     /// Appends a value.
     pub fn push(&mut self, x: f64) {
-        self.0.push(x);
+        match &mut self.0 {
+            Repr::One(a) => self.0 = Repr::Many(Box::new(vec![*a, x])),
+            Repr::Many(v) if v.is_empty() => self.0 = Repr::One(x),
+            Repr::Many(v) => v.push(x),
+        }
     }
 
     /// Removes every value.
     pub fn clear(&mut self) {
-        self.0.clear();
+        self.0 = Repr::Many(Box::default());
+    }
+}
+
+impl Default for Joints {
+    /// No values.
+    fn default() -> Self {
+        Joints(Repr::Many(Box::default()))
+    }
+}
+
+impl PartialEq for Joints {
+    fn eq(&self, other: &Self) -> bool {
+        self.as_slice() == other.as_slice()
     }
 }
 
@@ -78,20 +106,23 @@ impl Deref for Joints {
     type Target = [f64];
     #[inline]
     fn deref(&self) -> &[f64] {
-        &self.0
+        self.as_slice()
     }
 }
 
 impl DerefMut for Joints {
     #[inline]
     fn deref_mut(&mut self) -> &mut [f64] {
-        &mut self.0
+        match &mut self.0 {
+            Repr::One(x) => std::slice::from_mut(x),
+            Repr::Many(v) => v,
+        }
     }
 }
 
 impl fmt::Debug for Joints {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_list().entries(self.0.iter()).finish()
+        f.debug_list().entries(self.as_slice()).finish()
     }
 }
 
@@ -109,7 +140,10 @@ impl From<&[f64]> for Joints {
 
 impl From<Vec<f64>> for Joints {
     fn from(v: Vec<f64>) -> Self {
-        Joints(SmallVec::from_vec(v))
+        match v.as_slice() {
+            [x] => Joints::one(*x),
+            _ => Joints(Repr::Many(Box::new(v))),
+        }
     }
 }
 
@@ -121,14 +155,14 @@ impl<const N: usize> From<[f64; N]> for Joints {
 
 impl FromIterator<f64> for Joints {
     fn from_iter<I: IntoIterator<Item = f64>>(iter: I) -> Self {
-        Joints(iter.into_iter().collect())
+        Joints::from(iter.into_iter().collect::<Vec<f64>>())
     }
 }
 
 impl Serialize for Joints {
     /// A one-joint value is written as a number, more as a list.
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match self.0.as_slice() {
+        match self.as_slice() {
             [x] => s.serialize_f64(*x),
             all => all.serialize(s),
         }
@@ -152,7 +186,10 @@ impl<'de> Deserialize<'de> for Joints {
             fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Joints, E> {
                 Ok(Joints::one(v as f64))
             }
-            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Joints, A::Error> {
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<Joints, A::Error> {
                 let mut out = Joints::default();
                 while let Some(x) = seq.next_element::<f64>()? {
                     out.push(x);
@@ -177,5 +214,21 @@ mod tests {
         assert_eq!(serde_json::to_string(&one).unwrap(), "1.5");
         assert_eq!(serde_json::to_string(&two).unwrap(), "[1.0,0.5]");
         assert!(serde_json::from_str::<Joints>("\"x\"").is_err());
+    }
+
+    #[test]
+    fn pushing_and_comparing_ignore_the_storage() {
+        let mut j = Joints::default();
+        assert!(j.is_empty());
+        j.push(1.0);
+        assert_eq!(j, Joints::one(1.0));
+        j.push(2.0);
+        j.push(3.0);
+        assert_eq!(&*j, &[1.0, 2.0, 3.0]);
+        j[1] = 5.0;
+        assert_eq!(j, Joints::from(vec![1.0, 5.0, 3.0]));
+        assert_eq!(Joints::from(vec![4.0]), Joints::one(4.0));
+        assert_eq!(Joints::zeros(2).len(), 2);
+        assert_eq!(std::mem::size_of::<Joints>(), 16);
     }
 }

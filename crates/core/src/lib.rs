@@ -36,11 +36,15 @@ pub mod task;
 pub use actuator::{Actuator, MotorConstants, TorqueLaw};
 pub use actuators::{AfterStroke, Current, Voltage};
 pub use joints::{Joint, Joints};
-pub use objective::{EffortPenalty, Ensemble, EnsembleGradient, Objective, PAPER_VARIATIONS, Rms, WorstCase};
+pub use objective::{
+    EffortPenalty, Ensemble, EnsembleGradient, Objective, PAPER_VARIATIONS, Rms, WorstCase,
+};
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};
 pub use plant::{Outcome, OutcomeGradient, Plant, SimError, State};
-pub use problem::{Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp};
+pub use problem::{
+    Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp, Residuals,
+};
 pub use signal::Signal;
 pub use solver::{Nlp, NlpError, SolveReport, Solver, Status};
 pub use task::{Runout, Task};

@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::objective::{Ensemble, EnsembleGradient};
 use crate::{
-    Actuator, Joint, Joints, Nlp, NlpError, Objective, Outcome, Parameter, Parameterisation,
-    Plant, Signal, SimError, Task, Variant,
+    Actuator, Joint, Joints, Nlp, NlpError, Objective, Outcome, Parameter, Parameterisation, Plant,
+    Signal, SimError, Task, Variant,
 };
 
 /// Why a [`Problem`] could not be assembled.
@@ -56,7 +56,7 @@ pub struct Evaluation {
     /// Nominal constraint residuals on the constraint branch (see
     /// [`Outcome::constraint_state`]): `θ_j(t_f) − goal_j` for every joint,
     /// then `ω_j(t_f)` for every joint (2n values).
-    pub residuals: Vec<f64>,
+    pub residuals: Residuals,
     /// Signed final-position errors `θ_rest − goal`, variant after variant
     /// and joint after joint (as [`crate::objective::Ensemble::errors`]).
     pub errors: Vec<f64>,
@@ -71,7 +71,12 @@ impl Evaluation {
     /// [`Evaluation::residuals`].
     pub fn stroke_residuals(&self, task: &Task) -> Vec<f64> {
         let s = &self.nominal.end_of_stroke;
-        let mut r: Vec<f64> = s.position.iter().zip(task.goal.iter()).map(|(p, g)| p - g).collect();
+        let mut r: Vec<f64> = s
+            .position
+            .iter()
+            .zip(task.goal.iter())
+            .map(|(p, g)| p - g)
+            .collect();
         r.extend_from_slice(&s.speed);
         r
     }
@@ -84,6 +89,60 @@ impl Evaluation {
     }
 }
 
+/// The 2n nominal constraint residuals: `θ_j(t_f) − goal_j` for every joint,
+/// then `ω_j(t_f)` for every joint. Indexing runs over all 2n in that order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Residuals {
+    /// `θ_j(t_f) − goal_j`, one per joint.
+    pub position: Joints,
+    /// `ω_j(t_f)`, one per joint.
+    pub speed: Joints,
+}
+
+impl Residuals {
+    /// Number of residuals, 2n.
+    pub fn len(&self) -> usize {
+        self.position.len() + self.speed.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// All 2n residuals in order.
+    pub fn iter(&self) -> impl Iterator<Item = f64> + '_ {
+        self.position.iter().chain(self.speed.iter()).copied()
+    }
+
+    /// The largest magnitude.
+    pub fn max_abs(&self) -> f64 {
+        self.iter().fold(0.0, |m, r| m.max(r.abs()))
+    }
+
+    /// Writes all 2n residuals into `out`.
+    ///
+    /// # Panics
+    /// If `out` has another length.
+    pub fn copy_to(&self, out: &mut [f64]) {
+        let n = self.position.len();
+        out[..n].copy_from_slice(&self.position);
+        out[n..].copy_from_slice(&self.speed);
+    }
+}
+
+impl std::ops::Index<usize> for Residuals {
+    type Output = f64;
+    fn index(&self, r: usize) -> &f64 {
+        let n = self.position.len();
+        if r < n {
+            &self.position[r]
+        } else {
+            &self.speed[r - n]
+        }
+    }
+}
+
 /// Derivatives of an [`Evaluation`] with respect to the decision vector.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Gradients {
@@ -93,6 +152,13 @@ pub struct Gradients {
     pub residuals: Vec<Vec<f64>>,
     /// Whether these are exact (plant derivatives) or finite differences.
     pub exact: bool,
+}
+
+impl Gradients {
+    /// Row `r` of the residuals' Jacobian: ∂ residuals[r] / ∂z.
+    pub fn residual_row(&self, r: usize) -> &[f64] {
+        &self.residuals[r]
+    }
 }
 
 /// A robust feedforward problem: make the final position of every variant
@@ -337,16 +403,19 @@ impl Problem {
         *out = Signal::stack(&channels, self.hold.clone());
     }
 
-    /// Pulls a gradient by the signal's coefficients back to one by `z`.
-    fn pull_back(&self, coefficients: &[f64]) -> Vec<f64> {
+    /// Pulls a gradient by the signal's coefficients back to one by `z`,
+    /// written into `out` (of length [`Problem::dim`]).
+    fn pull_back_into(&self, coefficients: &[f64], out: &mut [f64]) {
         let t_f = self.task.stroke_time;
         let n = self.joints.len();
-        let mut out = vec![0.0; self.dim()];
+        if n == 1 {
+            self.parameterisation.pull_back(coefficients, t_f, out);
+            return;
+        }
         let (d, c) = (self.parameterisation.dim(), coefficients.len() / n);
         for (o, g) in out.chunks_mut(d).zip(coefficients.chunks(c)) {
             self.parameterisation.pull_back(g, t_f, o);
         }
-        out
     }
 
     /// Simulates the nominal model and every variant for decision vector `z`.
@@ -365,24 +434,22 @@ impl Problem {
             self.signal_into(z, signal);
             values.clear();
             values.extend_from_slice(&self.nominal);
-            let mut runs = 0;
-            let mut run = |i: usize, values: &[f64]| {
-                runs += 1;
+            let run = |i: usize, values: &[f64]| {
                 self.plant
                     .simulate(values, self.actuator.as_ref(), signal, &self.task)
-                    .map_err(|source| EvalError { variant: i, source })
+                    .map_err(|source| {
+                        self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
+                        EvalError { variant: i, source }
+                    })
             };
-            let result = (|| {
-                let nominal = run(0, values)?;
-                let mut outcomes = Vec::with_capacity(self.variants.len());
-                for (i, v) in self.variants.iter().enumerate() {
-                    v.apply(&self.nominal, values);
-                    outcomes.push(run(i + 1, values)?);
-                }
-                Ok((nominal, outcomes))
-            })();
-            self.simulations.fetch_add(runs, Ordering::Relaxed);
-            let (nominal, outcomes) = result?;
+            let nominal = run(0, values)?;
+            let mut outcomes = Vec::with_capacity(self.variants.len());
+            for (i, v) in self.variants.iter().enumerate() {
+                v.apply(&self.nominal, values);
+                outcomes.push(run(i + 1, values)?);
+            }
+            self.simulations
+                .fetch_add(1 + self.variants.len() as u64, Ordering::Relaxed);
             Ok(self.score(z, signal, nominal, outcomes, weights, direct))
         })
     }
@@ -406,38 +473,38 @@ impl Problem {
             self.signal_into(z, signal);
             values.clear();
             values.extend_from_slice(&self.nominal);
-            let mut runs = 0;
-            let mut run = |i: usize, values: &[f64]| {
-                runs += 1;
+            let count = |runs: usize| {
+                self.simulations.fetch_add(runs as u64, Ordering::Relaxed);
+            };
+            let run = |i: usize, values: &[f64]| {
                 self.plant
                     .simulate_with_gradient(values, self.actuator.as_ref(), signal, &self.task)
-                    .map_err(|source| EvalError { variant: i, source })
+                    .map_err(|source| {
+                        count(i + 1);
+                        EvalError { variant: i, source }
+                    })
             };
-            let result = (|| {
-                let Some((nominal, nominal_grad)) = run(0, values)? else {
-                    return Ok(None);
-                };
-                let mut outcomes = Vec::with_capacity(self.variants.len());
-                let mut rest_grads = Vec::with_capacity(self.variants.len());
-                for (i, v) in self.variants.iter().enumerate() {
-                    v.apply(&self.nominal, values);
-                    let Some((o, g)) = run(i + 1, values)? else {
-                        return Err(EvalError {
-                            variant: i + 1,
-                            source: SimError::Unsupported(
-                                "the plant gave exact derivatives for the nominal model but not for this variant".into(),
-                            ),
-                        });
-                    };
-                    outcomes.push(o);
-                    rest_grads.push(g.rest_position);
-                }
-                Ok(Some((nominal, nominal_grad, outcomes, rest_grads)))
-            })();
-            self.simulations.fetch_add(runs, Ordering::Relaxed);
-            let Some((nominal, nominal_grad, outcomes, rest_grads)) = result? else {
+            let Some((nominal, nominal_grad)) = run(0, values)? else {
+                count(1);
                 return Ok(None);
             };
+            let mut outcomes = Vec::with_capacity(self.variants.len());
+            let mut rest_grads = Vec::with_capacity(self.variants.len());
+            for (i, v) in self.variants.iter().enumerate() {
+                v.apply(&self.nominal, values);
+                let Some((o, g)) = run(i + 1, values)? else {
+                    count(i + 2);
+                    return Err(EvalError {
+                        variant: i + 1,
+                        source: SimError::Unsupported(
+                            "the plant gave exact derivatives for the nominal model but not for this variant".into(),
+                        ),
+                    });
+                };
+                outcomes.push(o);
+                rest_grads.push(g.rest_position);
+            }
+            count(1 + self.variants.len());
             let eval = self.score(z, signal, nominal, outcomes, weights, direct);
             // ∂surrogate/∂coefficients: the objective's own part, then each
             // variant's rest positions weighted by ∂surrogate/∂errors.
@@ -452,14 +519,23 @@ impl Problem {
                     }
                 }
             }
-            let mut residuals = Vec::with_capacity(2 * n);
-            for rows in [&nominal_grad.constraint_position, &nominal_grad.constraint_speed] {
-                for j in 0..n {
-                    residuals.push(self.pull_back(&rows[j * c..(j + 1) * c]));
-                }
-            }
+            let dim = self.dim();
+            let rows = [
+                &nominal_grad.constraint_position,
+                &nominal_grad.constraint_speed,
+            ];
+            let residuals: Vec<Vec<f64>> = (0..2 * n)
+                .map(|r| {
+                    let (row, j) = (rows[r / n], r % n);
+                    let mut out = vec![0.0; dim];
+                    self.pull_back_into(&row[j * c..(j + 1) * c], &mut out);
+                    out
+                })
+                .collect();
+            let mut surrogate = vec![0.0; dim];
+            self.pull_back_into(coeff, &mut surrogate);
             let grads = Gradients {
-                surrogate: self.pull_back(coeff),
+                surrogate,
                 residuals,
                 exact: true,
             };
@@ -483,8 +559,12 @@ impl Problem {
         let goal = &self.task.goal;
         let n = goal.len();
         let mut errors = Vec::with_capacity(outcomes.len() * n);
-        for o in &outcomes {
-            errors.extend(o.rest_position.iter().zip(goal.iter()).map(|(p, g)| p - g));
+        if let [g] = goal.as_slice() {
+            errors.extend(outcomes.iter().map(|o| o.rest_position[0] - g));
+        } else {
+            for o in &outcomes {
+                errors.extend(o.rest_position.iter().zip(goal.iter()).map(|(p, g)| p - g));
+            }
         }
         de.clear();
         de.resize(errors.len(), 0.0);
@@ -505,9 +585,18 @@ impl Problem {
         );
         let value = self.objective.value(&ensemble);
         let c = &nominal.constraint_state;
-        let mut residuals = Vec::with_capacity(2 * n);
-        residuals.extend(c.position.iter().zip(goal.iter()).map(|(p, g)| p - g));
-        residuals.extend_from_slice(&c.speed);
+        let residuals = Residuals {
+            position: if let [g] = goal.as_slice() {
+                Joints::one(c.position[0] - g)
+            } else {
+                c.position
+                    .iter()
+                    .zip(goal.iter())
+                    .map(|(p, g)| p - g)
+                    .collect()
+            },
+            speed: c.speed.clone(),
+        };
         Evaluation {
             value,
             surrogate,
@@ -635,7 +724,7 @@ impl Nlp for ProblemNlp<'_> {
             .problem
             .evaluate(z)
             .map_err(|e| NlpError(e.to_string()))?;
-        c.copy_from_slice(&e.residuals);
+        e.residuals.copy_to(c);
         Ok(self.direction.sign() * e.surrogate)
     }
 
@@ -652,7 +741,7 @@ impl Nlp for ProblemNlp<'_> {
             .map_err(|e| NlpError(e.to_string()))?;
         let n = z.len();
         let s = self.direction.sign();
-        c.copy_from_slice(&e.residuals);
+        e.residuals.copy_to(c);
         for (gi, x) in grad.iter_mut().zip(&g.surrogate) {
             *gi = s * x;
         }

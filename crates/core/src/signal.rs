@@ -75,7 +75,11 @@ impl Signal {
     /// If the channels differ in breaks or order, or `hold` has another length.
     pub fn stack(channels: &[Signal], hold: Joints) -> Self {
         let first = channels.first().expect("at least one channel");
-        assert_eq!(hold.len(), channels.len(), "one holding command per channel");
+        assert_eq!(
+            hold.len(),
+            channels.len(),
+            "one holding command per channel"
+        );
         let mut out = Signal {
             breaks: first.breaks.clone(),
             order: first.order,
@@ -138,15 +142,16 @@ impl Signal {
 
     /// Whether the breaks, coefficients and holding commands fit together:
     /// breaks increasing from 0, `order` coefficients per piece and channel,
-    /// one finite holding command per channel.
+    /// one holding command per channel.
+    #[inline]
     pub fn is_consistent(&self) -> bool {
+        let b = self.breaks.as_slice();
         self.order > 0
             && self.channels > 0
-            && self.breaks.first() == Some(&0.0)
-            && self.breaks.windows(2).all(|w| w[0] < w[1])
+            && b.first() == Some(&0.0)
+            && b.iter().zip(&b[1..]).all(|(a, c)| a < c)
             && self.coefficients.len() == self.channels * self.pieces() * self.order
             && self.hold.len() == self.channels
-            && self.hold.iter().all(|h| h.is_finite())
     }
 
     /// End of the commanded stroke in s.

@@ -68,7 +68,11 @@ impl Task {
             }
             for (j, x) in v.iter().enumerate() {
                 if !x.is_finite() {
-                    let at = if v.len() == 1 { String::new() } else { format!("[{j}]") };
+                    let at = if v.len() == 1 {
+                        String::new()
+                    } else {
+                        format!("[{j}]")
+                    };
                     return Err(format!("{name}{at} = {x} must be finite"));
                 }
             }

@@ -18,8 +18,8 @@ mod sweep;
 pub use error::RecipeError;
 pub use recipe::{LoadedRecipe, Recipe, Reference, Search, copy};
 pub use results::{
-    CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats, SweepRow,
-    SweepTable, TableRow, Timing, VariantResult, upgrade_format1,
+    CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats,
+    SweepRow, SweepTable, TableRow, Timing, VariantResult, upgrade_format1,
 };
 pub use run::{Plan, PlannedCase, Progress, case_seed, merge};
 pub use study::{Case, ParameterGroup, Study, direction_word};

@@ -124,9 +124,19 @@ impl LoadedRecipe {
     /// # Errors
     /// As [`LoadedRecipe::load`], without the I/O.
     pub fn from_text(path: &Path, text: String) -> Result<Self, RecipeError> {
-        let recipe: Recipe = toml::from_str(&text).map_err(|e| RecipeError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
+        let recipe: Recipe = toml::from_str(&text).map_err(|e| {
+            let mut message = e.to_string().trim_end().to_string();
+            if message.contains("unknown variant") {
+                message.push_str(
+                    "\n(this `type` is not registered in this binary: the plugin crate that provides it is not linked. \
+                     `equifinal list` shows the registered types; a binary that links a plugin is a crate depending on \
+                     `equifinal` and the plugin whose main.rs is `use the_plugin as _; fn main() -> std::process::ExitCode { equifinal::cli::main() }`)",
+                );
+            }
+            RecipeError::Parse {
+                path: path.to_path_buf(),
+                message,
+            }
         })?;
         let loaded = LoadedRecipe {
             recipe,
@@ -194,6 +204,19 @@ impl LoadedRecipe {
         self.validate_sweep()
     }
 
+    /// The command the plant holds after the stroke, per joint: its holding
+    /// command for the nominal model at the goal.
+    ///
+    /// # Errors
+    /// If the plant cannot hold the goal.
+    pub fn holding_command(&self) -> Result<equifinal_core::Joints, RecipeError> {
+        let r = &self.recipe;
+        let nominal: Vec<f64> = r.plant.parameters().iter().map(|p| p.nominal).collect();
+        r.plant
+            .holding_command(&nominal, r.actuator.as_ref(), &r.task)
+            .map_err(|e| self.invalid("task.goal", format!("the plant cannot hold the goal: {e}")))
+    }
+
     /// The task, the objective's per-joint settings and the plant's holding
     /// command against the plant's joints and the actuator's limit.
     fn validate_joints(&self) -> Result<(), RecipeError> {
@@ -222,11 +245,7 @@ impl LoadedRecipe {
         r.objective
             .validate_joints(joints.len())
             .map_err(|m| self.component("objective", m))?;
-        let nominal: Vec<f64> = r.plant.parameters().iter().map(|p| p.nominal).collect();
-        let hold = r
-            .plant
-            .holding_command(&nominal, r.actuator.as_ref(), &r.task)
-            .map_err(|e| self.invalid("task.goal", format!("the plant cannot hold the goal: {e}")))?;
+        let hold = self.holding_command()?;
         let limit = r.actuator.limit();
         for (j, h) in hold.iter().enumerate() {
             if !(h.is_finite() && h.abs() <= limit) {

@@ -322,7 +322,11 @@ impl Results {
             &p.parameterisation,
             crate::registered::<dyn Parameterisation>(),
         );
-        check("objective", &p.objective, crate::registered::<dyn Objective>());
+        check(
+            "objective",
+            &p.objective,
+            crate::registered::<dyn Objective>(),
+        );
         check("solver", &p.solver, crate::registered::<dyn Solver>());
         missing
     }
@@ -366,7 +370,10 @@ pub fn upgrade_format1(v: &mut serde_json::Value) -> Result<(), String> {
         .ok_or("a results file has `recipe_text`")?;
     let recipe: toml::Table =
         toml::from_str(recipe).map_err(|e| format!("its embedded recipe does not parse: {e}"))?;
-    obj.insert("plugins".into(), serde_json::to_value(plugin_types_of(&recipe)).expect("json"));
+    obj.insert(
+        "plugins".into(),
+        serde_json::to_value(plugin_types_of(&recipe)).expect("json"),
+    );
     let one = |x: &mut Value| {
         if x.is_number() || x.is_null() {
             *x = json!([x.clone()]);

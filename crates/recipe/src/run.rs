@@ -8,8 +8,8 @@ use equifinal_core::{Direction, Problem};
 use equifinal_solvers::{Elite, MultiStart};
 
 use crate::results::{
-    CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats, SweepRow,
-    SweepTable, TableRow, Timing, VariantResult,
+    CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats,
+    SweepRow, SweepTable, TableRow, Timing, VariantResult,
 };
 use crate::study::{Case, ParameterGroup};
 use crate::sweep::SweepPoint;

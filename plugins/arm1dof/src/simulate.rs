@@ -35,33 +35,45 @@ fn too_many(time: f64) -> impl Fn(usize) -> SimError {
 
 /// Checks that the signal is one the closed forms cover: consistent, and of
 /// degree at most 5.
+#[inline]
 pub(crate) fn check_signal(signal: &Signal) -> Result<(), SimError> {
-    if signal.order > MAX_ORDER {
-        return Err(SimError::Unsupported(format!(
+    let ok = signal.order <= MAX_ORDER
+        && signal.channels == 1
+        && signal.hold.as_slice() == [0.0]
+        && signal.is_consistent()
+        && signal.duration().is_finite();
+    if ok {
+        Ok(())
+    } else {
+        Err(signal_error(signal))
+    }
+}
+
+/// Why [`check_signal`] refused `signal`.
+#[cold]
+fn signal_error(signal: &Signal) -> SimError {
+    SimError::Unsupported(if signal.order > MAX_ORDER {
+        format!(
             "the arm's exact simulation takes piecewise-polynomial commands of degree at most {}; this signal has degree {}",
             MAX_ORDER - 1,
             signal.degree()
-        )));
-    }
-    if signal.channels != 1 {
-        return Err(SimError::Unsupported(format!(
+        )
+    } else if signal.channels != 1 {
+        format!(
             "the arm has one joint; this signal has {} channels",
             signal.channels
-        )));
-    }
-    if signal.hold.first().is_some_and(|&h| h != 0.0) {
-        return Err(SimError::Unsupported(format!(
-            "the arm runs out at zero command (its holding command); this signal holds {} after the stroke",
-            signal.hold[0]
-        )));
-    }
-    if !signal.is_consistent() || !signal.duration().is_finite() {
-        return Err(SimError::Unsupported(format!(
+        )
+    } else if signal.hold.as_slice() != [0.0] {
+        format!(
+            "the arm runs out at zero command (its holding command); this signal holds {:?} after the stroke",
+            signal.hold.as_slice()
+        )
+    } else {
+        format!(
             "breaks must be finite and increase from 0, with `order` = {} coefficients per piece",
             signal.order
-        )));
-    }
-    Ok(())
+        )
+    })
 }
 
 /// Runs out with zero command from `state` at `t_f` until the arm sticks.

@@ -79,9 +79,7 @@ impl Objective for EffortPenalty {
         if !(self.weight.is_finite() && self.weight >= 0.0) {
             return Err(format!("weight = {} must be finite and ≥ 0", self.weight));
         }
-        self.inner
-            .validate()
-            .map_err(|m| format!("inner.{m}"))
+        self.inner.validate().map_err(|m| format!("inner.{m}"))
     }
 
     fn validate_joints(&self, joints: usize) -> Result<(), String> {
@@ -101,7 +99,9 @@ mod tests {
             breaks: vec![0.0, 0.4, 1.0],
             order: 3,
             channels: 2,
-            coefficients: vec![1.0, -2.0, 0.5, 0.3, 0.0, 1.0, -1.0, 0.2, 0.0, 2.0, 0.1, -0.4],
+            coefficients: vec![
+                1.0, -2.0, 0.5, 0.3, 0.0, 1.0, -1.0, 0.2, 0.0, 2.0, 0.1, -0.4,
+            ],
             hold: Joints::from([0.0, 0.0]),
         }
     }
@@ -133,8 +133,13 @@ mod tests {
             let (mut up, mut dn) = (s.clone(), s.clone());
             up.coefficients[i] += h;
             dn.coefficients[i] -= h;
-            let fd = (EffortPenalty::effort(&up, None) - EffortPenalty::effort(&dn, None)) / (2.0 * h);
-            assert!((g[i] - fd).abs() < 1e-7, "coefficient {i}: {} vs {fd}", g[i]);
+            let fd =
+                (EffortPenalty::effort(&up, None) - EffortPenalty::effort(&dn, None)) / (2.0 * h);
+            assert!(
+                (g[i] - fd).abs() < 1e-7,
+                "coefficient {i}: {} vs {fd}",
+                g[i]
+            );
         }
     }
 

@@ -109,6 +109,7 @@ fn check_weights(weights: &[f64], joints: usize) -> Result<(), String> {
 
 /// Mean of `w_j e²` over all (variant, joint) entries, normalised so that
 /// equal weights give the plain mean square; writes its gradient if asked.
+#[inline]
 fn weighted_mean_square(e: &Ensemble, weights: &[f64], gradient: Option<&mut [f64]>) -> f64 {
     let errors = e.errors;
     if weights.is_empty() {
@@ -357,7 +358,11 @@ mod tests {
                 dn[i] -= h;
                 let f = |x: &[f64]| o.surrogate(&two_joints(x), &mut grad(&mut [0.0; 4]));
                 let fd = (f(&up) - f(&dn)) / (2.0 * h);
-                assert!((g[i] - fd).abs() < 1e-8, "{o:?} entry {i}: {} vs {fd}", g[i]);
+                assert!(
+                    (g[i] - fd).abs() < 1e-8,
+                    "{o:?} entry {i}: {} vs {fd}",
+                    g[i]
+                );
             }
         }
         assert!(rms.validate_joints(2).is_ok());

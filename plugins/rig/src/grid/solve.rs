@@ -62,10 +62,10 @@ fn newton(
             break;
         }
         let (a, b, c, d) = (
-            g.residuals[0][1],
-            g.residuals[0][2],
-            g.residuals[1][1],
-            g.residuals[1][2],
+            g.residual_row(0)[1],
+            g.residual_row(0)[2],
+            g.residual_row(1)[1],
+            g.residual_row(1)[2],
         );
         let det = a * d - b * c;
         if !(det.is_finite() && det.abs() > 1e-300) {
