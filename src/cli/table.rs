@@ -14,7 +14,16 @@ pub fn render(results: &Results) -> String {
     if let Some(sweep) = &results.sweep {
         return render_sweep(sweep);
     }
-    render_rows(&results.table)
+    render_rows(&results.table, &error_unit(results))
+}
+
+/// The unit of E: the joints' position unit if they share one, else none.
+fn error_unit(results: &Results) -> String {
+    let mut units = results.joints.iter().map(|j| j.unit.as_str());
+    match units.next() {
+        Some(first) if units.all(|u| u == first) => first.to_string(),
+        _ => String::new(),
+    }
 }
 
 fn render_sweep(sweep: &SweepTable) -> String {
@@ -39,7 +48,7 @@ fn render_sweep(sweep: &SweepTable) -> String {
     s
 }
 
-fn render_rows(table: &[TableRow]) -> String {
+fn render_rows(table: &[TableRow], unit: &str) -> String {
     let mut s = String::new();
     let has_ref = table.iter().any(|r| r.reference.is_some());
     let source = table
@@ -52,11 +61,12 @@ fn render_rows(table: &[TableRow]) -> String {
         .max()
         .unwrap_or(9)
         .max(9);
-    let _ = write!(
-        s,
-        "{:<w$}  {:>10}  {:>10}  {:>8}",
-        "parameter", "E_min/rad", "E_max/rad", "f"
-    );
+    let (lo, hi) = if unit.is_empty() {
+        ("E_min".to_string(), "E_max".to_string())
+    } else {
+        (format!("E_min/{unit}"), format!("E_max/{unit}"))
+    };
+    let _ = write!(s, "{:<w$}  {:>10}  {:>10}  {:>8}", "parameter", lo, hi, "f");
     if has_ref {
         let _ = write!(
             s,

@@ -37,6 +37,8 @@ pub struct Results {
     /// The plugin `type` names the recipe uses; a binary must link them to
     /// reopen this file.
     pub plugins: PluginTypes,
+    /// The plant's joints: per-joint lists in the cases follow this order.
+    pub joints: Vec<equifinal_core::Joint>,
     /// Which share of the cases this file holds, if the run was sharded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<Shard>,
@@ -359,7 +361,9 @@ mod nullable {
 /// one-joint lists, `evaluations` is renamed `value_evaluations`, the
 /// holding command is the zero that format 1 always ran out with, and what
 /// format 1 did not record (the nominal rest, the simulation count) is
-/// `null`. The plugin types are read from the embedded recipe.
+/// `null`. The plugin types are read from the embedded recipe; the one
+/// joint is called `joint`, in rad for the arm and of unknown unit (empty)
+/// for any other plant.
 pub fn upgrade_format1(v: &mut serde_json::Value) -> Result<(), String> {
     use serde_json::{Value, json};
     let obj = v.as_object_mut().ok_or("a results file is a JSON object")?;

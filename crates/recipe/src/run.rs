@@ -319,6 +319,7 @@ impl LoadedRecipe {
             recipe_text: self.text.clone(),
             seed: r.seed,
             plugins: self.plugin_types(),
+            joints: r.plant.joints(),
             shard,
             cases,
             table,

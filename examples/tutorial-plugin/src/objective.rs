@@ -1,6 +1,6 @@
 //! The book's example objective: the mean absolute final-position error.
 
-use equifinal_core::{Ensemble, EnsembleGradient, Objective, Parameter, Variant};
+use equifinal::core::{Ensemble, EnsembleGradient, Objective, Parameter, Variant};
 use serde::{Deserialize, Serialize};
 
 /// Mean of `|θ_i − goal|` over each studied parameter changed on its own.

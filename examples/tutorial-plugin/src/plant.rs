@@ -1,18 +1,12 @@
-//! A sliding mass with Coulomb friction, driven by a linear motor: the
-//! tutorial plugin of the equifinal book.
+//! The plant: a mass sliding on a rough rail, pushed by a linear motor.
 //!
 //! `m·v' = F − F_c·sign(v) − d·v` while sliding, and the mass sticks while
 //! `|F| ≤ F_c`. With a piecewise-constant command the motion between events
 //! has a closed form, so the simulation is exact; it provides no
 //! derivatives, so solvers fall back to finite differences.
-#![warn(missing_docs)]
 
-mod objective;
-
-pub use objective::MeanAbsolute;
-
-use equifinal_core::autodiff::{phi1, phi2};
-use equifinal_core::{
+use equifinal::core::autodiff::{phi1, phi2};
+use equifinal::core::{
     Actuator, Joint, Joints, MotorConstants, Outcome, Parameter, Plant, Signal, SimError, State,
     Task,
 };
@@ -139,9 +133,9 @@ impl SlidingMass {
 }
 
 fn check(signal: &Signal) -> Result<(), SimError> {
-    if signal.degree() > 0 || !signal.is_consistent() {
+    if signal.degree() > 0 || signal.channels != 1 || !signal.is_consistent() {
         return Err(SimError::Unsupported(
-            "the sliding mass takes piecewise-constant commands".into(),
+            "the sliding mass takes a one-channel, piecewise-constant command".into(),
         ));
     }
     Ok(())
@@ -188,7 +182,9 @@ impl Plant for SlidingMass {
         }
         let end = State::one(s.x, s.v);
         let rest = Self::model(values, actuator, true)?
-            .advance(&mut s, 0.0, f64::INFINITY)
+            // After the stroke the command is the holding command (zero here:
+            // nothing pushes a mass at rest on a level rail).
+            .advance(&mut s, signal.hold[0], f64::INFINITY)
             .filter(|&t| t <= task.runout.max_duration)
             .ok_or(SimError::NoRest {
                 max_duration: task.runout.max_duration,
@@ -228,7 +224,7 @@ impl Plant for SlidingMass {
                 let (u, end, m) = if t < signal.duration() {
                     (signal.coefficients[k], signal.breaks[k + 1], &model)
                 } else {
-                    (0.0, f64::INFINITY, &runout)
+                    (signal.hold[0], f64::INFINITY, &runout)
                 };
                 let to = ts.min(end);
                 m.advance(&mut s, u, to - t);

@@ -3,12 +3,9 @@
 
 use std::path::Path;
 
-use equifinal_core::{Current, Plant, Signal, Task};
-use equifinal_recipe::LoadedRecipe;
-use equifinal_sliding_mass::SlidingMass;
-
-// Link the solvers so `type = "sqp"` is registered.
-use equifinal_solvers as _;
+use equifinal::core::{Current, Plant, Signal, Task};
+use equifinal::recipe::LoadedRecipe;
+use sliding_mass::SlidingMass;
 
 #[test]
 fn constant_push_then_coast_matches_hand_computation() {
@@ -32,37 +29,31 @@ fn constant_push_then_coast_matches_hand_computation() {
 }
 
 #[test]
-fn a_recipe_names_the_plugin_and_runs() {
-    let text = r#"
-name = "sliding"
-seed = 3
-[plant]
-type = "sliding_mass"
-[actuator]
-type = "current"
-max_current = 2.0
-[task]
-goal = 0.5
-[parameterisation]
-type = "piecewise_constant"
-segments = 6
-[objective]
-type = "mean_absolute"
-variations = [-0.2, 0.2]
-[solver]
-type = "sqp"
-[search]
-starts = 4
-[study]
-parameters = ["friction_force"]
-"#;
-    let recipe = LoadedRecipe::from_text(Path::new("sliding.toml"), text.into()).unwrap();
+fn the_recipe_names_the_plugin_and_runs() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sliding-mass.toml");
+    let recipe = LoadedRecipe::load(&path).unwrap();
     let results = recipe.run(1, None, &()).unwrap();
-    let row = &results.table[0];
     assert!(
         results.cases.iter().all(|c| c.feasible),
         "nominal constraints met"
     );
-    let (lo, hi) = (row.e_min.unwrap(), row.e_max.unwrap());
-    assert!(lo < hi, "E_min {lo} < E_max {hi}");
+    assert_eq!(results.plugins.plant, "sliding_mass");
+    assert_eq!(results.plugins.objective, "mean_absolute");
+    for row in &results.table {
+        let (lo, hi) = (row.e_min.unwrap(), row.e_max.unwrap());
+        assert!(lo < hi, "{}: E_min {lo} < E_max {hi}", row.parameter);
+    }
+}
+
+#[test]
+fn the_binary_lists_the_plugin() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sliding-mass"))
+        .arg("list")
+        .output()
+        .unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(out.status.success());
+    assert!(text.contains("sliding_mass"), "{text}");
+    assert!(text.contains("mean_absolute"), "{text}");
+    assert!(text.contains("arm1dof"), "the framework's own plants too: {text}");
 }
