@@ -14,7 +14,7 @@ use super::math::stage_chapter;
 use super::progress::Bar;
 
 /// The recipes whose results the book shows, from `experiments/`.
-pub const RECIPES: [&str; 12] = [
+pub const RECIPES: [&str; 13] = [
     "table2",
     "table2-voltage",
     "table2-voltage-coast",
@@ -27,6 +27,7 @@ pub const RECIPES: [&str; 12] = [
     "fig8-distance",
     "fig8-time",
     "fig8-current",
+    "pendulum",
 ];
 
 /// Runs the recipes (into `results`), writes `book/src/generated/`, stages the
@@ -67,6 +68,7 @@ pub fn run(
         "table2-voltage-coast",
         "table2-spline",
         "table2-spline-fine",
+        "pendulum",
     ] {
         write(
             &generated.join(format!("{name}.md")),
