@@ -9,6 +9,7 @@
 //! - [`solvers`]: SQP, Nelder–Mead, CMA-ES and multi-start;
 //! - [`recipe`]: TOML recipes, runs and results files;
 //! - [`arm1dof`]: the paper's one-DOF arm with its exact simulation;
+//! - [`pendulum`]: one link under gravity, integrated, held at the goal.
 //! - [`cli`]: the `equifinal` command line, callable from a plugin author's
 //!   own binary.
 #![warn(missing_docs)]
@@ -17,6 +18,7 @@ pub mod cli;
 
 pub use equifinal_arm1dof as arm1dof;
 pub use equifinal_core as core;
+pub use equifinal_pendulum as pendulum;
 pub use equifinal_recipe as recipe;
 pub use equifinal_solvers as solvers;
 
@@ -24,6 +26,7 @@ pub use equifinal_solvers as solvers;
 /// registrations are linked into any binary that calls [`cli::main`].
 fn link_plugins() {
     use equifinal_arm1dof as _;
+    use equifinal_pendulum as _;
     use equifinal_rig as _;
     use equifinal_solvers as _;
 }
