@@ -79,9 +79,11 @@ impl Task {
         }
         if self.start.len() != self.goal.len() {
             return Err(format!(
-                "start = {:?} and goal = {:?} must have one value per joint each",
+                "goal = {:?} has {} values but start = {:?} has {}: give both one value per joint",
+                self.goal.as_slice(),
+                self.goal.len(),
                 self.start.as_slice(),
-                self.goal.as_slice()
+                self.start.len()
             ));
         }
         if !(self.stroke_time.is_finite() && self.stroke_time > 0.0) {

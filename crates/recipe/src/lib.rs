@@ -50,5 +50,6 @@ where
         .map(str::to_string)
         .collect();
     names.sort();
+    names.dedup();
     names
 }

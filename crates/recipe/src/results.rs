@@ -374,9 +374,17 @@ pub fn upgrade_format1(v: &mut serde_json::Value) -> Result<(), String> {
         .ok_or("a results file has `recipe_text`")?;
     let recipe: toml::Table =
         toml::from_str(recipe).map_err(|e| format!("its embedded recipe does not parse: {e}"))?;
+    let plugins = plugin_types_of(&recipe);
+    // Format 1 knew only one-joint plants; the project's own was the arm.
+    let unit = if plugins.plant == "arm1dof" {
+        "rad"
+    } else {
+        ""
+    };
+    obj.insert("joints".into(), json!([{ "name": "joint", "unit": unit }]));
     obj.insert(
         "plugins".into(),
-        serde_json::to_value(plugin_types_of(&recipe)).expect("json"),
+        serde_json::to_value(plugins).expect("json"),
     );
     let one = |x: &mut Value| {
         if x.is_number() || x.is_null() {
