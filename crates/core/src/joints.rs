@@ -37,6 +37,9 @@ pub struct Joints(Repr);
 #[derive(Clone)]
 enum Repr {
     One(f64),
+    // A thin pointer keeps `Joints` at 16 bytes (a `Box<[f64]>` would make
+    // it 24), so one-joint outcomes stay small to move.
+    #[allow(clippy::box_collection)]
     Many(Box<Vec<f64>>),
 }
 

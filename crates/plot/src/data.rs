@@ -27,13 +27,13 @@ pub(crate) struct Motion {
     pub label: String,
     /// Line colour.
     pub colour: RGBColor,
-    /// `(t, θ)` samples, s and rad.
+    /// `(t, position)` samples, s and the joint's unit.
     pub path: Vec<(f64, f64)>,
     /// When and where it came to rest.
     pub rest: (f64, f64),
 }
 
-/// Final-position error over a sweep of relative changes.
+/// One joint's final-position error over a sweep of relative changes.
 pub(crate) struct Sweep {
     /// `(change, θ_rest − goal)` per change that simulated; runs that failed
     /// leave a gap (`None`).
@@ -209,23 +209,25 @@ impl<'a> CaseModel<'a> {
         self.problem.task().goal[joint]
     }
 
-    /// Every model's motion of joint `joint` from 0 to `t_end`, sampled at
-    /// `n` even steps plus the command's breaks.
-    pub fn motions(&self, t_end: f64, n: usize, joint: usize) -> Result<Vec<Motion>, PlotError> {
+    /// Every model's motion from 0 to `t_end`, sampled at `n` even steps
+    /// plus the command's breaks, per joint: `motions(..)[j][i]` is model
+    /// `i`'s motion of joint `j`.
+    pub fn motions(&self, t_end: f64, n: usize) -> Result<Vec<Vec<Motion>>, PlotError> {
         let mut times: Vec<f64> = (0..=n).map(|k| t_end * k as f64 / n as f64).collect();
         times.extend(self.signal.breaks.iter().copied().filter(|&b| b <= t_end));
         times.sort_by(f64::total_cmp);
         times.dedup();
         let p = &self.problem;
-        (0..self.models())
-            .map(|i| {
-                let values = p.values_of(i);
-                let states = p
-                    .plant()
-                    .sample(&values, p.actuator(), &self.signal, p.task(), &times)
-                    .map_err(|source| self.sim_error(i, source))?;
-                let out = self.outcome(i)?;
-                Ok(Motion {
+        let mut out: Vec<Vec<Motion>> = (0..self.joints()).map(|_| vec![]).collect();
+        for i in 0..self.models() {
+            let values = p.values_of(i);
+            let states = p
+                .plant()
+                .sample(&values, p.actuator(), &self.signal, p.task(), &times)
+                .map_err(|source| self.sim_error(i, source))?;
+            let rest = self.outcome(i)?;
+            for (joint, motions) in out.iter_mut().enumerate() {
+                motions.push(Motion {
                     label: self.label(i),
                     colour: self.colour(i),
                     path: times
@@ -233,10 +235,11 @@ impl<'a> CaseModel<'a> {
                         .zip(&states)
                         .map(|(&t, s)| (t, s.position[joint]))
                         .collect(),
-                    rest: (out.rest_time, out.rest_position[joint]),
-                })
-            })
-            .collect()
+                    rest: (rest.rest_time, rest.rest_position[joint]),
+                });
+            }
+        }
+        Ok(out)
     }
 
     /// Joint `joint`'s command as a polyline from 0 to `t_end`: exact steps
@@ -264,8 +267,8 @@ impl<'a> CaseModel<'a> {
         pts
     }
 
-    /// The set points `(t_k, u_k)` of a piecewise-constant command (none
-    /// for other signals).
+    /// Joint `joint`'s set points `(t_k, u_k)` of a piecewise-constant
+    /// command (none for other signals).
     pub fn set_points(&self, joint: usize) -> Vec<(f64, f64)> {
         let s = &self.signal;
         if s.order != 1 {
@@ -276,44 +279,47 @@ impl<'a> CaseModel<'a> {
             .collect()
     }
 
-    /// Joint `joint`'s `θ_rest − goal` when every studied parameter is
-    /// changed by each of `changes` (relative); runs that fail are counted
-    /// and left out.
-    pub fn sweep(&self, changes: &[f64], joint: usize) -> Sweep {
+    /// Every joint's `θ_rest − goal` when every studied parameter is
+    /// changed by each of `changes` (relative), one sweep per joint; runs
+    /// that fail are counted and left out.
+    pub fn sweeps(&self, changes: &[f64]) -> Vec<Sweep> {
         let p = &self.problem;
+        let goal = &p.task().goal;
         let mut values = p.nominal_values().to_vec();
-        let mut skipped = 0;
-        let mut reason = None;
-        let points = changes
-            .iter()
-            .map(|&c| {
-                let v = Variant {
-                    changes: p.studied().iter().map(|&i| (i, c)).collect(),
-                };
-                v.apply(p.nominal_values(), &mut values);
-                let run = p
-                    .plant()
-                    .simulate(&values, p.actuator(), &self.signal, p.task());
-                match run {
-                    Ok(o) => (c, Some(o.rest_position[joint] - p.task().goal[joint])),
-                    Err(e) => {
-                        skipped += 1;
-                        reason.get_or_insert(failure_word(&e));
-                        (c, None)
-                    }
-                }
+        let mut out: Vec<Sweep> = (0..self.joints())
+            .map(|_| Sweep {
+                points: Vec::with_capacity(changes.len()),
+                skipped: 0,
+                reason: None,
             })
             .collect();
-        Sweep {
-            points,
-            skipped,
-            reason,
+        for &c in changes {
+            let v = Variant {
+                changes: p.studied().iter().map(|&i| (i, c)).collect(),
+            };
+            v.apply(p.nominal_values(), &mut values);
+            let run = p
+                .plant()
+                .simulate(&values, p.actuator(), &self.signal, p.task());
+            for (joint, sweep) in out.iter_mut().enumerate() {
+                match &run {
+                    Ok(o) => sweep
+                        .points
+                        .push((c, Some(o.rest_position[joint] - goal[joint]))),
+                    Err(e) => {
+                        sweep.skipped += 1;
+                        sweep.reason.get_or_insert(failure_word(e));
+                        sweep.points.push((c, None));
+                    }
+                }
+            }
         }
+        out
     }
 
-    /// The sampled models as `(change, θ_rest − goal)`: nominal (re-simulated)
-    /// and every stored variant whose studied parameters all changed by the
-    /// same amount.
+    /// The sampled models as `(change, θ_rest − goal)` of joint `joint`:
+    /// nominal (re-simulated) and every stored variant whose studied
+    /// parameters all changed by the same amount.
     pub fn samples(&self, joint: usize) -> Result<Vec<(f64, f64)>, PlotError> {
         let goal = self.goal(joint);
         let n = self.case.parameters.len();

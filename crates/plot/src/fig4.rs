@@ -8,6 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use crate::joint::{error_unit, paren, with_unit};
 use crate::render::{self, ALLOW, Drawn, Figure, LABEL, LEGEND, TICK, bold, font, short};
 use crate::{ALLOWABLE_ERROR, Format, PlotError, fig4_size};
 
@@ -15,7 +16,8 @@ use crate::{ALLOWABLE_ERROR, Format, PlotError, fig4_size};
 const BAR: RGBColor = RGBColor(40, 100, 180);
 /// Colour of the reference bars.
 const REFERENCE: RGBColor = RGBColor(165, 165, 165);
-/// Smallest error the log axis shows, rad; smaller values sit on the axis.
+/// Smallest error the log axis shows (in E's unit); smaller values sit on
+/// the axis.
 const FLOOR: f64 = 1e-6;
 
 /// One parameter group's bar.
@@ -32,6 +34,8 @@ pub(crate) struct Fig4 {
     title: String,
     rows: Vec<Row>,
     source: String,
+    /// E's unit: the joints' shared position unit, or empty.
+    unit: String,
 }
 
 /// `name` with its plant symbol when known: `μc  coulomb friction`.
@@ -130,7 +134,14 @@ impl Fig4 {
             ),
             rows,
             source,
+            unit: error_unit(&results.joints),
         })
+    }
+
+    /// The allowable error to draw: the paper's, in rad, only when E is
+    /// in rad too.
+    fn allowable(&self) -> Option<f64> {
+        (self.unit == "rad").then_some(ALLOWABLE_ERROR)
     }
 
     fn has_reference(&self) -> bool {
@@ -170,17 +181,22 @@ impl Fig4 {
                 160,
             )?;
         }
-        item(
-            &|x| {
-                area.draw(&PathElement::new(
-                    vec![(x + 10, y - 8), (x + 10, y + 8)],
-                    ALLOW.stroke_width(2),
-                ))
-                .drawn()
-            },
-            &format!("allowable error {} rad", render::tick(ALLOWABLE_ERROR)),
-            200,
-        )?;
+        if let Some(allowable) = self.allowable() {
+            item(
+                &|x| {
+                    area.draw(&PathElement::new(
+                        vec![(x + 10, y - 8), (x + 10, y + 8)],
+                        ALLOW.stroke_width(2),
+                    ))
+                    .drawn()
+                },
+                &format!(
+                    "allowable error {}",
+                    with_unit(&render::tick(allowable), &self.unit)
+                ),
+                200,
+            )?;
+        }
         Ok(())
     }
 }
@@ -205,7 +221,7 @@ impl Figure for Fig4 {
                 [r.e_min, r.e_max, a, b]
             })
             .flatten()
-            .chain([ALLOWABLE_ERROR]);
+            .chain(self.allowable());
         let (lo, hi) = log_range(values);
         let clamp = |v: f64| v.clamp(lo, hi);
         // Row k sits at y = n − 1 − k so the table's first row is on top.
@@ -230,7 +246,10 @@ impl Figure for Fig4 {
             .drawn()?;
         chart
             .configure_mesh()
-            .x_desc("final-position error E (rad), log scale")
+            .x_desc(format!(
+                "final-position error E{}, log scale",
+                paren(&self.unit)
+            ))
             .label_style(font(TICK))
             .axis_desc_style(font(LABEL))
             .x_label_formatter(&|v| log_tick(*v))
@@ -336,20 +355,24 @@ impl Figure for Fig4 {
                 .drawn()?;
             }
         }
-        let (y0, y1) = (-0.6, n as f64 - 0.4);
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(ALLOWABLE_ERROR, y0), (ALLOWABLE_ERROR, y1)],
-                ALLOW.stroke_width(2),
-            )))
-            .drawn()?;
+        if let Some(allowable) = self.allowable() {
+            let (y0, y1) = (-0.6, n as f64 - 0.4);
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(allowable, y0), (allowable, y1)],
+                    ALLOW.stroke_width(2),
+                )))
+                .drawn()?;
+        }
         Ok(())
     }
 }
 
 /// Draws Fig. 4 from `results`' summary table: per parameter group a bar
-/// from E minimised to E maximised on a log-scaled error axis, the
-/// allowable error [`ALLOWABLE_ERROR`] as a vertical line, the reference
+/// from E minimised to E maximised on a log-scaled error axis (in the
+/// joints' unit when they share one; E covers every joint, so one bar per
+/// group whatever the number of joints), the allowable error
+/// [`ALLOWABLE_ERROR`] as a vertical line when E is in rad, the reference
 /// (published) range as a thin grey bar below each bar when the table has
 /// one, and the factor of improvement f at the right.
 ///
@@ -407,6 +430,7 @@ mod tests {
                 row("c", None, Some(0.2), Some((None, Some(0.25)))),
             ],
             source: "paper Table II".into(),
+            unit: "rad".into(),
         };
         let dir = crate::testutil::temp_dir("fig4");
         let png = render::render(&fig, &dir.join("fig4"), Format::Png).unwrap();

@@ -5,13 +5,18 @@
 //! re-simulate the motions, so nothing but the results file is needed:
 //!
 //! - [`fig3`]: one command profile and the five motions it causes, through
-//!   the run-out until every model is at rest (the paper's Fig. 3);
+//!   the run-out (under the holding command) until every model is at rest
+//!   (the paper's Fig. 3);
 //! - [`fig4`]: per parameter, a bar from E minimised to E maximised on a
 //!   log axis, the allowable error, and the published values beside
 //!   (Fig. 4);
 //! - [`fig5`]: for one parameter, the minimising and maximising profiles,
 //!   their motions, and the final-position error over a dense sweep of the
 //!   parameter (Fig. 5);
+//! - Figs. 3 and 5 draw their panels once per joint, stacked in the
+//!   plant's order and captioned with the joint's name when there are
+//!   several; positions are labelled in each joint's unit (see
+//!   [`fig3_size`], [`fig5_size`]);
 //! - [`draw_all`] draws every figure a results file supports, and
 //!   [`table_markdown`] renders its summary table.
 //!
@@ -29,6 +34,7 @@ mod fig5;
 mod fig6;
 mod fig7;
 mod fig8;
+mod joint;
 mod panels;
 mod render;
 mod table;
@@ -102,13 +108,31 @@ impl std::str::FromStr for Format {
     }
 }
 
-/// Size in pixels (width, height) of Fig. 3.
-pub const FIG3_SIZE: (u32, u32) = (800, 620);
+/// Size in pixels (width, height) of Fig. 3 for a one-joint plant.
+pub const FIG3_SIZE: (u32, u32) = fig3_size(1);
 /// Width in pixels of Fig. 4; its height grows with the number of table rows
 /// (see [`fig4_size`]).
 pub const FIG4_WIDTH: u32 = 800;
-/// Size in pixels (width, height) of Fig. 5.
-pub const FIG5_SIZE: (u32, u32) = (800, 1040);
+/// Size in pixels (width, height) of Fig. 5 for a one-joint plant.
+pub const FIG5_SIZE: (u32, u32) = fig5_size(1);
+
+/// Size in pixels (width, height) of Fig. 3 for a plant of `joints` joints:
+/// a 30 px title over a 590 px block (command and motions) per joint.
+pub const fn fig3_size(joints: usize) -> (u32, u32) {
+    (800, 30 + 590 * at_least_one(joints))
+}
+
+/// Size in pixels (width, height) of Fig. 5 for a plant of `joints` joints:
+/// a 56 px title and column headings over a 984 px block (commands,
+/// motions, sweeps) per joint.
+pub const fn fig5_size(joints: usize) -> (u32, u32) {
+    (800, 56 + 984 * at_least_one(joints))
+}
+
+/// `n` as a pixel multiplier, at least 1.
+const fn at_least_one(n: usize) -> u32 {
+    if n > 1 { n as u32 } else { 1 }
+}
 
 /// Size in pixels (width, height) of Fig. 4 for a table of `rows` rows.
 pub fn fig4_size(rows: usize) -> (u32, u32) {

@@ -2,6 +2,8 @@
 
 use equifinal_recipe::Results;
 
+use crate::joint::{error_unit, paren};
+
 /// `v` with four significant digits: fixed-point down to 1e-4, scientific
 /// (`1.234e-5`) below; `0` as `0`.
 pub(crate) fn number(v: f64) -> String {
@@ -32,8 +34,9 @@ fn reference_cell(v: Option<f64>) -> String {
 }
 
 /// Renders `results`' summary table as a Markdown table: parameter group,
-/// E minimised and maximised (rad) and f from this run, and the reference
-/// values beside when the table has any (with their source below).
+/// E minimised and maximised (in the joints' unit, e.g. rad, when they
+/// share one) and f from this run, and the reference values beside when
+/// the table has any (with their source below).
 ///
 /// This run's numbers have four significant digits; reference values are
 /// printed as the recipe gives them. A missing value is `—`. An empty
@@ -44,13 +47,13 @@ pub fn table_markdown(results: &Results) -> String {
         return format!("*Recipe `{}` has no summary table.*\n", results.recipe_name);
     }
     let with_ref = rows.iter().any(|r| r.reference.is_some());
-    let mut out = String::new();
+    let unit = paren(&error_unit(&results.joints));
+    let mut out = format!("| parameter | E_min{unit} | E_max{unit} | f |");
     if with_ref {
-        out += "| parameter | E_min (rad) | E_max (rad) | f | ref. E_min (rad) | ref. E_max (rad) | ref. f |\n";
+        out += &format!(" ref. E_min{unit} | ref. E_max{unit} | ref. f |\n");
         out += "|---|---:|---:|---:|---:|---:|---:|\n";
     } else {
-        out += "| parameter | E_min (rad) | E_max (rad) | f |\n";
-        out += "|---|---:|---:|---:|\n";
+        out += "\n|---|---:|---:|---:|\n";
     }
     for r in rows {
         out += &format!(

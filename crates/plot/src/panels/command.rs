@@ -2,16 +2,19 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::render::{Drawn, GUIDE, dashed};
+use crate::render::{Drawn, GUIDE, TICK, dashed, font};
 
 use super::{COMMAND, chart, runout};
 
-/// A command profile over `[0, t_end]` with its ±limit.
+/// A command profile over `[0, t_end]` with its ±limit and, in the run-out,
+/// the holding command.
 pub(crate) struct CommandPanel<'a> {
     /// Caption above the plot.
     pub caption: &'a str,
-    /// The profile as a polyline.
+    /// The profile as a polyline, ending with the holding command held to
+    /// `t_end`.
     pub points: &'a [(f64, f64)],
     /// Set points `(t_k, u_k)` to mark (empty for none).
     pub set_points: &'a [(f64, f64)],
@@ -25,12 +28,21 @@ pub(crate) struct CommandPanel<'a> {
     pub t_end: f64,
     /// Width of the y label area, px.
     pub y_label_area: u32,
+    /// Text beside the holding command at the end of the run-out (e.g.
+    /// `holding 0.571 A`), if it is worth a note.
+    pub hold_note: Option<&'a str>,
 }
 
 impl CommandPanel<'_> {
     /// Draws the panel onto `area`.
     pub fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let y = (-1.15 * self.limit, 1.15 * self.limit);
+        // ±limit, widened to any command beyond it.
+        let reach = self
+            .points
+            .iter()
+            .map(|p| p.1.abs())
+            .fold(self.limit, f64::max);
+        let y = (-1.15 * reach, 1.15 * reach);
         let mut c = chart(
             area,
             self.caption,
@@ -55,6 +67,18 @@ impl CommandPanel<'_> {
                 .map(|&p| Circle::new(p, 3, COMMAND.filled())),
         )
         .drawn()?;
+        if let (Some(note), Some(&(t, hold))) = (self.hold_note, self.points.last()) {
+            let style = font(TICK)
+                .color(&COMMAND)
+                .pos(Pos::new(HPos::Right, VPos::Bottom));
+            let above = hold + 0.03 * (y.1 - y.0);
+            c.draw_series(std::iter::once(Text::new(
+                format!("{note} "),
+                (t, above),
+                style,
+            )))
+            .drawn()?;
+        }
         Ok(())
     }
 }

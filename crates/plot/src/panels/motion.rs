@@ -10,21 +10,24 @@ use crate::render::{
 
 use super::{Chart, chart, inset_area, inset_chart, runout, worth_zooming};
 use crate::data::Motion;
+use crate::joint::JointAxis;
 
-/// The θ(t) of every model, with the goal, rest points, an optional legend
+/// One joint's position over time for every model, with the goal, rest points, an optional legend
 /// and an optional enlargement of the run-out.
 pub(crate) struct MotionPanel<'a> {
     /// Caption above the plot.
     pub caption: &'a str,
     /// One motion per model, nominal first.
     pub motions: &'a [Motion],
-    /// Goal position, rad.
+    /// The joint shown: names its axes.
+    pub joint: &'a JointAxis,
+    /// Goal position, in the joint's unit.
     pub goal: f64,
     /// End of the stroke, s.
     pub stroke_time: f64,
     /// Right end of the time axis, s.
     pub t_end: f64,
-    /// Position axis range, rad.
+    /// Position axis range, in the joint's unit.
     pub y: (f64, f64),
     /// Whether to draw the legend.
     pub legend: bool,
@@ -44,7 +47,7 @@ impl MotionPanel<'_> {
             x,
             self.y,
             "time t (s)",
-            "position θ (rad)",
+            &self.joint.position(),
             self.y_label_area,
         )?;
         runout(&mut c, self.stroke_time, self.y)?;
@@ -86,7 +89,7 @@ impl MotionPanel<'_> {
         dashed(c, (x.0, self.goal), (x.1, self.goal), GUIDE.stroke_width(1))
     }
 
-    /// The motions, nominal drawn last (on top), with `θ` mapped by `map`
+    /// The motions, nominal drawn last (on top), with positions mapped by `map`
     /// and clipped to the chart; `labelled` adds legend entries.
     fn lines<DB: DrawingBackend>(
         &self,
@@ -133,7 +136,8 @@ impl MotionPanel<'_> {
     }
 
     /// An enlargement of the run-out in the box `at` of the main plot:
-    /// `θ − goal` in mrad around where the models come to rest.
+    /// position − goal in thousandths of the unit (mrad for an arm) around
+    /// where the models come to rest.
     fn enlargement<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
@@ -149,13 +153,13 @@ impl MotionPanel<'_> {
             dashed(main, a, b, GUIDE.stroke_width(1))?;
         }
         let goal = self.goal;
-        let mrad = move |th: f64| 1e3 * (th - goal);
+        let milli = move |th: f64| 1e3 * (th - goal);
         let sub = inset_area(area, main, at);
         sub.fill(&WHITE).drawn()?;
-        let y = (mrad(y0), mrad(y1));
-        let mut c = inset_chart(&sub, x, y, "t (s)", "θ − goal (mrad)")?;
+        let y = (milli(y0), milli(y1));
+        let mut c = inset_chart(&sub, x, y, "t (s)", &self.joint.offset_milli())?;
         dashed(&mut c, (x.0, 0.0), (x.1, 0.0), GUIDE.stroke_width(1))?;
-        self.lines(&mut c, false, mrad)?;
+        self.lines(&mut c, false, milli)?;
         Ok(())
     }
 }

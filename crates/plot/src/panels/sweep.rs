@@ -10,8 +10,9 @@ use crate::render::{
 
 use super::{Chart, chart, inset_area, inset_chart, worth_zooming};
 use crate::data::Sweep;
+use crate::joint::JointAxis;
 
-/// Final-position error over a dense sweep of the parameter, with the
+/// One joint's final-position error over a dense sweep of the parameter, with the
 /// sampled models as circles and an optional enlargement around nominal.
 pub(crate) struct ErrorPanel<'a> {
     /// Caption above the plot.
@@ -22,7 +23,9 @@ pub(crate) struct ErrorPanel<'a> {
     pub samples: &'a [(f64, f64)],
     /// Axis description of the change, e.g. `change of μc (%)`.
     pub x_desc: &'a str,
-    /// Error axis range, rad.
+    /// The joint shown: names the error axis.
+    pub joint: &'a JointAxis,
+    /// Error axis range, in the joint's unit.
     pub y: (f64, f64),
     /// Whether to enlarge the error around nominal (the sampled range).
     pub inset: bool,
@@ -41,7 +44,7 @@ impl ErrorPanel<'_> {
             x,
             self.y,
             self.x_desc,
-            "θ_rest − goal (rad)",
+            &self.joint.error(),
             self.y_label_area,
         )?;
         dashed(&mut c, (x.0, 0.0), (x.1, 0.0), GUIDE.stroke_width(1))?;
@@ -145,7 +148,8 @@ impl ErrorPanel<'_> {
         ((x0, x1), padded(lo, hi, 0.1, 1e-6))
     }
 
-    /// An enlargement over the sampled range in the box `at`, in mrad.
+    /// An enlargement over the sampled range in the box `at`, in
+    /// thousandths of the unit (mrad for an arm).
     fn enlargement<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
@@ -168,7 +172,7 @@ impl ErrorPanel<'_> {
             (x0, x1),
             (1e3 * y.0, 1e3 * y.1),
             "change (%)",
-            "error (mrad)",
+            &self.joint.error_milli(),
         )?;
         dashed(&mut c, (x0, 0.0), (x1, 0.0), GUIDE.stroke_width(1))?;
         self.curve(&mut c, false, |e| 1e3 * e)?;
@@ -182,7 +186,7 @@ mod tests {
     use crate::Format;
     use crate::render::{Figure, render};
 
-    struct OnlyErrors(Sweep, Vec<(f64, f64)>);
+    struct OnlyErrors(Sweep, Vec<(f64, f64)>, Vec<JointAxis>);
 
     impl Figure for OnlyErrors {
         fn size(&self) -> (u32, u32) {
@@ -194,6 +198,7 @@ mod tests {
                 sweep: &self.0,
                 samples: &self.1,
                 x_desc: "change (%)",
+                joint: &self.2[0],
                 y: (-0.01, 0.01),
                 inset: true,
                 y_label_area: 56,
@@ -221,7 +226,8 @@ mod tests {
             reason: Some("runaway"),
         };
         let samples = vec![(-0.2, 0.0008), (0.0, 0.0), (0.2, 0.0008)];
-        let fig = OnlyErrors(sweep, samples);
+        let joints = JointAxis::all(&[equifinal_core::Joint::new("joint", "rad")]);
+        let fig = OnlyErrors(sweep, samples, joints);
         let dir = crate::testutil::temp_dir("sweep");
         for format in Format::ALL {
             let path = render(&fig, &dir.join("e"), format).unwrap();
