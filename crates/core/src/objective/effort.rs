@@ -128,7 +128,7 @@ mod tests {
         let s = spline_like();
         let mut g = vec![0.0; s.coefficients.len()];
         EffortPenalty::effort(&s, Some(&mut g));
-        for i in 0..g.len() {
+        for (i, &exact) in g.iter().enumerate() {
             let h = 1e-6;
             let (mut up, mut dn) = (s.clone(), s.clone());
             up.coefficients[i] += h;
@@ -136,9 +136,8 @@ mod tests {
             let fd =
                 (EffortPenalty::effort(&up, None) - EffortPenalty::effort(&dn, None)) / (2.0 * h);
             assert!(
-                (g[i] - fd).abs() < 1e-7,
-                "coefficient {i}: {} vs {fd}",
-                g[i]
+                (exact - fd).abs() < 1e-7,
+                "coefficient {i}: {exact} vs {fd}"
             );
         }
     }
