@@ -8,10 +8,12 @@
 //!   solver) and the problem they assemble;
 //! - [`solvers`]: SQP, Nelder–Mead, CMA-ES and multi-start;
 //! - [`recipe`]: TOML recipes, runs and results files;
-//! - [`arm1dof`]: the paper's one-DOF arm with its exact simulation.
+//! - [`arm1dof`]: the paper's one-DOF arm with its exact simulation;
+//! - [`arm2dof`]: a planar two-link arm with stick-slip friction on both joints.
 #![warn(missing_docs)]
 
 pub use equifinal_arm1dof as arm1dof;
+pub use equifinal_arm2dof as arm2dof;
 pub use equifinal_core as core;
 pub use equifinal_recipe as recipe;
 pub use equifinal_solvers as solvers;

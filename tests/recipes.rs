@@ -57,8 +57,8 @@ fn bad_recipes() -> Vec<(&'static str, String, &'static str)> {
         ),
         (
             "unknown type",
-            with("type = \"arm1dof\"", "type = \"arm2dof\""),
-            "unknown variant `arm2dof`, expected `arm1dof`",
+            with("type = \"arm1dof\"", "type = \"arm9dof\""),
+            "unknown variant `arm9dof`, expected `arm1dof` or `arm2dof`",
         ),
         (
             "unknown solver type",
@@ -291,6 +291,7 @@ fn list_names_every_registered_type() {
     assert!(o.status.success());
     for name in [
         "arm1dof",
+        "arm2dof",
         "current",
         "voltage",
         "piecewise_constant",

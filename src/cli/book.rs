@@ -14,7 +14,7 @@ use super::math::stage_chapter;
 use super::progress::Bar;
 
 /// The recipes whose results the book shows, from `experiments/`.
-pub const RECIPES: [&str; 12] = [
+pub const RECIPES: [&str; 14] = [
     "table2",
     "table2-voltage",
     "table2-voltage-coast",
@@ -27,6 +27,8 @@ pub const RECIPES: [&str; 12] = [
     "fig8-distance",
     "fig8-time",
     "fig8-current",
+    "arm2dof",
+    "arm2dof-friction",
 ];
 
 /// Runs the recipes (into `results`), writes `book/src/generated/`, stages the
@@ -90,6 +92,14 @@ pub fn run(
             &sweep_markdown(get(name)),
         )?;
     }
+    write(
+        &generated.join("arm2dof.md"),
+        &equifinal_plot::table_markdown(get("arm2dof")),
+    )?;
+    write(
+        &generated.join("arm2dof-friction.md"),
+        &sweep_e_markdown(get("arm2dof-friction")),
+    )?;
     write(&generated.join("solver-settings.md"), &solver_settings())?;
     write(&generated.join("cli.md"), &cli_help())?;
     super::figures::book_figures(&all, &generated)?;
@@ -192,6 +202,39 @@ pub fn sweep_markdown(results: &Results) -> String {
             })
             .collect();
         let _ = writeln!(s, "| {} | {} |", p.text, cells.join(" | "));
+    }
+    s
+}
+
+/// A sweep's E_min, E_max and f per value, one parameter group after another.
+pub fn sweep_e_markdown(results: &Results) -> String {
+    let mut s = String::new();
+    let Some(sweep) = &results.sweep else {
+        return s;
+    };
+    let _ = writeln!(
+        s,
+        "| parameters | `{}` | E_min (rad) | E_max (rad) | f |",
+        sweep.field
+    );
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|");
+    let cell = |x: Option<f64>| x.map_or("—".to_string(), |x| format!("{x:.4}"));
+    for p in &sweep.points {
+        for r in &p.table {
+            let name = if r.parameter.contains('+') {
+                format!("{} parameters together", r.parameter.split('+').count())
+            } else {
+                format!("`{}`", r.parameter)
+            };
+            let f = if r.feasible { cell(r.f) } else { "infeasible".into() };
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {} | {} | {f} |",
+                p.text,
+                cell(r.e_min),
+                cell(r.e_max)
+            );
+        }
     }
     s
 }

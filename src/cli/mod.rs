@@ -17,6 +17,7 @@ use clap::{Parser, Subcommand};
 
 // Link every plugin so its typetag registrations exist.
 use equifinal::arm1dof as _;
+use equifinal::arm2dof as _;
 use equifinal::solvers as _;
 
 /// Robust feedforward control: command signals whose final position ignores model errors.

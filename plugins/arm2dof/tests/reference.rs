@@ -1,0 +1,306 @@
+//! An independent reference: fixed-step RK4 with its own event location by
+//! bisection and its own stick/slip logic (a general linear solve per mode
+//! combination), written apart from the plugin. Final rest positions agree
+//! with the plugin's to 1e-8 rad on random two-channel profiles.
+
+use equifinal_arm2dof::Arm2Dof;
+use equifinal_core::{Current, Plant, Signal, SimError};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The arm's constants as the reference sees them.
+struct Arm {
+    m1: f64,
+    m2: f64,
+    l1: f64,
+    lc1: f64,
+    lc2: f64,
+    i1: f64,
+    i2: f64,
+    jr: [f64; 2],
+    mu_c: [f64; 2],
+    mu_v: [f64; 2],
+    mu_t: [f64; 2],
+    gain: [f64; 2],
+}
+
+impl Arm {
+    fn from(p: &Arm2Dof) -> Arm {
+        Arm {
+            m1: p.mass_1,
+            m2: p.mass_2,
+            l1: p.length_1,
+            lc1: p.com_1,
+            lc2: p.com_2,
+            i1: p.link_inertia_1,
+            i2: p.link_inertia_2,
+            jr: [p.rotor_inertia_1, p.rotor_inertia_2],
+            mu_c: [p.coulomb_friction_1, p.coulomb_friction_2],
+            mu_v: [p.viscous_friction_1, p.viscous_friction_2],
+            mu_t: [p.torque_friction_1, p.torque_friction_2],
+            gain: [
+                p.gear_ratio_1 * p.torque_constant,
+                p.gear_ratio_2 * p.torque_constant,
+            ],
+        }
+    }
+
+    fn mass(&self, q2: f64) -> [[f64; 2]; 2] {
+        let c = q2.cos();
+        let h = self.m2 * self.l1 * self.lc2 * c;
+        let m22 = self.i2 + self.m2 * self.lc2 * self.lc2;
+        let m11 = self.jr[0]
+            + self.i1
+            + self.m1 * self.lc1 * self.lc1
+            + self.i2
+            + self.m2 * (self.l1 * self.l1 + self.lc2 * self.lc2 + 2.0 * self.l1 * self.lc2 * c);
+        [[m11, m22 + h], [m22 + h, m22 + self.jr[1]]]
+    }
+
+    fn bias(&self, y: &[f64; 4]) -> [f64; 2] {
+        let h = self.m2 * self.l1 * self.lc2 * y[1].sin();
+        [-h * (2.0 * y[2] * y[3] + y[3] * y[3]), h * y[2] * y[2]]
+    }
+}
+
+/// Per joint: `None` stuck, `Some(±1)` slipping that way.
+type Mode = [Option<f64>; 2];
+
+/// Solves `M q̈ = τ − c − f` where a stuck joint has unknown friction `f_i`
+/// and `q̈_i = 0`, a slipping one known friction: returns (q̈, f).
+fn solve(arm: &Arm, y: &[f64; 4], u: [f64; 2], mode: Mode) -> ([f64; 2], [f64; 2]) {
+    let m = arm.mass(y[1]);
+    let c = arm.bias(y);
+    let tau = [arm.gain[0] * u[0], arm.gain[1] * u[1]];
+    // Unknowns x = (x0, x1): x_i = q̈_i if slipping, f_i if stuck.
+    // Row r: Σ_i (slip_i ? M[r][i] x_i : 0) + (stuck_r ? x_r : 0) = τ_r − c_r − (slip_r ? f_r : 0)
+    let mut a = [[0.0; 2]; 2];
+    let mut rhs = [0.0; 2];
+    for r in 0..2 {
+        rhs[r] = tau[r] - c[r];
+        for i in 0..2 {
+            if mode[i].is_some() {
+                a[r][i] += m[r][i];
+            }
+        }
+        match mode[r] {
+            None => a[r][r] += 1.0,
+            Some(s) => {
+                rhs[r] -= s * (arm.mu_c[r] + arm.mu_t[r] * tau[r].abs()) + arm.mu_v[r] * y[2 + r]
+            }
+        }
+    }
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let x = [
+        (rhs[0] * a[1][1] - a[0][1] * rhs[1]) / det,
+        (a[0][0] * rhs[1] - a[1][0] * rhs[0]) / det,
+    ];
+    let mut acc = [0.0; 2];
+    let mut fric = [0.0; 2];
+    for i in 0..2 {
+        match mode[i] {
+            None => fric[i] = x[i],
+            Some(_) => acc[i] = x[i],
+        }
+    }
+    (acc, fric)
+}
+
+fn limit(arm: &Arm, u: [f64; 2], i: usize) -> f64 {
+    arm.mu_c[i] + arm.mu_t[i] * (arm.gain[i] * u[i]).abs()
+}
+
+/// The mode at a state: moving joints keep their direction; zero-speed ones
+/// stick if that is consistent, else break away the way that is.
+fn pick_mode(arm: &Arm, y: &[f64; 4], u: [f64; 2], forced: Option<(usize, f64)>) -> Mode {
+    let opts = |i: usize| -> Vec<Option<f64>> {
+        if let Some((j, s)) = forced
+            && j == i
+        {
+            return vec![Some(s)];
+        }
+        if y[2 + i] != 0.0 {
+            vec![Some(y[2 + i].signum())]
+        } else {
+            vec![None, Some(1.0), Some(-1.0)]
+        }
+    };
+    let mut found = vec![];
+    for a in opts(0) {
+        for b in opts(1) {
+            let mode = [a, b];
+            let (acc, fric) = solve(arm, y, u, mode);
+            let ok = (0..2).all(|i| match mode[i] {
+                None => fric[i].abs() <= limit(arm, u, i),
+                Some(s) => y[2 + i] != 0.0 || forced.is_some_and(|f| f.0 == i) || s * acc[i] > 0.0,
+            });
+            if ok {
+                found.push(mode);
+            }
+        }
+    }
+    assert!(!found.is_empty(), "no consistent mode at {y:?} u {u:?}");
+    found[0]
+}
+
+fn deriv(arm: &Arm, y: &[f64; 4], u: [f64; 2], mode: Mode) -> [f64; 4] {
+    let (acc, _) = solve(arm, y, u, mode);
+    let v = |i: usize| if mode[i].is_some() { y[2 + i] } else { 0.0 };
+    [v(0), v(1), acc[0], acc[1]]
+}
+
+fn rk4(arm: &Arm, y: &[f64; 4], u: [f64; 2], mode: Mode, h: f64) -> [f64; 4] {
+    let add = |a: &[f64; 4], b: &[f64; 4], s: f64| -> [f64; 4] {
+        std::array::from_fn(|i| a[i] + s * b[i])
+    };
+    let k1 = deriv(arm, y, u, mode);
+    let k2 = deriv(arm, &add(y, &k1, h / 2.0), u, mode);
+    let k3 = deriv(arm, &add(y, &k2, h / 2.0), u, mode);
+    let k4 = deriv(arm, &add(y, &k3, h), u, mode);
+    std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+}
+
+/// Event functions, positive before the event: slipping joints `s·q̇`,
+/// stuck joints `limit − |f|`.
+fn events(arm: &Arm, y: &[f64; 4], u: [f64; 2], mode: Mode) -> [f64; 2] {
+    let (_, fric) = solve(arm, y, u, mode);
+    std::array::from_fn(|i| match mode[i] {
+        Some(s) => s * y[2 + i],
+        None => limit(arm, u, i) - fric[i].abs(),
+    })
+}
+
+/// Integrates for `duration` (or, if `None`, until both joints stick).
+fn phase(arm: &Arm, y: &mut [f64; 4], u: [f64; 2], duration: Option<f64>, h: f64) -> f64 {
+    let mut mode = pick_mode(arm, y, u, None);
+    let mut t = 0.0;
+    loop {
+        if duration.is_none() && mode == [None, None] {
+            return t;
+        }
+        assert!(t < 60.0, "no rest");
+        let step = match duration {
+            Some(d) if d - t < 1.5 * h => d - t,
+            _ => h,
+        };
+        if step <= 1e-15 {
+            return t;
+        }
+        let g0 = events(arm, y, u, mode);
+        let y1 = rk4(arm, y, u, mode, step);
+        let g1 = events(arm, &y1, u, mode);
+        let fired: Vec<usize> = (0..2).filter(|&i| g0[i] > 0.0 && g1[i] <= 0.0).collect();
+        if fired.is_empty() {
+            *y = y1;
+            t += step;
+            if duration.is_some_and(|d| t >= d - 1e-15) {
+                return t;
+            }
+            continue;
+        }
+        // Earliest event by bisection on the sub-step length.
+        let mut best = (step, fired[0]);
+        for &i in &fired {
+            let (mut lo, mut hi) = (0.0, best.0);
+            if events(arm, &rk4(arm, y, u, mode, hi), u, mode)[i] > 0.0 {
+                continue;
+            }
+            while hi - lo > 1e-14 {
+                let mid = 0.5 * (lo + hi);
+                if events(arm, &rk4(arm, y, u, mode, mid), u, mode)[i] > 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            best = (hi, i);
+        }
+        let (d, i) = best;
+        *y = rk4(arm, y, u, mode, d);
+        t += d;
+        let forced = match mode[i] {
+            Some(_) => {
+                y[2 + i] = 0.0;
+                None
+            }
+            None => {
+                let (_, fric) = solve(arm, y, u, mode);
+                Some((i, fric[i].signum()))
+            }
+        };
+        mode = pick_mode(arm, y, u, forced);
+    }
+}
+
+/// Rest position of the reference for levels per joint over `t_f`.
+fn reference(arm: &Arm, levels: &[[f64; 2]], t_f: f64, h: f64) -> [f64; 2] {
+    let mut y = [0.0; 4];
+    let piece = t_f / levels.len() as f64;
+    for &u in levels {
+        phase(arm, &mut y, u, Some(piece), h);
+    }
+    phase(arm, &mut y, [0.0, 0.0], None, h);
+    [y[0], y[1]]
+}
+
+#[test]
+#[allow(clippy::needless_range_loop)]
+fn rest_positions_agree_with_an_independent_rk4_reference() {
+    let plant = Arm2Dof::default();
+    let arm = Arm::from(&plant);
+    let values = plant.values();
+    let mut task = Arm2Dof::default_task();
+    task.start = [0.0, 0.0].into();
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let (mut sticks, mut worst, mut runaways) = (0, 0.0f64, 0);
+    let breakaway = [0.19 / (0.78 * 54.0 * 0.0267), 0.10 / (0.78 * 54.0 * 0.0267)];
+    let (mut case, mut compared) = (0, 0);
+    while compared < 50 {
+        case += 1;
+        let pieces = rng.random_range(2..=10);
+        let levels: Vec<[f64; 2]> = (0..pieces)
+            .map(|_| {
+                std::array::from_fn(|j| match rng.random_range(0..6) {
+                    0 => 0.0,
+                    1 => breakaway[j] * rng.random_range(-1.3..1.3),
+                    _ => rng.random_range(-0.7..0.7) * [1.0, 0.5][j],
+                })
+            })
+            .collect();
+        let channels: Vec<Signal> = (0..2)
+            .map(|j| {
+                Signal::piecewise_constant(1.0, &levels.iter().map(|l| l[j]).collect::<Vec<_>>())
+            })
+            .collect();
+        let signal = Signal::stack(&channels, [0.0, 0.0].into());
+        let out = match plant.simulate(&values, &Current::default(), &signal, &task) {
+            Ok(o) => o,
+            // Negative viscous friction: a fast elbow never stops.
+            Err(SimError::Runaway { .. }) => {
+                runaways += 1;
+                continue;
+            }
+            Err(e) => panic!("case {case}: {e} {levels:?}"),
+        };
+        compared += 1;
+        sticks += usize::from(
+            levels
+                .iter()
+                .any(|l| l.iter().any(|u| u.abs() < breakaway[0])),
+        );
+        let r = reference(&arm, &levels, 1.0, 2e-4);
+        for j in 0..2 {
+            let err = (out.rest_position[j] - r[j]).abs();
+            worst = worst.max(err);
+            assert!(
+                err < 1e-8,
+                "case {case} joint {j}: plugin {} reference {} ({err:e}) {levels:?}",
+                out.rest_position[j],
+                r[j]
+            );
+        }
+    }
+    eprintln!("worst rest-position difference {worst:e} rad, {runaways} runaways");
+    assert!(runaways < 5, "{runaways} runaways");
+    assert!(sticks > 10, "{sticks} cases with sticking commands");
+}
