@@ -20,13 +20,36 @@ fn run(name: &str) -> Results {
 
 fn check_case(c: &CaseResult) {
     assert!(c.feasible, "{}: infeasible", c.name);
-    assert_eq!(c.z.len() % 2, 0, "{}: one block of variables per joint", c.name);
-    assert!(c.z.iter().all(|u| u.abs() <= 2.0 + 1e-9), "{}: |I| ≤ 2 A", c.name);
+    assert_eq!(
+        c.z.len() % 2,
+        0,
+        "{}: one block of variables per joint",
+        c.name
+    );
+    assert!(
+        c.z.iter().all(|u| u.abs() <= 2.0 + 1e-9),
+        "{}: |I| ≤ 2 A",
+        c.name
+    );
     let rest = c.nominal.rest_position.as_ref().unwrap();
     for (j, goal) in [1.0, 0.5].iter().enumerate() {
-        assert!((c.nominal.position[j] - goal).abs() < 1e-6, "{}: {:?}", c.name, c.nominal);
-        assert!(c.nominal.speed[j].abs() < 1e-6, "{}: {:?}", c.name, c.nominal);
-        assert!((rest[j] - goal).abs() < 1e-6, "{}: rests at {rest:?}", c.name);
+        assert!(
+            (c.nominal.position[j] - goal).abs() < 1e-6,
+            "{}: {:?}",
+            c.name,
+            c.nominal
+        );
+        assert!(
+            c.nominal.speed[j].abs() < 1e-6,
+            "{}: {:?}",
+            c.name,
+            c.nominal
+        );
+        assert!(
+            (rest[j] - goal).abs() < 1e-6,
+            "{}: rests at {rest:?}",
+            c.name
+        );
     }
     assert!(c.objective.is_finite() && c.objective >= 0.0, "{}", c.name);
     assert!(!c.variants.is_empty());
@@ -35,7 +58,11 @@ fn check_case(c: &CaseResult) {
 fn check_row(r: &TableRow) {
     let (lo, hi) = (r.e_min.unwrap(), r.e_max.unwrap());
     assert!(r.feasible, "{}", r.parameter);
-    assert!(0.0 <= lo && lo <= hi, "{}: E_min {lo} E_max {hi}", r.parameter);
+    assert!(
+        0.0 <= lo && lo <= hi,
+        "{}: E_min {lo} E_max {hi}",
+        r.parameter
+    );
     let f = r.f.unwrap();
     assert!((0.0..=1.0).contains(&f), "{}: f {f}", r.parameter);
 }
@@ -75,7 +102,11 @@ fn all_friction_parameters_at_once() {
         assert_eq!(p.table.len(), 1);
         p.table.iter().for_each(check_row);
         // 64 corners and the centre.
-        let c = r.cases.iter().find(|c| c.sweep_value == Some(p.value)).unwrap();
+        let c = r
+            .cases
+            .iter()
+            .find(|c| c.sweep_value == Some(p.value))
+            .unwrap();
         assert_eq!(c.variants.len(), 65);
         assert_eq!(c.z.len(), 2 * p.value as usize);
     }

@@ -226,7 +226,11 @@ pub fn sweep_e_markdown(results: &Results) -> String {
             } else {
                 format!("`{}`", r.parameter)
             };
-            let f = if r.feasible { cell(r.f) } else { "infeasible".into() };
+            let f = if r.feasible {
+                cell(r.f)
+            } else {
+                "infeasible".into()
+            };
             let _ = writeln!(
                 s,
                 "| {name} | {} | {} | {} | {f} |",
