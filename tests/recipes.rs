@@ -57,8 +57,8 @@ fn bad_recipes() -> Vec<(&'static str, String, &'static str)> {
         ),
         (
             "unknown type",
-            with("type = \"arm1dof\"", "type = \"arm2dof\""),
-            "unknown variant `arm2dof`, expected `arm1dof`",
+            with("type = \"arm1dof\"", "type = \"arm9dof\""),
+            "unknown variant `arm9dof`, expected one of `arm1dof`, `arm2dof`, `pendulum`",
         ),
         (
             "unknown solver type",
@@ -291,6 +291,8 @@ fn list_names_every_registered_type() {
     assert!(o.status.success());
     for name in [
         "arm1dof",
+        "arm2dof",
+        "pendulum",
         "current",
         "voltage",
         "piecewise_constant",
