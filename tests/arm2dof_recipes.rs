@@ -1,6 +1,7 @@
-//! The two-link arm's recipes (`experiments/arm2dof*.toml`), run as the
-//! CLI runs them: every case feasible, the nominal command ends at the goal
-//! at rest, and E_min ≤ E_max.
+//! The two-link arm's recipes (`experiments/arm2dof*.toml`), shrunk to a
+//! CI-sized share (fewer parameters, starts and sweep points; the book runs
+//! them whole) and run as the CLI runs them: every case feasible, the
+//! nominal command ends at the goal at rest, and E_min ≤ E_max.
 
 use std::path::Path;
 
@@ -11,8 +12,15 @@ use equifinal::recipe::{CaseResult, LoadedRecipe, Results, TableRow};
 use equifinal::arm2dof as _;
 use equifinal::solvers as _;
 
-fn run(name: &str) -> Results {
-    LoadedRecipe::load(Path::new(&format!("experiments/{name}.toml")))
+/// The recipe `name` with each `(from, to)` edit applied (each must apply).
+fn run(name: &str, edits: &[(&str, &str)]) -> Results {
+    let path = format!("experiments/{name}.toml");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{path} has `{from}`");
+        text = text.replacen(from, to, 1);
+    }
+    LoadedRecipe::from_text(Path::new(&path), text)
         .unwrap()
         .run(2, None, &())
         .unwrap()
@@ -73,10 +81,24 @@ fn check_row(r: &TableRow) {
     ignore = "minutes unoptimised: cargo test --release --test arm2dof_recipes"
 )]
 fn one_parameter_at_a_time() {
-    let r = run("arm2dof");
-    assert_eq!(r.cases.len(), 16);
+    let r = run(
+        "arm2dof",
+        &[
+            ("starts = 8", "starts = 3"),
+            ("refine = 4", "refine = 1"),
+            (
+                "\"coulomb_friction_2\", \"viscous_friction_2\", \"torque_friction_2\",",
+                "",
+            ),
+            (
+                "\"coulomb_friction_1\", \"viscous_friction_1\", \"torque_friction_1\",",
+                "\"coulomb_friction_1\",",
+            ),
+        ],
+    );
+    assert_eq!(r.cases.len(), 6);
     r.cases.iter().for_each(check_case);
-    assert_eq!(r.table.len(), 8);
+    assert_eq!(r.table.len(), 3);
     r.table.iter().for_each(check_row);
     for c in &r.cases {
         let dir = match c.direction {
@@ -93,10 +115,16 @@ fn one_parameter_at_a_time() {
     ignore = "minutes unoptimised: cargo test --release --test arm2dof_recipes"
 )]
 fn all_friction_parameters_at_once() {
-    let r = run("arm2dof-friction");
+    let r = run(
+        "arm2dof-friction",
+        &[
+            ("starts = 6", "starts = 2"),
+            ("values = [5, 10, 15, 20]", "values = [5, 10]"),
+        ],
+    );
     let sweep = r.sweep.as_ref().unwrap();
-    assert_eq!(sweep.points.len(), 4);
-    assert_eq!(r.cases.len(), 8);
+    assert_eq!(sweep.points.len(), 2);
+    assert_eq!(r.cases.len(), 4);
     r.cases.iter().for_each(check_case);
     for p in &sweep.points {
         assert_eq!(p.table.len(), 1);
