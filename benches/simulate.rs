@@ -1,13 +1,34 @@
 //! One 5-variant evaluation (nominal + the four μc variants, with run-out)
 //! of a fixed 10-segment current profile: the unit of work of every solver.
+//! For the one-joint arm (exact closed forms) and the two-link arm
+//! (integrated, 10 segments per joint).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use equifinal::arm1dof::{Arm1Dof, Current};
+use equifinal::arm2dof::Arm2Dof;
 use equifinal::core::{PiecewiseConstant, Problem, Rms, Task};
 use std::hint::black_box;
 
 /// A feasible-looking profile with a reversal and a stop in it.
 const PROFILE: [f64; 10] = [1.5, 0.8, -0.3, 0.5, 1.0, -1.2, 0.4, -0.6, 0.2, -0.1];
+
+/// Shoulder then elbow, 10 set points each: pushes, reversals and stops.
+const TWO_LINK_PROFILE: [f64; 20] = [
+    1.2, 0.8, 0.3, -0.2, -0.6, -0.9, 0.4, -0.3, 0.2, -0.1, //
+    0.6, 0.4, -0.2, 0.3, -0.5, 0.2, -0.3, 0.1, 0.0, -0.1,
+];
+
+fn two_link() -> Problem {
+    Problem::new(
+        Arm2Dof::default_task(),
+        Box::new(Arm2Dof::default()),
+        Box::new(Current::default()),
+        Box::new(PiecewiseConstant { segments: 10 }),
+        Box::new(Rms::default()),
+        &["coulomb_friction_1"],
+    )
+    .expect("valid problem")
+}
 
 fn problem() -> Problem {
     Problem::new(
@@ -28,6 +49,16 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("evaluate 5 variants with gradient", |b| {
         b.iter(|| p.evaluate_with_gradient(black_box(&PROFILE)).unwrap())
+    });
+    let two = two_link();
+    c.bench_function("two-link: evaluate 5 variants", |b| {
+        b.iter(|| two.evaluate(black_box(&TWO_LINK_PROFILE)).unwrap())
+    });
+    c.bench_function("two-link: evaluate 5 variants with gradient", |b| {
+        b.iter(|| {
+            two.evaluate_with_gradient(black_box(&TWO_LINK_PROFILE))
+                .unwrap()
+        })
     });
 }
 
