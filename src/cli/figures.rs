@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use crate::recipe::Results;
 use anyhow::Context;
-use equifinal_plot::{Format, draw_all, fig4};
+use equifinal_plot::{Format, draw_all, fig4, fig5};
 
 /// Draws every figure `results` supports into `out`.
 pub fn plot(results: &Path, out: &Path, formats: &[Format]) -> anyhow::Result<ExitCode> {
@@ -41,6 +41,15 @@ pub fn book_figures(all: &[(&str, Results)], dir: &Path) -> anyhow::Result<()> {
         for format in Format::ALL {
             let file = fig4(get(recipe), &dir.join(name), format)?;
             println!("figure: {}", file.display());
+        }
+    }
+    // The new plants: their E bars, and Fig. 5 (a block per joint) for the
+    // parameter each chapter discusses.
+    for (recipe, parameter) in [("pendulum", "inertia"), ("arm2dof", "coulomb_friction_1")] {
+        for format in Format::ALL {
+            let bars = fig4(get(recipe), &dir.join(format!("{recipe}-fig4")), format)?;
+            let file = fig5(get(recipe), parameter, &dir.join(format!("{recipe}-fig5")), format)?;
+            println!("figure: {}\nfigure: {}", bars.display(), file.display());
         }
     }
     let sweeps: Vec<&Results> = ["segments", "distance", "time", "current"]
