@@ -48,7 +48,12 @@ pub fn book_figures(all: &[(&str, Results)], dir: &Path) -> anyhow::Result<()> {
     for (recipe, parameter) in [("pendulum", "inertia"), ("arm2dof", "coulomb_friction_1")] {
         for format in Format::ALL {
             let bars = fig4(get(recipe), &dir.join(format!("{recipe}-fig4")), format)?;
-            let file = fig5(get(recipe), parameter, &dir.join(format!("{recipe}-fig5")), format)?;
+            let file = fig5(
+                get(recipe),
+                parameter,
+                &dir.join(format!("{recipe}-fig5")),
+                format,
+            )?;
             println!("figure: {}\nfigure: {}", bars.display(), file.display());
         }
     }

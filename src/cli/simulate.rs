@@ -43,19 +43,14 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
         "variant", "θ_final", "stored", "diff"
     );
     let mut worst: f64 = (eval.value - stored.objective).abs();
-    for ((v, o), s) in problem
-        .variants()
-        .iter()
-        .zip(&eval.outcomes)
-        .zip(&stored.variants)
-    {
+    for ((i, v), s) in problem.variants().iter().enumerate().zip(&stored.variants) {
         let label: Vec<String> = v
             .changes
             .iter()
             .map(|&(i, c)| format!("{} {:+}%", params[i].name, c * 100.0))
             .collect();
         for (j, joint) in joints.iter().enumerate() {
-            let (now, then) = (o.rest_position[j], s.final_position.get(j).copied());
+            let (now, then) = (eval.rest_position(i)[j], s.final_position.get(j).copied());
             let diff = then.map_or(f64::INFINITY, |t| now - t);
             worst = worst.max(diff.abs());
             let label = if n == 1 {

@@ -41,7 +41,7 @@ pub use objective::{
 };
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};
-pub use plant::{Outcome, OutcomeGradient, Plant, SimError, State};
+pub use plant::{OneJointOutcome, Outcome, OutcomeGradient, Plant, SimError, State};
 pub use problem::{
     Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp, Residuals,
 };

@@ -53,6 +53,50 @@ pub struct Outcome {
     pub rest_time: f64,
 }
 
+/// A one-joint [`Outcome`] as plain numbers, returned by
+/// [`Plant::simulate_one_joint`]: nothing to allocate, move or drop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OneJointOutcome {
+    /// Position and speed at the end of the stroke.
+    pub end_of_stroke: (f64, f64),
+    /// Position and speed at `t_f` on the constraint branch (see
+    /// [`Outcome::constraint_state`]).
+    pub constraint_state: (f64, f64),
+    /// Where the joint comes to rest after the run-out.
+    pub rest_position: f64,
+    /// When it comes to rest, s.
+    pub rest_time: f64,
+}
+
+impl From<OneJointOutcome> for Outcome {
+    fn from(o: OneJointOutcome) -> Self {
+        Outcome {
+            end_of_stroke: State::one(o.end_of_stroke.0, o.end_of_stroke.1),
+            constraint_state: State::one(o.constraint_state.0, o.constraint_state.1),
+            rest_position: Joints::one(o.rest_position),
+            rest_time: o.rest_time,
+        }
+    }
+}
+
+impl OneJointOutcome {
+    /// Joint 0 of `outcome`.
+    pub fn of(outcome: &Outcome) -> Self {
+        OneJointOutcome {
+            end_of_stroke: (
+                outcome.end_of_stroke.position[0],
+                outcome.end_of_stroke.speed[0],
+            ),
+            constraint_state: (
+                outcome.constraint_state.position[0],
+                outcome.constraint_state.speed[0],
+            ),
+            rest_position: outcome.rest_position[0],
+            rest_time: outcome.rest_time,
+        }
+    }
+}
+
 /// Derivatives of an [`Outcome`] with respect to the signal's coefficients
 /// (in the order of [`Signal::coefficients`]).
 ///
@@ -146,6 +190,23 @@ pub trait Plant: Debug + Send + Sync {
         signal: &Signal,
         task: &Task,
     ) -> Result<Outcome, SimError>;
+
+    /// [`Plant::simulate`] of a one-joint plant, as plain numbers: the
+    /// problem's fast path for one joint, where building, moving and dropping
+    /// per-joint vectors for every variant would cost a few per cent of a
+    /// closed-form simulation. The default converts [`Plant::simulate`]'s
+    /// outcome; a plant with a cheap simulation may compute it directly. It
+    /// must give exactly the numbers of [`Plant::simulate`].
+    fn simulate_one_joint(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<OneJointOutcome, SimError> {
+        self.simulate(values, actuator, signal, task)
+            .map(|o| OneJointOutcome::of(&o))
+    }
 
     /// Like [`Plant::simulate`], plus exact derivatives with respect to the
     /// signal coefficients. `Ok(None)` means the plant has no derivatives and

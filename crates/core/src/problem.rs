@@ -62,11 +62,31 @@ pub struct Evaluation {
     pub errors: Vec<f64>,
     /// The nominal model's outcome.
     pub nominal: Outcome,
-    /// Each variant's outcome, in the order of [`Problem::variants`].
-    pub outcomes: Vec<Outcome>,
+    /// Each variant's rest positions (n) and rest time, variant after
+    /// variant; read with [`Evaluation::rest_position`] and
+    /// [`Evaluation::rest_time`].
+    rests: Vec<f64>,
 }
 
 impl Evaluation {
+    /// Number of variants (nominal excluded).
+    pub fn variants(&self) -> usize {
+        self.rests.len() / (self.nominal.rest_position.len() + 1)
+    }
+
+    /// Where each joint of variant `v` (in the order of
+    /// [`Problem::variants`]) comes to rest.
+    pub fn rest_position(&self, v: usize) -> &[f64] {
+        let n = self.nominal.rest_position.len();
+        &self.rests[v * (n + 1)..v * (n + 1) + n]
+    }
+
+    /// When variant `v` comes to rest, s.
+    pub fn rest_time(&self, v: usize) -> f64 {
+        let n = self.nominal.rest_position.len();
+        self.rests[v * (n + 1) + n]
+    }
+
     /// Residuals of the true nominal end-of-stroke state, laid out as
     /// [`Evaluation::residuals`].
     pub fn stroke_residuals(&self, task: &Task) -> Vec<f64> {
@@ -442,15 +462,38 @@ impl Problem {
                         EvalError { variant: i, source }
                     })
             };
-            let nominal = run(0, values)?;
-            let mut outcomes = Vec::with_capacity(self.variants.len());
-            for (i, v) in self.variants.iter().enumerate() {
-                v.apply(&self.nominal, values);
-                outcomes.push(run(i + 1, values)?);
-            }
+            let n = self.joints.len();
+            let mut rests = Vec::with_capacity(self.variants.len() * (n + 1));
+            let nominal = if n == 1 {
+                // The fast path: plain numbers, no per-joint vectors per variant.
+                let run = |i: usize, values: &[f64]| {
+                    self.plant
+                        .simulate_one_joint(values, self.actuator.as_ref(), signal, &self.task)
+                        .map_err(|source| {
+                            self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
+                            EvalError { variant: i, source }
+                        })
+                };
+                let nominal = run(0, values)?;
+                for (i, v) in self.variants.iter().enumerate() {
+                    v.apply(&self.nominal, values);
+                    let o = run(i + 1, values)?;
+                    rests.extend_from_slice(&[o.rest_position, o.rest_time]);
+                }
+                Outcome::from(nominal)
+            } else {
+                let nominal = run(0, values)?;
+                for (i, v) in self.variants.iter().enumerate() {
+                    v.apply(&self.nominal, values);
+                    let o = run(i + 1, values)?;
+                    rests.extend_from_slice(&o.rest_position);
+                    rests.push(o.rest_time);
+                }
+                nominal
+            };
             self.simulations
                 .fetch_add(1 + self.variants.len() as u64, Ordering::Relaxed);
-            Ok(self.score(z, signal, nominal, outcomes, weights, direct))
+            Ok(self.score(z, signal, nominal, rests, weights, direct))
         })
     }
 
@@ -488,7 +531,7 @@ impl Problem {
                 count(1);
                 return Ok(None);
             };
-            let mut outcomes = Vec::with_capacity(self.variants.len());
+            let mut rests = Vec::with_capacity(self.variants.len() * (n + 1));
             let mut rest_grads = Vec::with_capacity(self.variants.len());
             for (i, v) in self.variants.iter().enumerate() {
                 v.apply(&self.nominal, values);
@@ -501,11 +544,12 @@ impl Problem {
                         ),
                     });
                 };
-                outcomes.push(o);
+                rests.extend_from_slice(&o.rest_position);
+                rests.push(o.rest_time);
                 rest_grads.push(g.rest_position);
             }
             count(1 + self.variants.len());
-            let eval = self.score(z, signal, nominal, outcomes, weights, direct);
+            let eval = self.score(z, signal, nominal, rests, weights, direct);
             // ∂surrogate/∂coefficients: the objective's own part, then each
             // variant's rest positions weighted by ∂surrogate/∂errors.
             let c = signal.coefficients.len();
@@ -552,18 +596,18 @@ impl Problem {
         z: &[f64],
         signal: &Signal,
         nominal: Outcome,
-        outcomes: Vec<Outcome>,
+        rests: Vec<f64>,
         de: &mut Vec<f64>,
         direct: &mut Vec<f64>,
     ) -> Evaluation {
         let goal = &self.task.goal;
         let n = goal.len();
-        let mut errors = Vec::with_capacity(outcomes.len() * n);
+        let mut errors = Vec::with_capacity(rests.len() / (n + 1) * n);
         if let [g] = goal.as_slice() {
-            errors.extend(outcomes.iter().map(|o| o.rest_position[0] - g));
+            errors.extend(rests.chunks_exact(2).map(|r| r[0] - g));
         } else {
-            for o in &outcomes {
-                errors.extend(o.rest_position.iter().zip(goal.iter()).map(|(p, g)| p - g));
+            for r in rests.chunks_exact(n + 1) {
+                errors.extend(r.iter().zip(goal.iter()).map(|(p, g)| p - g));
             }
         }
         de.clear();
@@ -603,7 +647,7 @@ impl Problem {
             residuals,
             errors,
             nominal,
-            outcomes,
+            rests,
         }
     }
 

@@ -192,15 +192,15 @@ impl LoadedRecipe {
         let variants = problem
             .variants()
             .iter()
-            .zip(&eval.outcomes)
-            .map(|(v, o)| VariantResult {
+            .enumerate()
+            .map(|(i, v)| VariantResult {
                 changes: v
                     .changes
                     .iter()
                     .map(|&(i, c)| (params[i].name.clone(), c))
                     .collect(),
-                final_position: o.rest_position.to_vec(),
-                rest_time: o.rest_time,
+                final_position: eval.rest_position(i).to_vec(),
+                rest_time: eval.rest_time(i),
             })
             .collect();
         let max_residual = eval.max_stroke_residual(problem.task());

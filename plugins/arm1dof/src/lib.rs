@@ -27,8 +27,8 @@ mod simulate;
 pub use equifinal_core::{AfterStroke, Current, Voltage};
 
 use equifinal_core::{
-    Actuator, Joint, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal, SimError,
-    State, Task, TorqueLaw,
+    Actuator, Joint, MotorConstants, OneJointOutcome, Outcome, OutcomeGradient, Parameter, Plant,
+    Signal, SimError, State, Task, TorqueLaw,
 };
 use serde::{Deserialize, Serialize};
 
@@ -210,6 +210,17 @@ impl Plant for Arm1Dof {
         signal: &Signal,
         task: &Task,
     ) -> Result<Outcome, SimError> {
+        self.simulate_one_joint(values, actuator, signal, task)
+            .map(Outcome::from)
+    }
+
+    fn simulate_one_joint(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<OneJointOutcome, SimError> {
         simulate::check_signal(signal)?;
         let (model, runout) = Self::models(values, actuator, signal)?;
         let runout = runout.as_ref().unwrap_or(&model);

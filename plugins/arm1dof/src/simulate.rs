@@ -2,7 +2,9 @@
 //! and, by chaining per-piece Jacobians from dual numbers, exact derivatives.
 
 use equifinal_core::autodiff::{Dual, Real};
-use equifinal_core::{Joints, Outcome, OutcomeGradient, Signal, SimError, State, Task};
+use equifinal_core::{
+    Joints, OneJointOutcome, Outcome, OutcomeGradient, Signal, SimError, State, Task,
+};
 
 use crate::dynamics::{ArmState, MAX_EVENTS, Mode, Model, StepEnd};
 use crate::polynomial::MAX_ORDER;
@@ -116,7 +118,7 @@ pub(crate) fn outcome(
     runout: &Model,
     signal: &Signal,
     task: &Task,
-) -> Result<Outcome, SimError> {
+) -> Result<OneJointOutcome, SimError> {
     // Without electrical damping (a current drive) a leaner loop gives the
     // same bits.
     let undamped = model.damping == 0.0;
@@ -159,7 +161,7 @@ pub(crate) fn outcome(
         }
     }
     let t_f = signal.duration();
-    let end_of_stroke = State::one(st.theta, st.omega);
+    let end_of_stroke = (st.theta, st.omega);
     let end = if runout.damping == 0.0 {
         runout.advance_undamped(&mut st, 0.0, f64::INFINITY)
     } else {
@@ -167,10 +169,10 @@ pub(crate) fn outcome(
     }
     .map_err(too_many(t_f))?;
     let rest_time = rest_time(end, st.omega, t_f, task)?;
-    Ok(Outcome {
+    Ok(OneJointOutcome {
         end_of_stroke,
-        constraint_state: State::one(branch.theta, branch.omega),
-        rest_position: Joints::one(st.theta),
+        constraint_state: (branch.theta, branch.omega),
+        rest_position: st.theta,
         rest_time,
     })
 }
@@ -512,7 +514,7 @@ mod tests {
                 0.0,
                 stroke / segments as f64,
             );
-            let fast = outcome(&model, &model, &signal, &task);
+            let fast = outcome(&model, &model, &signal, &task).map(Outcome::from);
             let generic = outcome_generic(&model, &signal, &task);
             match (&fast, &generic) {
                 (Ok(f), Ok(g)) => {

@@ -109,7 +109,7 @@ fn check_weights(weights: &[f64], joints: usize) -> Result<(), String> {
 
 /// Mean of `w_j e²` over all (variant, joint) entries, normalised so that
 /// equal weights give the plain mean square; writes its gradient if asked.
-#[inline]
+#[inline(always)]
 fn weighted_mean_square(e: &Ensemble, weights: &[f64], gradient: Option<&mut [f64]>) -> f64 {
     let errors = e.errors;
     if weights.is_empty() {

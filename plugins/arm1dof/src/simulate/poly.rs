@@ -2,7 +2,7 @@
 //! branch logic as for constant commands, on `Model::advance_poly`.
 
 use equifinal_core::autodiff::{Dual, Real};
-use equifinal_core::{Joints, Outcome, OutcomeGradient, Signal, SimError, State, Task};
+use equifinal_core::{OneJointOutcome, Outcome, OutcomeGradient, Signal, SimError, State, Task};
 
 use super::{Tangent, at_rest, finish_with_gradient, run_out, too_many};
 use crate::dynamics::{ArmState, Model};
@@ -19,7 +19,7 @@ pub(crate) fn outcome_poly(
     runout: &Model,
     signal: &Signal,
     task: &Task,
-) -> Result<Outcome, SimError> {
+) -> Result<OneJointOutcome, SimError> {
     let n = signal.pieces();
     let mut st = at_rest(task.start[0]);
     let mut branch = st;
@@ -43,12 +43,12 @@ pub(crate) fn outcome_poly(
         }
     }
     let t_f = signal.duration();
-    let end_of_stroke = State::one(st.theta, st.omega);
+    let end_of_stroke = (st.theta, st.omega);
     let rest_time = run_out(runout, &mut st, t_f, task)?;
-    Ok(Outcome {
+    Ok(OneJointOutcome {
         end_of_stroke,
-        constraint_state: State::one(branch.theta, branch.omega),
-        rest_position: Joints::one(st.theta),
+        constraint_state: (branch.theta, branch.omega),
+        rest_position: st.theta,
         rest_time,
     })
 }
