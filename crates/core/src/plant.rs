@@ -208,6 +208,20 @@ pub trait Plant: Debug + Send + Sync {
             .map(|o| OneJointOutcome::of(&o))
     }
 
+    /// [`Plant::simulate_with_gradient`] of a one-joint plant, the outcome as
+    /// plain numbers: the fast path of [`Plant::simulate_one_joint`] with
+    /// derivatives. The default converts [`Plant::simulate_with_gradient`].
+    fn simulate_one_joint_with_gradient(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<Option<(OneJointOutcome, OutcomeGradient)>, SimError> {
+        self.simulate_with_gradient(values, actuator, signal, task)
+            .map(|found| found.map(|(o, g)| (OneJointOutcome::of(&o), g)))
+    }
+
     /// Like [`Plant::simulate`], plus exact derivatives with respect to the
     /// signal coefficients. `Ok(None)` means the plant has no derivatives and
     /// callers fall back to finite differences.

@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::objective::{Ensemble, EnsembleGradient};
 use crate::{
-    Actuator, Joint, Joints, Nlp, NlpError, Objective, Outcome, Parameter, Parameterisation, Plant,
-    Signal, SimError, Task, Variant,
+    Actuator, Joint, Joints, Nlp, NlpError, Objective, OneJointOutcome, Outcome, Parameter,
+    Parameterisation, Plant, Signal, SimError, Task, Variant,
 };
 
 /// Why a [`Problem`] could not be assembled.
@@ -520,12 +520,20 @@ impl Problem {
                 self.simulations.fetch_add(runs as u64, Ordering::Relaxed);
             };
             let run = |i: usize, values: &[f64]| {
-                self.plant
-                    .simulate_with_gradient(values, self.actuator.as_ref(), signal, &self.task)
-                    .map_err(|source| {
-                        count(i + 1);
-                        EvalError { variant: i, source }
-                    })
+                let (plant, actuator, task) = (&self.plant, self.actuator.as_ref(), &self.task);
+                if n == 1 {
+                    plant
+                        .simulate_one_joint_with_gradient(values, actuator, signal, task)
+                        .map(|found| found.map(|(o, g)| (Simulated::One(o), g)))
+                } else {
+                    plant
+                        .simulate_with_gradient(values, actuator, signal, task)
+                        .map(|found| found.map(|(o, g)| (Simulated::Many(o), g)))
+                }
+                .map_err(|source| {
+                    count(i + 1);
+                    EvalError { variant: i, source }
+                })
             };
             let Some((nominal, nominal_grad)) = run(0, values)? else {
                 count(1);
@@ -544,11 +552,11 @@ impl Problem {
                         ),
                     });
                 };
-                rests.extend_from_slice(&o.rest_position);
-                rests.push(o.rest_time);
+                o.push_rest(&mut rests);
                 rest_grads.push(g.rest_position);
             }
             count(1 + self.variants.len());
+            let nominal = nominal.into_outcome();
             let eval = self.score(z, signal, nominal, rests, weights, direct);
             // ∂surrogate/∂coefficients: the objective's own part, then each
             // variant's rest positions weighted by ∂surrogate/∂errors.
@@ -675,6 +683,33 @@ impl Problem {
             }
         }
         Ok((eval, g))
+    }
+}
+
+/// A simulation's outcome: plain numbers on the one-joint fast path, a
+/// whole [`Outcome`] otherwise.
+enum Simulated {
+    One(OneJointOutcome),
+    Many(Outcome),
+}
+
+impl Simulated {
+    fn into_outcome(self) -> Outcome {
+        match self {
+            Simulated::One(o) => o.into(),
+            Simulated::Many(o) => o,
+        }
+    }
+
+    /// Appends the rest positions and the rest time to `rests`.
+    fn push_rest(&self, rests: &mut Vec<f64>) {
+        match self {
+            Simulated::One(o) => rests.extend_from_slice(&[o.rest_position, o.rest_time]),
+            Simulated::Many(o) => {
+                rests.extend_from_slice(&o.rest_position);
+                rests.push(o.rest_time);
+            }
+        }
     }
 }
 

@@ -238,6 +238,17 @@ impl Plant for Arm1Dof {
         signal: &Signal,
         task: &Task,
     ) -> Result<Option<(Outcome, OutcomeGradient)>, SimError> {
+        self.simulate_one_joint_with_gradient(values, actuator, signal, task)
+            .map(|found| found.map(|(o, g)| (Outcome::from(o), g)))
+    }
+
+    fn simulate_one_joint_with_gradient(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<Option<(OneJointOutcome, OutcomeGradient)>, SimError> {
         simulate::check_signal(signal)?;
         let (model, runout) = Self::models(values, actuator, signal)?;
         let runout = runout.as_ref().unwrap_or(&model);

@@ -2,9 +2,7 @@
 //! and, by chaining per-piece Jacobians from dual numbers, exact derivatives.
 
 use equifinal_core::autodiff::{Dual, Real};
-use equifinal_core::{
-    Joints, OneJointOutcome, Outcome, OutcomeGradient, Signal, SimError, State, Task,
-};
+use equifinal_core::{OneJointOutcome, OutcomeGradient, Signal, SimError, State, Task};
 
 use crate::dynamics::{ArmState, MAX_EVENTS, Mode, Model, StepEnd};
 use crate::polynomial::MAX_ORDER;
@@ -238,7 +236,7 @@ pub(crate) fn outcome_with_gradient(
     runout: &Model,
     signal: &Signal,
     task: &Task,
-) -> Result<(Outcome, OutcomeGradient), SimError> {
+) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
     let n = signal.pieces();
     let m = signal.coefficients.len();
     let mut st = at_rest(task.start[0]);
@@ -290,17 +288,17 @@ fn finish_with_gradient(
     branch: (ArmState<f64>, Tangent),
     t_f: f64,
     task: &Task,
-) -> Result<(Outcome, OutcomeGradient), SimError> {
-    let end_of_stroke = State::one(st.theta, st.omega);
+) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
+    let end_of_stroke = (st.theta, st.omega);
     let mut sd = seeded(&st);
     let rest_time = run_out(runout, &mut sd, t_f, task)?;
     tangent.chain(&sd.theta, &sd.omega, None);
     let (bst, btan) = branch;
     Ok((
-        Outcome {
+        OneJointOutcome {
             end_of_stroke,
-            constraint_state: State::one(bst.theta, bst.omega),
-            rest_position: Joints::one(sd.theta.v),
+            constraint_state: (bst.theta, bst.omega),
+            rest_position: sd.theta.v,
             rest_time,
         },
         OutcomeGradient {
@@ -347,6 +345,7 @@ pub(crate) fn sample(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use equifinal_core::{Joints, Outcome};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

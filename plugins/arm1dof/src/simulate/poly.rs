@@ -2,7 +2,7 @@
 //! branch logic as for constant commands, on `Model::advance_poly`.
 
 use equifinal_core::autodiff::{Dual, Real};
-use equifinal_core::{OneJointOutcome, Outcome, OutcomeGradient, Signal, SimError, State, Task};
+use equifinal_core::{OneJointOutcome, OutcomeGradient, Signal, SimError, State, Task};
 
 use super::{Tangent, at_rest, finish_with_gradient, run_out, too_many};
 use crate::dynamics::{ArmState, Model};
@@ -119,7 +119,7 @@ pub(crate) fn outcome_with_gradient_poly(
     runout: &Model,
     signal: &Signal,
     task: &Task,
-) -> Result<(Outcome, OutcomeGradient), SimError> {
+) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
     match signal.order {
         2 => gradient_poly::<4>(model, runout, signal, task),
         3 => gradient_poly::<5>(model, runout, signal, task),
@@ -137,7 +137,7 @@ fn gradient_poly<const N: usize>(
     runout: &Model,
     signal: &Signal,
     task: &Task,
-) -> Result<(Outcome, OutcomeGradient), SimError> {
+) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
     let n = signal.pieces();
     let m = signal.coefficients.len();
     let mut st = at_rest(task.start[0]);
