@@ -17,6 +17,20 @@ pub struct Parameter {
     pub may_vary: bool,
 }
 
+impl Parameter {
+    /// A parameter with this name, symbol, nominal value, unit and
+    /// permission to vary.
+    pub fn new(name: &str, symbol: &str, nominal: f64, unit: &str, may_vary: bool) -> Self {
+        Parameter {
+            name: name.into(),
+            symbol: symbol.into(),
+            nominal,
+            unit: unit.into(),
+            may_vary,
+        }
+    }
+}
+
 /// One perturbed model: each listed parameter multiplied by `1 + change`.
 ///
 /// A variant with no changes is the nominal model.

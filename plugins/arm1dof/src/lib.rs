@@ -170,16 +170,6 @@ fn check_values(values: &[f64]) -> Result<(), String> {
     ))
 }
 
-fn parameter(name: &str, symbol: &str, nominal: f64, unit: &str, may_vary: bool) -> Parameter {
-    Parameter {
-        name: name.into(),
-        symbol: symbol.into(),
-        nominal,
-        unit: unit.into(),
-        may_vary,
-    }
-}
-
 #[typetag::serde(name = "arm1dof")]
 impl Plant for Arm1Dof {
     fn joints(&self) -> Vec<Joint> {
@@ -188,18 +178,18 @@ impl Plant for Arm1Dof {
 
     fn parameters(&self) -> Vec<Parameter> {
         vec![
-            parameter("coulomb_friction", "μc", self.coulomb_friction, "N·m", true),
-            parameter(
+            Parameter::new("coulomb_friction", "μc", self.coulomb_friction, "N·m", true),
+            Parameter::new(
                 "viscous_friction",
                 "μv",
                 self.viscous_friction,
                 "N·m·s/rad",
                 true,
             ),
-            parameter("torque_friction", "μt", self.torque_friction, "1", true),
-            parameter("inertia", "J", self.inertia, "kg·m²", true),
-            parameter("torque_constant", "kt", self.torque_constant, "N·m/A", true),
-            parameter("gear_ratio", "n", self.gear_ratio, "1", false),
+            Parameter::new("torque_friction", "μt", self.torque_friction, "1", true),
+            Parameter::new("inertia", "J", self.inertia, "kg·m²", true),
+            Parameter::new("torque_constant", "kt", self.torque_constant, "N·m/A", true),
+            Parameter::new("gear_ratio", "n", self.gear_ratio, "1", false),
         ]
     }
 

@@ -134,16 +134,6 @@ fn check_values(values: &[f64]) -> Result<(), String> {
     Ok(())
 }
 
-fn parameter(name: &str, symbol: &str, nominal: f64, unit: &str, may_vary: bool) -> Parameter {
-    Parameter {
-        name: name.into(),
-        symbol: symbol.into(),
-        nominal,
-        unit: unit.into(),
-        may_vary,
-    }
-}
-
 impl Pendulum {
     fn values(&self) -> [f64; 9] {
         [
@@ -213,21 +203,21 @@ impl Plant for Pendulum {
 
     fn parameters(&self) -> Vec<Parameter> {
         vec![
-            parameter("coulomb_friction", "μc", self.coulomb_friction, "N·m", true),
-            parameter(
+            Parameter::new("coulomb_friction", "μc", self.coulomb_friction, "N·m", true),
+            Parameter::new(
                 "viscous_friction",
                 "μv",
                 self.viscous_friction,
                 "N·m·s/rad",
                 true,
             ),
-            parameter("torque_friction", "μt", self.torque_friction, "1", true),
-            parameter("inertia", "J", self.inertia, "kg·m²", true),
-            parameter("mass", "m", self.mass, "kg", true),
-            parameter("com_distance", "l_c", self.com_distance, "m", true),
-            parameter("gravity", "g", self.gravity, "m/s²", false),
-            parameter("torque_constant", "kt", self.torque_constant, "N·m/A", true),
-            parameter("gear_ratio", "n", self.gear_ratio, "1", false),
+            Parameter::new("torque_friction", "μt", self.torque_friction, "1", true),
+            Parameter::new("inertia", "J", self.inertia, "kg·m²", true),
+            Parameter::new("mass", "m", self.mass, "kg", true),
+            Parameter::new("com_distance", "l_c", self.com_distance, "m", true),
+            Parameter::new("gravity", "g", self.gravity, "m/s²", false),
+            Parameter::new("torque_constant", "kt", self.torque_constant, "N·m/A", true),
+            Parameter::new("gear_ratio", "n", self.gear_ratio, "1", false),
         ]
     }
 
