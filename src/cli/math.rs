@@ -109,6 +109,32 @@ pub fn stage_chapter(text: &str, dir: &Path) -> anyhow::Result<String> {
 mod tests {
     use super::*;
 
+    /// Every chapter's math converts (display math must sit on one line),
+    /// so a bad formula fails `cargo test`, not the book build at the end.
+    #[test]
+    fn every_chapter_of_the_book_converts() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("book/src");
+        let mut chapters = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "md") {
+                continue;
+            }
+            chapters += 1;
+            let text = std::fs::read_to_string(&path).unwrap();
+            let mut fenced = false;
+            for (i, line) in text.lines().enumerate() {
+                if line.trim_start().starts_with("```") {
+                    fenced = !fenced;
+                } else if !fenced {
+                    convert_line(line)
+                        .unwrap_or_else(|e| panic!("{}:{}: {e:#}", path.display(), i + 1));
+                }
+            }
+        }
+        assert!(chapters > 10, "read {chapters} chapters");
+    }
+
     #[test]
     fn math_outside_code_becomes_mathml() {
         let s = stage_chapter(
