@@ -135,11 +135,6 @@ impl Residuals {
         self.position.iter().chain(self.speed.iter()).copied()
     }
 
-    /// The largest magnitude.
-    pub fn max_abs(&self) -> f64 {
-        self.iter().fold(0.0, |m, r| m.max(r.abs()))
-    }
-
     /// Writes all 2n residuals into `out`.
     ///
     /// # Panics

@@ -263,12 +263,8 @@ impl Plant for Arm2Dof {
         PARAMETERS
             .iter()
             .zip(self.values())
-            .map(|(&(name, symbol, unit, may_vary), nominal)| Parameter {
-                name: name.into(),
-                symbol: symbol.into(),
-                nominal,
-                unit: unit.into(),
-                may_vary,
+            .map(|(&(name, symbol, unit, may_vary), nominal)| {
+                Parameter::new(name, symbol, nominal, unit, may_vary)
             })
             .collect()
     }
