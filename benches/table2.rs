@@ -6,7 +6,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use equifinal::arm1dof::{Arm1Dof, Current};
 use equifinal::core::{Direction, PiecewiseConstant, Problem, Rms, Task};
-use equifinal_solvers::{Elite, MultiStart, Sqp};
+use equifinal_solvers::{Elite, Sqp};
 use rayon::prelude::*;
 use std::hint::black_box;
 use std::time::Duration;
@@ -37,11 +37,7 @@ fn problem(parameter: &str) -> Problem {
 /// Every case's best `f`, in case order.
 fn table2(problems: &[Problem]) -> Vec<f64> {
     let search = Elite {
-        search: MultiStart {
-            starts: STARTS,
-            inner: Box::new(Sqp::default()),
-            ..MultiStart::default()
-        },
+        starts: STARTS,
         keep: KEEP,
         ..Elite::default()
     };
@@ -53,7 +49,10 @@ fn table2(problems: &[Problem]) -> Vec<f64> {
         .into_par_iter()
         .map(|(p, direction)| {
             let z0 = p.initial_guess();
-            search.run(&p.nlp(direction), &z0, SEED).best.f
+            search
+                .run(&p.nlp(direction), &Sqp::default(), &z0, SEED)
+                .best
+                .f
         })
         .collect()
 }

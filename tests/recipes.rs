@@ -152,7 +152,7 @@ fn bad_recipes() -> Vec<(&'static str, String, &'static str)> {
         (
             "zero starts",
             with("starts = 4", "starts = 0"),
-            "search.starts: 0; must be at least 1",
+            "search.starts: 0 must be at least 1",
         ),
         (
             "initial guess of the wrong length",

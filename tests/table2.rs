@@ -12,7 +12,8 @@
 
 use equifinal::arm1dof::{Arm1Dof, Current};
 use equifinal::core::{Direction, Nlp, PiecewiseConstant, Problem, Rms, Solver, Task};
-use equifinal_solvers::{CmaEs, Elite, MultiStart, MultiStartReport, NelderMead, Sqp};
+use equifinal_core::{SearchReport, SolveReport};
+use equifinal_solvers::{CmaEs, Elite, MultiStart, NelderMead, Sqp};
 use rayon::prelude::*;
 
 /// Seed of every case's search.
@@ -60,11 +61,7 @@ fn guess(p: &Problem) -> Vec<f64> {
 /// The Table II search.
 fn search(starts: usize) -> Elite {
     Elite {
-        search: MultiStart {
-            starts,
-            inner: Box::new(Sqp::default()),
-            ..MultiStart::default()
-        },
+        starts,
         keep: KEEP,
         ..Elite::default()
     }
@@ -78,7 +75,7 @@ struct Case {
     e: f64,
     /// Largest nominal residual at the best point (rad, rad/s).
     residual: f64,
-    report: MultiStartReport,
+    report: SearchReport,
 }
 
 /// Solves all ten cases (in parallel; each case's result is independent of
@@ -92,7 +89,7 @@ fn table(starts: usize, seed: u64) -> Vec<Case> {
         .into_par_iter()
         .map(|(parameter, direction)| {
             let p = problem(parameter);
-            let report = search(starts).run(&p.nlp(direction), &guess(&p), seed);
+            let report = search(starts).run(&p.nlp(direction), &Sqp::default(), &guess(&p), seed);
             let e = p
                 .evaluate(&report.best.z)
                 .expect("the best point simulates");
@@ -183,11 +180,11 @@ fn a_case_is_bit_identical_on_one_and_two_threads() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| search(24).run(&nlp, &guess(&p), SEED))
+            .install(|| search(24).run(&nlp, &Sqp::default(), &guess(&p), SEED))
     };
     let (one, two) = (run(1), run(2));
     assert_eq!(one, two);
-    let bits = |r: &MultiStartReport| r.best.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let bits = |r: &SearchReport| r.best.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&one), bits(&two));
 }
 
@@ -207,13 +204,17 @@ fn nelder_mead_and_cma_es_minimise_the_coulomb_case() {
         ("nelder_mead", Box::new(NelderMead::default())),
         ("cma_es", Box::new(CmaEs::default())),
     ];
-    for (name, inner) in solvers {
-        let solver = MultiStart {
+    for (name, solver) in solvers {
+        let search = MultiStart {
             starts: DF_STARTS,
-            inner,
             ..MultiStart::default()
         };
-        let r = solver.minimise(&nlp, &z0, SEED);
+        let report = search.run(&nlp, &*solver, &z0, SEED);
+        let r = SolveReport {
+            evaluations: report.evaluations(),
+            gradient_evaluations: report.gradient_evaluations(),
+            ..report.best
+        };
         let e = p.evaluate(&r.z).unwrap();
         let residual = e.residuals[0].abs().max(e.residuals[1].abs());
         println!(

@@ -5,8 +5,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
-use crate::core::Solver;
-use crate::recipe::{LoadedRecipe, Results};
+use crate::core::{Executor, Solver};
+use crate::recipe::{LoadedRecipe, RecipeError, Results};
 use anyhow::Context;
 use clap::CommandFactory;
 
@@ -45,13 +45,23 @@ pub fn run(
     std::fs::create_dir_all(&generated)
         .with_context(|| format!("creating {}", generated.display()))?;
     let mut all = Vec::new();
+    let cancel = super::interrupt::flag()?;
     for name in RECIPES {
         let recipe = LoadedRecipe::load(&experiments.join(format!("{name}.toml")))?;
         eprintln!("running {name}");
         let bar = Bar::new();
-        let r = recipe.run(threads, None, &bar);
+        let exec = Executor::new()
+            .with_cancel(cancel.clone())
+            .with_observer(&bar);
+        let r = recipe.execute(threads, None, &exec, &bar);
         bar.finish();
-        let r = r?;
+        let r = match r {
+            Err(e @ RecipeError::Interrupted { .. }) => {
+                eprintln!("{e}");
+                return Ok(ExitCode::from(super::interrupt::EXIT_INTERRUPTED));
+            }
+            other => other?,
+        };
         r.write_atomic(&results.join(format!("{name}.json")))?;
         all.push((name, r));
     }

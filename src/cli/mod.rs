@@ -18,6 +18,7 @@
 
 mod book;
 mod figures;
+mod interrupt;
 mod list;
 mod math;
 mod progress;
@@ -43,7 +44,7 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run a recipe: every case's multi-start, then print the table and write DIR/NAME.json.
+    /// Run a recipe: every case's search, then print the table and write DIR/NAME.json (Ctrl-C: exit 130, nothing written).
     Run {
         /// The recipe (TOML).
         recipe: PathBuf,
@@ -59,6 +60,17 @@ enum Command {
         /// Also draw the figures the results support, into DIR/NAME-figures/.
         #[arg(long)]
         plots: bool,
+        /// Stop each solver run after N objective plus gradient evaluations
+        /// (deterministic; stopped runs show status budget_exhausted).
+        #[arg(long, value_name = "N")]
+        max_evaluations: Option<usize>,
+        /// Stop the whole run's solvers after SECONDS of wall time (not
+        /// deterministic; for exploration).
+        #[arg(long, value_name = "SECONDS")]
+        max_time: Option<f64>,
+        /// Write every solver iteration to FILE as JSON lines.
+        #[arg(long, value_name = "FILE")]
+        log: Option<PathBuf>,
     },
     /// Draw every figure a results file supports.
     Plot {
@@ -169,7 +181,21 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             threads,
             shard,
             plots,
-        } => run::run(&recipe, &out, threads, shard, plots),
+            max_evaluations,
+            max_time,
+            log,
+        } => run::run(
+            &recipe,
+            &out,
+            &run::RunOptions {
+                threads,
+                shard,
+                max_evaluations,
+                max_time,
+                log,
+                plots,
+            },
+        ),
         Command::Plot {
             results,
             out,
@@ -189,7 +215,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 "{}: ok ({} cases × {} starts)",
                 recipe.display(),
                 cases,
-                loaded.recipe.search.starts
+                loaded.recipe.search.planned_starts()
             );
             let r = &loaded.recipe;
             let joints: Vec<String> = r.plant.joints().into_iter().map(|j| j.name).collect();

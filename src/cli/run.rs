@@ -3,27 +3,70 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use crate::recipe::{LoadedRecipe, Results, Shard, merge as merge_parts};
+use crate::core::{Budget, Executor, Status};
+use crate::recipe::{
+    IterationLog, LoadedRecipe, RecipeError, Results, Shard, merge as merge_parts,
+};
 use anyhow::Context;
 
+use super::interrupt;
 use super::progress::Bar;
 use super::table;
 
-/// Runs `recipe` (or one shard of it) on `threads` threads and writes the
-/// results into `out`.
-pub fn run(
-    recipe: &Path,
-    out: &Path,
-    threads: Option<usize>,
-    shard: Option<Shard>,
-    plots: bool,
-) -> anyhow::Result<ExitCode> {
+/// How a run is executed: threads, shard, budget and the iteration log.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Worker threads (default: all cores).
+    pub threads: Option<usize>,
+    /// Only this shard's cases.
+    pub shard: Option<Shard>,
+    /// Objective plus gradient evaluations per solver run.
+    pub max_evaluations: Option<usize>,
+    /// Wall time for the whole run, seconds.
+    pub max_time: Option<f64>,
+    /// Write every iteration to this file as JSON lines.
+    pub log: Option<PathBuf>,
+    /// Also draw the figures.
+    pub plots: bool,
+}
+
+/// Runs `recipe` (or one shard of it) and writes the results into `out`.
+/// Ctrl-C ends the run cleanly: a message saying how far it got, exit code
+/// 130, and no results file.
+pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitCode> {
     let loaded = LoadedRecipe::load(recipe)?;
-    let threads = self::threads(threads)?;
+    let threads = self::threads(opts.threads)?;
+    let shard = opts.shard;
+    let budget = budget(opts)?;
+    let log = match &opts.log {
+        Some(path) => Some(IterationLog::new(std::io::BufWriter::new(
+            std::fs::File::create(path)
+                .with_context(|| format!("creating the iteration log {}", path.display()))?,
+        ))),
+        None => None,
+    };
     let bar = Bar::new();
-    let results = loaded.run(threads, shard, &bar);
+    let mut exec = Executor::new()
+        .with_budget(budget)
+        .with_cancel(interrupt::flag()?)
+        .with_observer(&bar);
+    if let Some(log) = &log {
+        exec = exec.with_observer(log);
+    }
+    let results = loaded.execute(threads, shard, &exec, &bar);
     bar.finish();
-    let results = results?;
+    drop(exec);
+    if let (Some(log), Some(path)) = (log, &opts.log) {
+        log.finish()
+            .with_context(|| format!("writing the iteration log {}", path.display()))?;
+    }
+    let results = match results {
+        Err(e @ RecipeError::Interrupted { .. }) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(interrupt::EXIT_INTERRUPTED));
+        }
+        other => other?,
+    };
     print!("{}", table::render(&results));
     print!("{}", table::timing(&results));
     let name = match shard {
@@ -34,11 +77,38 @@ pub fn run(
         None => format!("{}.json", loaded.recipe.name),
     };
     write(&results, &out.join(name))?;
-    if plots {
+    if budget != Budget::default() {
+        let stopped = results
+            .cases
+            .iter()
+            .flat_map(|c| &c.solver.starts)
+            .filter(|s| s.status == Status::BudgetExhausted)
+            .count();
+        println!("budget: {stopped} solver runs stopped by the budget");
+    }
+    if opts.plots {
         let dir = out.join(format!("{}-figures", loaded.recipe.name));
         super::figures::draw(&results, &dir, &equifinal_plot::Format::ALL)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The budget the options ask for.
+fn budget(opts: &RunOptions) -> anyhow::Result<Budget> {
+    let wall_time = match opts.max_time {
+        Some(t) if !(t.is_finite() && t > 0.0) => {
+            anyhow::bail!("--max-time {t}: must be a positive number of seconds")
+        }
+        Some(t) => Some(std::time::Duration::from_secs_f64(t)),
+        None => None,
+    };
+    if opts.max_evaluations == Some(0) {
+        anyhow::bail!("--max-evaluations 0: must be at least 1");
+    }
+    Ok(Budget {
+        evaluations_per_start: opts.max_evaluations,
+        wall_time,
+    })
 }
 
 /// The thread count: as given (at least 1), or all cores.

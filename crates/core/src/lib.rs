@@ -22,6 +22,7 @@
 pub mod actuator;
 pub mod actuators;
 pub mod autodiff;
+pub mod execute;
 pub mod fs;
 pub mod joints;
 pub mod objective;
@@ -29,12 +30,14 @@ pub mod parameter;
 pub mod parameterisation;
 pub mod plant;
 pub mod problem;
+pub mod search;
 pub mod signal;
 pub mod solver;
 pub mod task;
 
 pub use actuator::{Actuator, MotorConstants, TorqueLaw};
 pub use actuators::{AfterStroke, Current, Voltage};
+pub use execute::{Budget, CaseRun, Executor, Observer, StartControl};
 pub use joints::{Joint, Joints};
 pub use objective::{
     EffortPenalty, Ensemble, EnsembleGradient, Objective, PAPER_VARIATIONS, Rms, WorstCase,
@@ -45,6 +48,7 @@ pub use plant::{OneJointOutcome, Outcome, OutcomeGradient, Plant, SimError, Stat
 pub use problem::{
     Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp, Residuals,
 };
+pub use search::{Search, SearchReport, StartRecord};
 pub use signal::Signal;
-pub use solver::{Nlp, NlpError, SolveReport, Solver, Status};
+pub use solver::{Control, Iterate, Nlp, NlpError, SolveReport, Solver, Status, Stop, Unlimited};
 pub use task::{Runout, Task};

@@ -4,6 +4,7 @@
 //! becomes an [`Nlp`] through [`Problem::nlp`](crate::Problem::nlp).
 
 use std::fmt::Debug;
+use std::ops::ControlFlow;
 
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +55,10 @@ pub enum Status {
     EvaluationFailed,
     /// An inner solve (a QP, say) failed numerically.
     NumericalError(String),
+    /// The run was cancelled (Ctrl-C) through its [`Control`].
+    Interrupted,
+    /// The executor's budget (evaluations or wall time) ran out.
+    BudgetExhausted,
 }
 
 /// What one solver run produced.
@@ -82,13 +87,92 @@ impl SolveReport {
     }
 }
 
+/// Why a [`Control`] ends a run early.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// Cancelled (Ctrl-C, SIGTERM): the run should end now.
+    Interrupted,
+    /// A budget (evaluations per start, or wall time) ran out.
+    BudgetExhausted,
+}
+
+impl From<Stop> for Status {
+    fn from(s: Stop) -> Status {
+        match s {
+            Stop::Interrupted => Status::Interrupted,
+            Stop::BudgetExhausted => Status::BudgetExhausted,
+        }
+    }
+}
+
+/// Where a solver is after one iteration of its main loop, as shown to its
+/// [`Control`].
+#[derive(Debug, Clone, Copy)]
+pub struct Iterate<'a> {
+    /// Iterations completed so far (0 before the first).
+    pub iteration: usize,
+    /// The current iterate.
+    pub z: &'a [f64],
+    /// `f(z)`.
+    pub f: f64,
+    /// `max |c_i(z)|`.
+    pub max_residual: f64,
+    /// Calls of [`Nlp::eval`] so far in this run.
+    pub evaluations: usize,
+    /// Calls of [`Nlp::eval_with_gradient`] so far in this run.
+    pub gradient_evaluations: usize,
+}
+
+/// The executor's hand on a running solver: a solver calls
+/// [`Control::iteration`] once per iteration of its main loop and returns at
+/// once (with its best point so far and the [`Stop`]'s [`Status`]) when told
+/// to break. Observers (a progress bar, an iteration log) see every call.
+///
+/// [`Unlimited`] never stops anything; [`Executor`](crate::Executor) hands
+/// out controls with budgets, cancellation and observers.
+pub trait Control: Sync {
+    /// Told after each iteration; `Break` ends the run.
+    fn iteration(&self, it: &Iterate<'_>) -> ControlFlow<Stop>;
+
+    /// Asked between evaluations by a solver whose iterations are long (a
+    /// direct search inside an augmented-Lagrangian loop), with the
+    /// evaluations made so far; no observer hears it. Default: go on.
+    fn poll(&self, evaluations: usize) -> ControlFlow<Stop> {
+        let _ = evaluations;
+        ControlFlow::Continue(())
+    }
+}
+
+/// A [`Control`] with no budget, no cancellation and nobody watching.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Unlimited;
+
+impl Control for Unlimited {
+    fn iteration(&self, _: &Iterate<'_>) -> ControlFlow<Stop> {
+        ControlFlow::Continue(())
+    }
+}
+
 /// An optimiser: minimises an [`Nlp`] from a start point.
 ///
-/// `seed` drives any randomness, so a run is a pure function of its inputs.
+/// `seed` drives any randomness, so a run is a pure function of its inputs
+/// (as long as its [`Control`] lets it finish).
+///
+/// Who calls it: a [`Search`](crate::Search) (multi-start, elite, none)
+/// calls [`Solver::solve`] once per start with the control the
+/// [`Executor`](crate::Executor) gives that start; tests and simple uses
+/// call [`Solver::minimise`]. A solver sees only the [`Nlp`], never the
+/// plant, and must call the control once per main-loop iteration.
 #[typetag::serde(tag = "type")]
 pub trait Solver: Debug + Send + Sync {
-    /// Minimises `nlp` starting from `z0` (clipped to the bounds).
-    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport;
+    /// Minimises `nlp` starting from `z0` (clipped to the bounds), asking
+    /// `control` after every iteration whether to go on.
+    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64, control: &dyn Control) -> SolveReport;
+
+    /// [`Solver::solve`] without budget, cancellation or observers.
+    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {
+        self.solve(nlp, z0, seed, &Unlimited)
+    }
     /// Checks every setting; the message names the field and its value.
     fn validate(&self) -> Result<(), String>;
 }

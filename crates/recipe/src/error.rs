@@ -41,4 +41,18 @@ pub enum RecipeError {
         /// What is wrong.
         message: String,
     },
+    /// Occurs when a run is cancelled (Ctrl-C): no results are written.
+    #[error(
+        "{path}: interrupted during case {current} after {done} of {total} cases had finished; no results written"
+    )]
+    Interrupted {
+        /// The recipe.
+        path: PathBuf,
+        /// Cases finished before the interruption.
+        done: usize,
+        /// Cases the run had.
+        total: usize,
+        /// The case that was running.
+        current: String,
+    },
 }

@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 mod error;
+mod log;
 mod recipe;
 mod results;
 mod run;
@@ -16,7 +17,8 @@ mod study;
 mod sweep;
 
 pub use error::RecipeError;
-pub use recipe::{LoadedRecipe, Recipe, Reference, Search, copy};
+pub use log::IterationLog;
+pub use recipe::{LoadedRecipe, Recipe, Reference, copy};
 pub use results::{
     CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats,
     SweepRow, SweepTable, TableRow, Timing, VariantResult, upgrade_format1,

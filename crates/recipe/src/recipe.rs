@@ -3,40 +3,40 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use equifinal_core::{Actuator, Objective, Parameterisation, Plant, Problem, Solver, Task};
+use equifinal_core::{Actuator, Objective, Parameterisation, Plant, Problem, Search, Solver, Task};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::RecipeError;
 use crate::study::{ParameterGroup, Study};
 
-/// How the solver is started: how many seeded starts, from which first guess.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Search {
-    /// Number of starts per case (default `16`); start 0 is `initial_guess`,
-    /// the others uniform in the bounds, seeded.
-    pub starts: usize,
-    /// Start 0, one value per decision variable (default: the
-    /// parameterisation's own deterministic guess).
-    pub initial_guess: Option<Vec<f64>>,
-    /// Largest nominal residual (rad, rad/s) a start may end with and count
-    /// as feasible (default `1e-9`).
-    pub feasibility_tolerance: f64,
-    /// How many of the best distinct starts are refined afterwards by basin
-    /// hopping over SQP (default `0`: none).
-    pub refine: usize,
+/// The default search: 16 seeded starts of the recipe's solver.
+fn default_search() -> Box<dyn Search> {
+    Box::new(equifinal_solvers::MultiStart::default())
 }
 
-impl Default for Search {
-    fn default() -> Self {
-        Search {
-            starts: 16,
-            initial_guess: None,
-            feasibility_tolerance: 1e-9,
-            refine: 0,
-        }
+/// Reads `[search]`, accepting the form from before searches were typed: a
+/// table without `type` is a `multi_start`, or an `elite` keeping `refine`
+/// starts when `refine > 0`.
+fn deserialize_search<'de, D>(d: D) -> Result<Box<dyn Search>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    use serde::de::Error as _;
+    let mut table = toml::Table::deserialize(d)?;
+    if !table.contains_key("type") {
+        let kind = match table.remove("refine") {
+            Some(toml::Value::Integer(0)) | None => "multi_start",
+            Some(keep) => {
+                table.insert("keep".into(), keep);
+                "elite"
+            }
+        };
+        table.insert("type".into(), kind.into());
     }
+    toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| D::Error::custom(e.message()))
 }
 
 /// Published values to print beside a study's results (e.g. the paper's Table II).
@@ -81,9 +81,10 @@ pub struct Recipe {
     pub objective: Box<dyn Objective>,
     /// The local solver run from every start (`type = "sqp"`, ...).
     pub solver: Box<dyn Solver>,
-    /// Multi-start settings.
-    #[serde(default)]
-    pub search: Search,
+    /// Where the solver starts and what is done with its runs (`type =
+    /// "multi_start"` (the default), `"elite"`, `"none"`).
+    #[serde(default = "default_search", deserialize_with = "deserialize_search")]
+    pub search: Box<dyn Search>,
     /// Parameters and directions.
     pub study: Study,
     /// Published values to print beside the results.
@@ -267,17 +268,8 @@ impl LoadedRecipe {
 
     fn validate_search(&self) -> Result<(), RecipeError> {
         let s = &self.recipe.search;
-        if s.starts == 0 {
-            return Err(self.invalid("search.starts", "0; must be at least 1"));
-        }
-        let tol = s.feasibility_tolerance;
-        if !(tol.is_finite() && tol > 0.0) {
-            return Err(self.invalid(
-                "search.feasibility_tolerance",
-                format!("{tol} must be finite and > 0"),
-            ));
-        }
-        if let Some(g) = &s.initial_guess {
+        s.validate().map_err(|m| self.component("search", m))?;
+        if let Some(g) = s.initial_guess() {
             let joints = self.recipe.task.joints();
             let n = self.recipe.parameterisation.dim() * joints;
             if g.len() != n {

@@ -4,8 +4,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use equifinal_core::{Direction, Problem};
-use equifinal_solvers::{Elite, MultiStart};
+use equifinal_core::{Direction, Executor, Problem};
 
 use crate::results::{
     CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats,
@@ -13,10 +12,12 @@ use crate::results::{
 };
 use crate::study::{Case, ParameterGroup};
 use crate::sweep::SweepPoint;
-use crate::{LoadedRecipe, RecipeError, Reference, copy};
+use crate::{LoadedRecipe, RecipeError, Reference};
 
-/// Hooks a caller (the CLI's progress bar) is told about as a run proceeds.
-/// Every method has a no-op default; `()` ignores everything.
+/// Hooks a caller (the CLI's progress bar) is told about case by case as a
+/// run proceeds; what happens inside a case (iterations, finished starts)
+/// goes to the executor's [`Observer`](equifinal_core::Observer)s. Every method has a no-op default;
+/// `()` ignores everything.
 pub trait Progress: Sync {
     /// The run has `cases` cases of `starts` starts each.
     fn begin(&self, cases: usize, starts: usize) {
@@ -26,8 +27,6 @@ pub trait Progress: Sync {
     fn case_started(&self, case: &Case) {
         let _ = case;
     }
-    /// One start of the current case finished (called from worker threads).
-    fn start_finished(&self) {}
     /// A case ended.
     fn case_finished(&self, result: &CaseResult) {
         let _ = result;
@@ -77,14 +76,17 @@ impl LoadedRecipe {
     /// parameterisation's deterministic guess for each joint of this task.
     pub fn initial_guess(&self) -> Vec<f64> {
         let r = &self.recipe;
-        r.search.initial_guess.clone().unwrap_or_else(|| {
-            (0..r.task.joints())
-                .flat_map(|j| {
-                    r.parameterisation
-                        .initial_guess(r.actuator.limit(), r.task.travel(j))
-                })
-                .collect()
-        })
+        r.search
+            .initial_guess()
+            .map(<[f64]>::to_vec)
+            .unwrap_or_else(|| {
+                (0..r.task.joints())
+                    .flat_map(|j| {
+                        r.parameterisation
+                            .initial_guess(r.actuator.limit(), r.task.travel(j))
+                    })
+                    .collect()
+            })
     }
 
     /// The recipe's cases in canonical order.
@@ -117,44 +119,42 @@ impl LoadedRecipe {
         Ok(Plan { recipes, cases })
     }
 
-    /// Runs one case of this (point) recipe.
+    /// Runs one case of this (point) recipe through `exec`: the recipe's
+    /// search runs its solver on the case's problem.
     ///
     /// # Errors
-    /// If the problem cannot be built or its best point cannot be evaluated.
+    /// If the problem cannot be built or its best point cannot be
+    /// evaluated, or [`RecipeError::Interrupted`] (with `done = 0`) if the
+    /// executor was cancelled while the case ran.
     pub fn run_case(
         &self,
         case: &Case,
         sweep_value: Option<f64>,
-        progress: &dyn Progress,
+        exec: &Executor<'_>,
     ) -> Result<CaseResult, RecipeError> {
         let started = Instant::now();
         let r = &self.recipe;
         let problem = self.problem(&case.group)?;
         let nlp = problem.nlp(case.direction);
-        let search = MultiStart {
-            starts: r.search.starts,
-            inner: copy(&*r.solver),
-            feasibility_tolerance: r.search.feasibility_tolerance,
-        };
         let (z0, seed) = (self.initial_guess(), case_seed(r.seed, &case.name));
-        let done = || progress.start_finished();
-        let report = if r.search.refine > 0 {
-            Elite {
-                search,
-                keep: r.search.refine,
-                ..Elite::default()
-            }
-            .run_with_progress(&nlp, &z0, seed, &done)
-        } else {
-            search.run_with_progress(&nlp, &z0, seed, &done)
-        };
+        let report = r
+            .search
+            .run(&nlp, &*r.solver, &z0, seed, &exec.case(&case.name));
+        if exec.cancelled() || report.interrupted() {
+            return Err(RecipeError::Interrupted {
+                path: self.path.clone(),
+                done: 0,
+                total: 0,
+                current: case.name.clone(),
+            });
+        }
         let simulations = problem.simulations();
         let mut result = self.describe(case, &problem, &report.best.z)?;
         result.sweep_value = sweep_value;
         result.solver = SolverStats {
             best_start: report.best_start,
-            value_evaluations: report.starts.iter().map(|s| s.evaluations).sum(),
-            gradient_evaluations: report.starts.iter().map(|s| s.gradient_evaluations).sum(),
+            value_evaluations: report.evaluations(),
+            gradient_evaluations: report.gradient_evaluations(),
             simulations: Some(simulations),
             starts: report
                 .starts
@@ -205,7 +205,7 @@ impl LoadedRecipe {
             .collect();
         let max_residual = eval.max_stroke_residual(problem.task());
         Ok(CaseResult {
-            feasible: max_residual <= self.recipe.search.feasibility_tolerance,
+            feasible: max_residual <= self.recipe.search.feasibility_tolerance(),
             name: case.name.clone(),
             sweep_value: None,
             parameters: case.group.names().iter().map(|s| s.to_string()).collect(),
@@ -233,14 +233,33 @@ impl LoadedRecipe {
     }
 
     /// Runs this shard's cases (all cases without a shard) on `threads`
-    /// worker threads.
+    /// worker threads, with no budget and no cancellation.
     ///
     /// # Errors
-    /// If the plan or a case fails, or the thread pool cannot be built.
+    /// As [`LoadedRecipe::execute`].
     pub fn run(
         &self,
         threads: usize,
         shard: Option<Shard>,
+        progress: &dyn Progress,
+    ) -> Result<Results, RecipeError> {
+        self.execute(threads, shard, &Executor::new(), progress)
+    }
+
+    /// Runs this shard's cases (all cases without a shard) on `threads`
+    /// worker threads, case after case, each through `exec` (its budget,
+    /// cancellation and observers).
+    ///
+    /// # Errors
+    /// If the plan or a case fails, or the thread pool cannot be built; if
+    /// `exec` is cancelled, [`RecipeError::Interrupted`] saying how many
+    /// cases had finished (their results are dropped: a results file is
+    /// whole or not written).
+    pub fn execute(
+        &self,
+        threads: usize,
+        shard: Option<Shard>,
+        exec: &Executor<'_>,
         progress: &dyn Progress,
     ) -> Result<Results, RecipeError> {
         let started = Instant::now();
@@ -260,17 +279,29 @@ impl LoadedRecipe {
             .filter(|(i, _)| shard.is_none_or(|s| i % s.count == s.index))
             .map(|(_, c)| c)
             .collect();
-        progress.begin(mine.len(), self.recipe.search.starts);
+        progress.begin(mine.len(), self.recipe.search.planned_starts());
         let results = pool.install(|| {
-            mine.iter()
-                .map(|pc| {
-                    progress.case_started(&pc.case);
-                    let value = pc.point.as_ref().map(|p| p.value);
-                    let r = plan.recipes[pc.recipe].run_case(&pc.case, value, progress)?;
-                    progress.case_finished(&r);
-                    Ok(r)
-                })
-                .collect::<Result<Vec<_>, RecipeError>>()
+            let mut results = Vec::with_capacity(mine.len());
+            for (done, pc) in mine.iter().enumerate() {
+                progress.case_started(&pc.case);
+                let value = pc.point.as_ref().map(|p| p.value);
+                let r = plan.recipes[pc.recipe]
+                    .run_case(&pc.case, value, exec)
+                    .map_err(|e| match e {
+                        RecipeError::Interrupted { path, current, .. } => {
+                            RecipeError::Interrupted {
+                                path,
+                                done,
+                                total: mine.len(),
+                                current,
+                            }
+                        }
+                        other => other,
+                    })?;
+                progress.case_finished(&r);
+                results.push(r);
+            }
+            Ok::<_, RecipeError>(results)
         })?;
         let timing = Timing {
             total_wall_s: started.elapsed().as_secs_f64(),

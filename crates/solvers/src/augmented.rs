@@ -156,21 +156,39 @@ pub(crate) fn minimise(
     let mut step = search.initial_step();
     let mut iterations = 0;
     let mut outer_converged = false;
+    let mut stopped = None;
     for _ in 0..al.max_outer_iterations {
+        if let Some(stop) = cn.iteration(iterations, &current) {
+            stopped = Some(stop);
+            break;
+        }
         let mut last: Option<Point> = None;
         let result = {
-            let mut f = |z: &[f64]| match cn.eval(z) {
-                Some(p) => {
-                    best.offer(&p, &weights);
-                    let v = lagrangian(&p, &lambda, rho);
-                    last = Some(p);
-                    v
+            // Once the control says stop, every further point is infinitely
+            // bad, so the search winds down at once without evaluating.
+            let mut f = |z: &[f64]| {
+                if stopped.is_none() {
+                    stopped = cn.poll();
                 }
-                None => f64::INFINITY,
+                if stopped.is_some() {
+                    return f64::INFINITY;
+                }
+                match cn.eval(z) {
+                    Some(p) => {
+                        best.offer(&p, &weights);
+                        let v = lagrangian(&p, &lambda, rho);
+                        last = Some(p);
+                        v
+                    }
+                    None => f64::INFINITY,
+                }
             };
             search.search(&mut f, &cn.lb, &cn.ub, &width, &current.z, step, &mut rng)
         };
         iterations += result.iterations;
+        if stopped.is_some() {
+            break;
+        }
         current = match last.filter(|p| p.z == result.x) {
             Some(p) => p,
             None => match cn.eval(&result.x) {
@@ -193,6 +211,9 @@ pub(crate) fn minimise(
         previous = r;
         // Restart the next search wider than where this one ended.
         step = (10.0 * result.step).clamp(100.0 * search.min_step(), search.initial_step());
+    }
+    if let Some(stop) = stopped {
+        return cn.report(best.get(), z0, stop, iterations);
     }
     let polished = polish.run(cn, &current);
     best.offer(&polished, &weights);

@@ -1,7 +1,7 @@
 //! Monotonic basin hopping: an inner solver restarted from random
 //! perturbations of the best point so far.
 
-use equifinal_core::{Nlp, SolveReport, Solver};
+use equifinal_core::{Control, Nlp, SolveReport, Solver, Status};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -86,17 +86,26 @@ impl Default for BasinHopping {
     }
 }
 
+/// `status` if it says the control stopped the run.
+fn stop_status(status: &Status) -> Option<Status> {
+    matches!(status, Status::Interrupted | Status::BudgetExhausted).then(|| status.clone())
+}
+
 #[typetag::serde(name = "basin_hopping")]
 impl Solver for BasinHopping {
     /// The best point of all runs, with iterations and evaluations summed over them.
-    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {
+    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64, control: &dyn Control) -> SolveReport {
         let (lb, ub) = nlp.bounds();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut best = self.inner.minimise(nlp, z0, rng.random());
+        let mut best = self.inner.solve(nlp, z0, rng.random(), control);
         let (mut iterations, mut evaluations, mut gradient_evaluations) =
             (best.iterations, best.evaluations, best.gradient_evaluations);
         let mut step = self.step;
+        let mut stopped = stop_status(&best.status);
         for _ in 0..self.hops {
+            if stopped.is_some() {
+                break;
+            }
             let n = lb.len();
             // Which coordinates move: all, or `coordinates` of them at random.
             let mut moved = vec![self.coordinates == 0 || self.coordinates >= n; n];
@@ -119,7 +128,8 @@ impl Solver for BasinHopping {
                     }
                 })
                 .collect();
-            let r = self.inner.minimise(nlp, &z, rng.random());
+            let r = self.inner.solve(nlp, &z, rng.random(), control);
+            stopped = stop_status(&r.status);
             iterations += r.iterations;
             evaluations += r.evaluations;
             gradient_evaluations += r.gradient_evaluations;
@@ -134,6 +144,7 @@ impl Solver for BasinHopping {
             iterations,
             evaluations,
             gradient_evaluations,
+            status: stopped.unwrap_or(best.status),
             ..best
         }
     }

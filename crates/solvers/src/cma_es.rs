@@ -2,7 +2,7 @@
 //! adaptation and rank-one plus rank-μ covariance updates), bounds by
 //! reflection, inside the augmented-Lagrangian loop.
 
-use equifinal_core::{Nlp, SolveReport, Solver};
+use equifinal_core::{Control, Nlp, SolveReport, Solver};
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -91,8 +91,8 @@ impl Default for CmaEs {
 
 #[typetag::serde(name = "cma_es")]
 impl Solver for CmaEs {
-    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {
-        let cn = Counted::new(nlp);
+    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64, control: &dyn Control) -> SolveReport {
+        let cn = Counted::new(nlp, control);
         augmented::minimise(
             &self.augmented,
             &self.polish,

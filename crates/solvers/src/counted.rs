@@ -2,7 +2,9 @@
 
 use std::cell::Cell;
 
-use equifinal_core::{Nlp, SolveReport, Status};
+use std::ops::ControlFlow;
+
+use equifinal_core::{Control, Iterate, Nlp, SolveReport, Status};
 
 /// An [`Nlp`] behind counters, with its sizes and bounds cached.
 ///
@@ -10,6 +12,7 @@ use equifinal_core::{Nlp, SolveReport, Status};
 /// `None`: solvers treat them as infinitely bad points.
 pub(crate) struct Counted<'a> {
     nlp: &'a dyn Nlp,
+    control: &'a dyn Control,
     /// Number of variables.
     pub n: usize,
     /// Number of equality constraints.
@@ -57,8 +60,9 @@ pub(crate) fn max_abs(x: &[f64]) -> f64 {
 }
 
 impl<'a> Counted<'a> {
-    /// Wraps `nlp`; panics if the bounds do not have length `dim()`.
-    pub fn new(nlp: &'a dyn Nlp) -> Self {
+    /// Wraps `nlp`, run under `control`; panics if the bounds do not have
+    /// length `dim()`.
+    pub fn new(nlp: &'a dyn Nlp, control: &'a dyn Control) -> Self {
         let (lb, ub) = nlp.bounds();
         let n = nlp.dim();
         assert!(
@@ -67,6 +71,7 @@ impl<'a> Counted<'a> {
         );
         Counted {
             nlp,
+            control,
             n,
             m: nlp.constraint_count(),
             lb,
@@ -141,6 +146,34 @@ impl<'a> Counted<'a> {
             g,
             jac,
         })
+    }
+
+    /// Tells the control that `iteration` iterations are done at `p`; the
+    /// status to return with if it says stop.
+    pub fn iteration(&self, iteration: usize, p: &Point) -> Option<Status> {
+        let (evaluations, gradient_evaluations) = self.counts();
+        let it = Iterate {
+            iteration,
+            z: &p.z,
+            f: p.f,
+            max_residual: p.residual(),
+            evaluations,
+            gradient_evaluations,
+        };
+        match self.control.iteration(&it) {
+            ControlFlow::Continue(()) => None,
+            ControlFlow::Break(stop) => Some(stop.into()),
+        }
+    }
+
+    /// Asks the control, between evaluations, whether to stop (no observer
+    /// is told); the status to return with if so.
+    pub fn poll(&self) -> Option<Status> {
+        let (e, g) = self.counts();
+        match self.control.poll(e + g) {
+            ControlFlow::Continue(()) => None,
+            ControlFlow::Break(stop) => Some(stop.into()),
+        }
     }
 
     /// Calls of `eval` and of `eval_with_gradient` so far.

@@ -1,15 +1,15 @@
 //! Multi-start, then a second solver from the best few starts.
 
-use equifinal_core::{Nlp, SolveReport, Solver};
+use equifinal_core::{CaseRun, Nlp, Search, SearchReport, SolveReport, Solver, StartRecord};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::multi_start::better;
-use crate::{BasinHopping, MultiStart, MultiStartReport, Sqp, StartRecord};
+use crate::multi_start::{better, not_run, validate_common};
+use crate::{BasinHopping, MultiStart, Sqp};
 
-/// A [`MultiStart`] whose `keep` best starts (distinct, feasible first,
+/// A search (`[search] type = "elite"`): a [`MultiStart`] whose `keep` best starts (distinct, feasible first,
 /// then by `f`) are each continued by `refine`: broad exploration by many
 /// cheap starts, then the effort where it pays. The default refinement is
 /// [`BasinHopping`] with small hops of two coordinates at a time, which
@@ -40,29 +40,34 @@ use crate::{BasinHopping, MultiStart, MultiStartReport, Sqp, StartRecord};
 /// # }
 /// // Minimise (x − 2)² + (y − 1)² on the unit circle: the optimum is (2, 1)/√5.
 /// let f_star = (5f64.sqrt() - 1.0).powi(2);
-/// use equifinal_solvers::{Elite, MultiStart};
-/// let elite = Elite { search: MultiStart { starts: 4, ..MultiStart::default() }, keep: 1, ..Elite::default() };
-/// let report = elite.run(&Circle, &[-1.0, -0.5], 7);
+/// use equifinal_solvers::{Elite, Sqp};
+/// let elite = Elite { starts: 4, keep: 1, ..Elite::default() };
+/// let report = elite.run(&Circle, &Sqp::default(), &[-1.0, -0.5], 7);
 /// assert_eq!(report.starts.len(), 5);
 /// assert!((report.best.f - f_star).abs() < 1e-8);
 /// ```
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Elite {
-    /// The first phase (default [`MultiStart`] with its defaults).
-    pub search: MultiStart,
+    /// Starts of the first phase, including the caller's (default `16`).
+    pub starts: usize,
     /// How many of the best starts are refined (default `4`).
     pub keep: usize,
     /// The solver run from each kept start's point (default
     /// [`BasinHopping`] with `hops = 10`, `step = max_step = 0.005`,
     /// `coordinates = 2` over [`Sqp`]).
     pub refine: Box<dyn Solver>,
+    /// Start 0, one value per decision variable (default: the
+    /// parameterisation's own deterministic guess).
+    pub initial_guess: Option<Vec<f64>>,
+    /// `max |c_i|` for a run to count as feasible (default `1e-9`).
+    pub feasibility_tolerance: f64,
 }
 
 impl Default for Elite {
     fn default() -> Self {
         Elite {
-            search: MultiStart::default(),
+            starts: 16,
             keep: 4,
             refine: Box::new(BasinHopping {
                 hops: 10,
@@ -72,62 +77,35 @@ impl Default for Elite {
                 inner: Box::new(Sqp::default()),
                 ..BasinHopping::default()
             }),
+            initial_guess: None,
+            feasibility_tolerance: 1e-9,
         }
     }
 }
 
 impl Elite {
-    /// Runs both phases. The records list the starts in order, then the
-    /// refinements (with [`StartRecord::refined_from`] set); `best_start`
-    /// indexes that list.
+    /// Runs both phases, unwatched. The records list the starts in order,
+    /// then the refinements (with [`StartRecord::refined_from`] set);
+    /// `best_start` indexes that list.
     ///
     /// # Panics
     /// As [`MultiStart::run`].
-    pub fn run(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> MultiStartReport {
-        self.run_with_progress(nlp, z0, seed, &|| {})
+    pub fn run(&self, nlp: &dyn Nlp, solver: &dyn Solver, z0: &[f64], seed: u64) -> SearchReport {
+        Search::run(self, nlp, solver, z0, seed, &CaseRun::unwatched())
     }
 
-    /// Like [`Elite::run`], calling `done` (from worker threads) as each start
-    /// of the first phase finishes; the result does not depend on it.
-    pub fn run_with_progress(
-        &self,
-        nlp: &dyn Nlp,
-        z0: &[f64],
-        seed: u64,
-        done: &(dyn Fn() + Sync),
-    ) -> MultiStartReport {
-        let mut reports = self.search.reports(nlp, z0, seed, done);
-        let kept = self.elite(&reports);
-        let n = reports.len();
-        let refined: Vec<SolveReport> = kept
-            .par_iter()
-            .enumerate()
-            .map(|(j, &k)| {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                rng.set_stream((n + j) as u64);
-                self.refine.minimise(nlp, &reports[k].z, rng.random())
-            })
-            .collect();
-        let mut records: Vec<StartRecord> = reports
-            .iter()
-            .enumerate()
-            .map(|(k, r)| StartRecord::of(k, r, None))
-            .collect();
-        for (j, (r, &k)) in refined.iter().zip(&kept).enumerate() {
-            records.push(StartRecord::of(n + j, r, Some(k)));
-        }
-        reports.extend(refined);
-        let best_start = self.search.pick(&reports);
-        MultiStartReport {
-            best: reports.swap_remove(best_start),
-            best_start,
-            starts: records,
+    /// The first phase.
+    fn first(&self) -> MultiStart {
+        MultiStart {
+            starts: self.starts,
+            initial_guess: None,
+            feasibility_tolerance: self.feasibility_tolerance,
         }
     }
 
     /// Indices of the `keep` best reports, skipping repeats of one point.
     fn elite(&self, reports: &[SolveReport]) -> Vec<usize> {
-        let tol = self.search.feasibility_tolerance;
+        let tol = self.feasibility_tolerance;
         let mut order: Vec<usize> = (0..reports.len()).collect();
         // Stable, and `better` is a strict order on (feasible, f, residual).
         order.sort_by(|&a, &b| {
@@ -160,21 +138,69 @@ impl Elite {
 }
 
 #[typetag::serde(name = "elite")]
-impl Solver for Elite {
-    /// The best point of both phases, with iterations and evaluations summed over every run.
-    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {
-        let report = self.run(nlp, z0, seed);
-        SolveReport {
-            iterations: report.iterations(),
-            evaluations: report.evaluations(),
-            gradient_evaluations: report.gradient_evaluations(),
-            ..report.best
+impl Search for Elite {
+    fn run(
+        &self,
+        nlp: &dyn Nlp,
+        solver: &dyn Solver,
+        z0: &[f64],
+        seed: u64,
+        case: &CaseRun<'_>,
+    ) -> SearchReport {
+        let first = self.first();
+        let mut reports = first.reports(nlp, solver, z0, seed, case);
+        let kept = self.elite(&reports);
+        let n = reports.len();
+        let refined: Vec<SolveReport> = kept
+            .par_iter()
+            .enumerate()
+            .map(|(j, &k)| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream((n + j) as u64);
+                let z = &reports[k].z;
+                match case.stopped() {
+                    Some(stop) => not_run(z.clone(), stop.into()),
+                    None => self
+                        .refine
+                        .solve(nlp, z, rng.random(), &case.control(n + j)),
+                }
+            })
+            .collect();
+        let mut records: Vec<StartRecord> = reports
+            .iter()
+            .enumerate()
+            .map(|(k, r)| StartRecord::of(k, r, None))
+            .collect();
+        for (j, (r, &k)) in refined.iter().zip(&kept).enumerate() {
+            records.push(StartRecord::of(n + j, r, Some(k)));
+        }
+        reports.extend(refined);
+        let best_start = first.pick(&reports);
+        SearchReport {
+            best: reports.swap_remove(best_start),
+            best_start,
+            starts: records,
         }
     }
 
+    fn planned_starts(&self) -> usize {
+        self.starts
+    }
+
+    fn initial_guess(&self) -> Option<&[f64]> {
+        self.initial_guess.as_deref()
+    }
+
+    fn feasibility_tolerance(&self) -> f64 {
+        self.feasibility_tolerance
+    }
+
     fn validate(&self) -> Result<(), String> {
-        self.search.validate().map_err(|e| format!("search: {e}"))?;
-        self.refine.validate().map_err(|e| format!("refine: {e}"))
+        if self.starts == 0 {
+            return Err("starts = 0 must be at least 1".into());
+        }
+        validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)?;
+        self.refine.validate().map_err(|e| format!("refine.{e}"))
     }
 }
 
@@ -187,14 +213,11 @@ mod tests {
     fn refines_the_best_starts_and_keeps_the_best() {
         let p = testing::rosenbrock_circle();
         let e = Elite {
-            search: MultiStart {
-                starts: 6,
-                ..MultiStart::default()
-            },
+            starts: 6,
             keep: 2,
             ..Elite::default()
         };
-        let r = e.run(&p, &p.x0, 3);
+        let r = e.run(&p, &Sqp::default(), &p.x0, 3);
         assert_eq!(r.starts.len(), 8);
         assert!(r.starts[..6].iter().all(|s| s.refined_from.is_none()));
         let from: Vec<usize> = r.starts[6..]
@@ -214,15 +237,12 @@ mod tests {
     fn is_bit_identical_on_one_and_two_threads() {
         let p = testing::hs60();
         let e = Elite {
-            search: MultiStart {
-                starts: 5,
-                ..MultiStart::default()
-            },
+            starts: 5,
             keep: 3,
             ..Elite::default()
         };
-        let one = on_threads(1, || e.run(&p, &p.x0, 9));
-        let two = on_threads(2, || e.run(&p, &p.x0, 9));
+        let one = on_threads(1, || e.run(&p, &Sqp::default(), &p.x0, 9));
+        let two = on_threads(2, || e.run(&p, &Sqp::default(), &p.x0, 9));
         assert_eq!(one, two);
         assert_eq!(
             one.best.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
@@ -232,25 +252,34 @@ mod tests {
 
     #[test]
     fn round_trips_through_serde() {
-        let text = r#"{"type":"elite","search":{"starts":20,"inner":{"type":"sqp"}},"keep":3}"#;
-        let s: Box<dyn Solver> = serde_json::from_str(text).unwrap();
+        let text = r#"{"type":"elite","starts":20,"keep":3}"#;
+        let s: Box<dyn Search> = serde_json::from_str(text).unwrap();
         assert!(s.validate().is_ok());
         let json = serde_json::to_string(&s).unwrap();
-        let back: Box<dyn Solver> = serde_json::from_str(&json).unwrap();
+        let back: Box<dyn Search> = serde_json::from_str(&json).unwrap();
         assert_eq!(serde_json::to_string(&back).unwrap(), json);
         assert!(json.contains(r#""type":"basin_hopping""#));
     }
 
     #[test]
-    fn validation_names_the_phase() {
+    fn validation_names_the_field() {
         let e = Elite {
-            search: MultiStart {
-                starts: 0,
-                ..MultiStart::default()
-            },
+            starts: 0,
             ..Elite::default()
         };
-        assert!(e.validate().unwrap_err().starts_with("search: starts = 0"));
+        assert!(e.validate().unwrap_err().starts_with("starts = 0"));
+        let e = Elite {
+            refine: Box::new(Sqp {
+                backtrack: 1.5,
+                ..Sqp::default()
+            }),
+            ..Elite::default()
+        };
+        assert!(
+            e.validate()
+                .unwrap_err()
+                .starts_with("refine.backtrack = 1.5")
+        );
     }
 
     #[test]

@@ -7,19 +7,26 @@
 //!   previous step's active set when that verifies, else by clarabel.
 //! - [`NelderMead`] and [`CmaEs`]: derivative-free direct searches inside an
 //!   augmented-Lagrangian loop, finished by a Gauss–Newton feasibility polish.
-//! - [`MultiStart`]: any of them from many seeded starts, in parallel with
-//!   rayon, bit-identical on any thread count.
 //! - [`BasinHopping`]: any of them restarted from perturbations of its best
 //!   point, for landscapes of many nearby local minima.
+//!
+//! and the search strategies ([`Search`](equifinal_core::Search)) that run a
+//! solver from several starts:
+//!
+//! - [`MultiStart`]: many seeded starts, in parallel with rayon,
+//!   bit-identical on any thread count.
 //! - [`Elite`]: a multi-start whose best few starts are continued by a
 //!   second solver (basin hopping, by default).
+//! - [`SingleRun`] (`none`): one run from the initial guess.
 //!
-//! Every solver is registered with typetag, so a recipe names it:
+//! Every solver and search is registered with typetag, so a recipe names it:
 //!
 //! ```
-//! use equifinal_core::Solver;
+//! use equifinal_core::{Search, Solver};
 //! let s: Box<dyn Solver> =
-//!     serde_json::from_str(r#"{"type":"multi_start","starts":8,"inner":{"type":"sqp"}}"#).unwrap();
+//!     serde_json::from_str(r#"{"type":"basin_hopping","hops":3,"inner":{"type":"sqp"}}"#).unwrap();
+//! assert!(s.validate().is_ok());
+//! let s: Box<dyn Search> = serde_json::from_str(r#"{"type":"elite","starts":8,"keep":2}"#).unwrap();
 //! assert!(s.validate().is_ok());
 //! ```
 //!
@@ -64,6 +71,7 @@ mod multi_start;
 mod nelder_mead;
 mod polish;
 mod qp;
+mod single;
 mod sqp;
 
 #[cfg(test)]
@@ -73,7 +81,8 @@ pub use augmented::AugmentedLagrangian;
 pub use basin_hopping::BasinHopping;
 pub use cma_es::CmaEs;
 pub use elite::Elite;
-pub use multi_start::{MultiStart, MultiStartReport, StartRecord};
+pub use multi_start::MultiStart;
 pub use nelder_mead::NelderMead;
 pub use polish::Polish;
+pub use single::SingleRun;
 pub use sqp::Sqp;

@@ -1,15 +1,15 @@
-//! Seeded multi-start: one inner solver from many starts, in parallel.
+//! Seeded multi-start: the recipe's solver from many starts, in parallel.
 
-use equifinal_core::{Nlp, SolveReport, Solver, Status};
+use equifinal_core::{CaseRun, Nlp, Search, SearchReport, SolveReport, Solver, StartRecord};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::Sqp;
 use crate::sqp::positive;
 
-/// Runs `inner` from `starts` start points in parallel and keeps the best.
+/// A search that runs the solver from `starts` start points in parallel and
+/// keeps the best (`[search] type = "multi_start"`).
 ///
 /// Start 0 is the caller's `z0`; start `k ≥ 1` is uniform in the bounds,
 /// drawn from a ChaCha8 generator seeded with `seed` on stream `k`, which
@@ -40,18 +40,19 @@ use crate::sqp::positive;
 /// # }
 /// // Minimise (x − 2)² + (y − 1)² on the unit circle: the optimum is (2, 1)/√5.
 /// let f_star = (5f64.sqrt() - 1.0).powi(2);
-/// use equifinal_solvers::MultiStart;
-/// let report = MultiStart { starts: 4, ..MultiStart::default() }.run(&Circle, &[-1.0, -0.5], 7);
+/// use equifinal_solvers::{MultiStart, Sqp};
+/// let report = MultiStart { starts: 4, ..MultiStart::default() }.run(&Circle, &Sqp::default(), &[-1.0, -0.5], 7);
 /// assert_eq!(report.starts.len(), 4);
 /// assert!((report.best.f - f_star).abs() < 1e-8);
 /// ```
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MultiStart {
-    /// Number of starts, including the caller's (default `8`).
+    /// Number of starts, including the caller's (default `16`).
     pub starts: usize,
-    /// The solver run from each start (default [`Sqp`] with its defaults).
-    pub inner: Box<dyn Solver>,
+    /// Start 0, one value per decision variable (default: the
+    /// parameterisation's own deterministic guess).
+    pub initial_guess: Option<Vec<f64>>,
     /// `max |c_i|` for a start to count as feasible, in the constraints'
     /// units (default `1e-9`).
     pub feasibility_tolerance: f64,
@@ -60,78 +61,10 @@ pub struct MultiStart {
 impl Default for MultiStart {
     fn default() -> Self {
         MultiStart {
-            starts: 8,
-            inner: Box::new(Sqp::default()),
+            starts: 16,
+            initial_guess: None,
             feasibility_tolerance: 1e-9,
         }
-    }
-}
-
-/// What one start of a [`MultiStart`] produced.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StartRecord {
-    /// Index of the start (0 is the caller's `z0`).
-    pub start: usize,
-    /// How the inner run ended.
-    pub status: Status,
-    /// Its final `f`.
-    pub f: f64,
-    /// Its final `max |c_i|`.
-    pub max_residual: f64,
-    /// Its iterations.
-    pub iterations: usize,
-    /// Its calls of [`Nlp::eval`].
-    pub evaluations: usize,
-    /// Its calls of [`Nlp::eval_with_gradient`].
-    pub gradient_evaluations: usize,
-    /// For a refinement run of an [`Elite`](crate::Elite), the start it
-    /// continued from (`None` for a start).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub refined_from: Option<usize>,
-}
-
-impl StartRecord {
-    /// The record of report `r` of start `start`.
-    pub(crate) fn of(start: usize, r: &SolveReport, refined_from: Option<usize>) -> Self {
-        StartRecord {
-            start,
-            status: r.status.clone(),
-            f: r.f,
-            max_residual: r.max_residual,
-            iterations: r.iterations,
-            evaluations: r.evaluations,
-            gradient_evaluations: r.gradient_evaluations,
-            refined_from,
-        }
-    }
-}
-
-/// The outcome of a [`MultiStart`] run: the best start's report and a
-/// record of every start.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MultiStartReport {
-    /// The best start's report, unchanged.
-    pub best: SolveReport,
-    /// Index of the best start.
-    pub best_start: usize,
-    /// Every start, in start order.
-    pub starts: Vec<StartRecord>,
-}
-
-impl MultiStartReport {
-    /// Calls of [`Nlp::eval`] summed over all starts.
-    pub fn evaluations(&self) -> usize {
-        self.starts.iter().map(|s| s.evaluations).sum()
-    }
-
-    /// Calls of [`Nlp::eval_with_gradient`] summed over all starts.
-    pub fn gradient_evaluations(&self) -> usize {
-        self.starts.iter().map(|s| s.gradient_evaluations).sum()
-    }
-
-    /// Inner iterations summed over all starts.
-    pub fn iterations(&self) -> usize {
-        self.starts.iter().map(|s| s.iterations).sum()
     }
 }
 
@@ -159,51 +92,34 @@ impl MultiStart {
         (z, rng.random::<u64>())
     }
 
-    /// Runs every start and reports them all.
+    /// Runs `solver` from every start, unwatched, and reports them all.
     ///
     /// # Panics
     /// If `starts ≥ 2` and a bound is infinite.
-    pub fn run(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> MultiStartReport {
-        self.run_with_progress(nlp, z0, seed, &|| {})
+    pub fn run(&self, nlp: &dyn Nlp, solver: &dyn Solver, z0: &[f64], seed: u64) -> SearchReport {
+        Search::run(self, nlp, solver, z0, seed, &CaseRun::unwatched())
     }
 
-    /// Like [`MultiStart::run`], calling `done` (from worker threads) as each
-    /// start finishes; the result does not depend on it.
-    pub fn run_with_progress(
-        &self,
-        nlp: &dyn Nlp,
-        z0: &[f64],
-        seed: u64,
-        done: &(dyn Fn() + Sync),
-    ) -> MultiStartReport {
-        let reports = self.reports(nlp, z0, seed, done);
-        let best_start = self.pick(&reports);
-        let starts = reports
-            .iter()
-            .enumerate()
-            .map(|(start, r)| StartRecord::of(start, r, None))
-            .collect();
-        MultiStartReport {
-            best: reports[best_start].clone(),
-            best_start,
-            starts,
-        }
-    }
-
-    /// Every start's full report, in start order.
+    /// Every start's full report, in start order. A start that would begin
+    /// after the case run says stop is not run: its report is the start
+    /// point with the stop's status.
     pub(crate) fn reports(
         &self,
         nlp: &dyn Nlp,
+        solver: &dyn Solver,
         z0: &[f64],
         seed: u64,
-        done: &(dyn Fn() + Sync),
+        case: &CaseRun<'_>,
     ) -> Vec<SolveReport> {
         (0..self.starts.max(1))
             .into_par_iter()
             .map(|k| {
                 let (z, inner_seed) = self.start(nlp, z0, seed, k);
-                let r = self.inner.minimise(nlp, &z, inner_seed);
-                done();
+                let r = match case.stopped() {
+                    Some(stop) => not_run(z, stop.into()),
+                    None => solver.solve(nlp, &z, inner_seed, &case.control(k)),
+                };
+                case.finished(k, &r);
                 r
             })
             .collect()
@@ -234,25 +150,77 @@ pub(crate) fn better(a: &SolveReport, b: &SolveReport, tolerance: f64) -> bool {
     }
 }
 
+/// The report of a run that never began: the start point, not evaluated.
+pub(crate) fn not_run(z: Vec<f64>, status: equifinal_core::Status) -> SolveReport {
+    SolveReport {
+        z,
+        f: f64::INFINITY,
+        max_residual: f64::INFINITY,
+        status,
+        iterations: 0,
+        evaluations: 0,
+        gradient_evaluations: 0,
+    }
+}
+
+/// Checks the settings every search shares.
+pub(crate) fn validate_common(
+    initial_guess: Option<&[f64]>,
+    feasibility_tolerance: f64,
+) -> Result<(), String> {
+    positive("feasibility_tolerance", feasibility_tolerance)?;
+    if let Some((i, v)) = initial_guess
+        .unwrap_or_default()
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite())
+    {
+        return Err(format!("initial_guess[{i}] = {v} must be finite"));
+    }
+    Ok(())
+}
+
 #[typetag::serde(name = "multi_start")]
-impl Solver for MultiStart {
-    /// The best start's point, with iterations and evaluations summed over all starts.
-    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {
-        let report = self.run(nlp, z0, seed);
-        SolveReport {
-            iterations: report.iterations(),
-            evaluations: report.evaluations(),
-            gradient_evaluations: report.gradient_evaluations(),
-            ..report.best
+impl Search for MultiStart {
+    fn run(
+        &self,
+        nlp: &dyn Nlp,
+        solver: &dyn Solver,
+        z0: &[f64],
+        seed: u64,
+        case: &CaseRun<'_>,
+    ) -> SearchReport {
+        let reports = self.reports(nlp, solver, z0, seed, case);
+        let best_start = self.pick(&reports);
+        let starts = reports
+            .iter()
+            .enumerate()
+            .map(|(start, r)| StartRecord::of(start, r, None))
+            .collect();
+        SearchReport {
+            best: reports[best_start].clone(),
+            best_start,
+            starts,
         }
+    }
+
+    fn planned_starts(&self) -> usize {
+        self.starts
+    }
+
+    fn initial_guess(&self) -> Option<&[f64]> {
+        self.initial_guess.as_deref()
+    }
+
+    fn feasibility_tolerance(&self) -> f64 {
+        self.feasibility_tolerance
     }
 
     fn validate(&self) -> Result<(), String> {
         if self.starts == 0 {
             return Err("starts = 0 must be at least 1".into());
         }
-        positive("feasibility_tolerance", self.feasibility_tolerance)?;
-        self.inner.validate().map_err(|e| format!("inner: {e}"))
+        validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)
     }
 }
 
@@ -260,46 +228,96 @@ impl Solver for MultiStart {
 mod tests {
     use super::*;
     use crate::testing::{self, on_threads};
-    use crate::{CmaEs, NelderMead};
+    use crate::{CmaEs, NelderMead, Sqp};
+    use equifinal_core::{Budget, Executor, Status};
 
     #[test]
     fn finds_the_global_optimum_a_single_start_misses() {
         // From (−1.2, 1) SQP alone lands on the local optimum (f ≈ 3.19).
         let p = testing::rosenbrock_circle();
-        let ms = MultiStart::default();
-        let r = ms.run(&p, &p.x0, 42);
+        let ms = MultiStart {
+            starts: 8,
+            ..MultiStart::default()
+        };
+        let r = ms.run(&p, &Sqp::default(), &p.x0, 42);
         assert!((r.best.f - p.f_star).abs() <= 1e-8, "{r:?}");
         assert!(r.best.max_residual <= 1e-9);
         assert_eq!(r.starts.len(), 8);
         assert!((r.starts[0].f - 3.186_378_995_5).abs() < 1e-6);
         assert_ne!(r.best_start, 0);
-        let s = ms.minimise(&p, &p.x0, 42);
-        assert_eq!(s.z, r.best.z);
-        assert_eq!(s.evaluations, r.evaluations());
-        assert_eq!(s.gradient_evaluations, r.gradient_evaluations());
-        assert!(s.gradient_evaluations > r.best.gradient_evaluations);
+        assert!(r.gradient_evaluations() > r.best.gradient_evaluations);
     }
 
     #[test]
     fn is_bit_identical_on_one_and_two_threads() {
         let p = testing::rosenbrock_circle();
-        for inner in [
+        for solver in [
             Box::new(Sqp::default()) as Box<dyn Solver>,
             Box::new(NelderMead::default()),
             Box::new(CmaEs::default()),
         ] {
             let ms = MultiStart {
                 starts: 6,
-                inner,
                 ..MultiStart::default()
             };
-            let one = on_threads(1, || ms.run(&p, &p.x0, 9));
-            let two = on_threads(2, || ms.run(&p, &p.x0, 9));
+            let one = on_threads(1, || ms.run(&p, &*solver, &p.x0, 9));
+            let two = on_threads(2, || ms.run(&p, &*solver, &p.x0, 9));
             assert_eq!(one, two);
-            let bits =
-                |r: &MultiStartReport| r.best.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            let bits = |r: &SearchReport| r.best.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&one), bits(&two));
         }
+    }
+
+    #[test]
+    fn an_unspent_budget_and_observers_change_nothing() {
+        struct Quiet;
+        impl equifinal_core::Observer for Quiet {}
+        let p = testing::rosenbrock_circle();
+        let ms = MultiStart {
+            starts: 5,
+            ..MultiStart::default()
+        };
+        let plain = ms.run(&p, &Sqp::default(), &p.x0, 3);
+        let exec = Executor::new()
+            .with_budget(Budget {
+                evaluations_per_start: Some(1_000_000),
+                wall_time: Some(std::time::Duration::from_secs(3600)),
+            })
+            .with_observer(&Quiet);
+        let watched = Search::run(&ms, &p, &Sqp::default(), &p.x0, 3, &exec.case("c"));
+        assert_eq!(plain, watched);
+    }
+
+    #[test]
+    fn a_spent_budget_stops_every_start_with_its_best_point_so_far() {
+        let p = testing::rosenbrock_circle();
+        let ms = MultiStart {
+            starts: 4,
+            ..MultiStart::default()
+        };
+        let exec = Executor::new().with_budget(Budget {
+            evaluations_per_start: Some(3),
+            wall_time: None,
+        });
+        let r = Search::run(&ms, &p, &Sqp::default(), &p.x0, 3, &exec.case("c"));
+        for s in &r.starts {
+            assert_eq!(s.status, Status::BudgetExhausted, "{s:?}");
+            // Checked once per iteration: at most one iteration's worth over.
+            assert!(s.iterations <= 1, "{s:?}");
+            assert!(s.f.is_finite());
+        }
+    }
+
+    #[test]
+    fn a_cancelled_case_runs_no_start() {
+        use std::sync::Arc;
+        use std::sync::atomic::AtomicBool;
+        let p = testing::rosenbrock_circle();
+        let ms = MultiStart::default();
+        let exec = Executor::new().with_cancel(Arc::new(AtomicBool::new(true)));
+        let r = Search::run(&ms, &p, &Sqp::default(), &p.x0, 3, &exec.case("c"));
+        assert!(r.interrupted());
+        assert_eq!(r.evaluations() + r.gradient_evaluations(), 0);
     }
 
     #[test]
@@ -335,14 +353,13 @@ mod tests {
     }
 
     #[test]
-    fn round_trips_through_serde_as_a_boxed_solver() {
-        let text = r#"{"type":"multi_start","starts":8,"inner":{"type":"sqp"}}"#;
-        let s: Box<dyn Solver> = serde_json::from_str(text).unwrap();
+    fn round_trips_through_serde_as_a_boxed_search() {
+        let text = r#"{"type":"multi_start","starts":8}"#;
+        let s: Box<dyn Search> = serde_json::from_str(text).unwrap();
         assert!(s.validate().is_ok());
         let json = serde_json::to_string(&s).unwrap();
-        let back: Box<dyn Solver> = serde_json::from_str(&json).unwrap();
+        let back: Box<dyn Search> = serde_json::from_str(&json).unwrap();
         assert_eq!(serde_json::to_string(&back).unwrap(), json);
-        assert!(json.contains(r#""type":"multi_start""#) && json.contains(r#""type":"sqp""#));
         for text in [
             r#"{"type":"nelder_mead","max_evaluations":100}"#,
             r#"{"type":"cma_es","population":12,"augmented":{"initial_penalty":100.0}}"#,
@@ -353,33 +370,29 @@ mod tests {
         }
         let unknown = serde_json::from_str::<Box<dyn Solver>>(r#"{"type":"sqp","max_iter":3}"#);
         assert!(unknown.unwrap_err().to_string().contains("max_iter"));
+        let unknown =
+            serde_json::from_str::<Box<dyn Search>>(r#"{"type":"multi_start","inner":3}"#);
+        assert!(unknown.unwrap_err().to_string().contains("inner"));
     }
 
     #[test]
-    fn validation_names_the_inner_field() {
-        let ms = MultiStart {
-            inner: Box::new(Sqp {
-                backtrack: 1.5,
-                ..Sqp::default()
-            }),
-            ..MultiStart::default()
-        };
-        assert!(
-            ms.validate()
-                .unwrap_err()
-                .contains("inner: backtrack = 1.5")
-        );
+    fn validation_names_the_field() {
         let ms = MultiStart {
             starts: 0,
             ..MultiStart::default()
         };
         assert!(ms.validate().unwrap_err().contains("starts = 0"));
+        let ms = MultiStart {
+            initial_guess: Some(vec![0.0, f64::NAN]),
+            ..MultiStart::default()
+        };
+        assert!(ms.validate().unwrap_err().contains("initial_guess[1]"));
     }
 
     #[test]
     fn is_send_and_sync() {
         fn check<T: Send + Sync>() {}
         check::<MultiStart>();
-        check::<Box<dyn Solver>>();
+        check::<Box<dyn Search>>();
     }
 }

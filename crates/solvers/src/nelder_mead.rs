@@ -1,7 +1,7 @@
 //! Nelder–Mead simplex search with dimension-adaptive coefficients, bounds
 //! by projection, inside the augmented-Lagrangian loop.
 
-use equifinal_core::{Nlp, SolveReport, Solver};
+use equifinal_core::{Control, Nlp, SolveReport, Solver};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -87,8 +87,8 @@ impl Default for NelderMead {
 
 #[typetag::serde(name = "nelder_mead")]
 impl Solver for NelderMead {
-    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {
-        let cn = Counted::new(nlp);
+    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64, control: &dyn Control) -> SolveReport {
+        let cn = Counted::new(nlp, control);
         augmented::minimise(
             &self.augmented,
             &self.polish,

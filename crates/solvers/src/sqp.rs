@@ -1,7 +1,7 @@
 //! Sequential quadratic programming with a damped-BFGS Hessian, QP steps by
 //! clarabel, an ℓ1 merit line search and a KKT stopping test.
 
-use equifinal_core::{Nlp, SolveReport, Solver, Status};
+use equifinal_core::{Control, Nlp, SolveReport, Solver, Status};
 use serde::{Deserialize, Serialize};
 
 use crate::counted::{Best, Counted, Differentiated, Point, max_abs, merit};
@@ -161,8 +161,8 @@ pub(crate) fn open_unit(name: &str, v: f64, hi: f64) -> Result<(), String> {
 
 #[typetag::serde(name = "sqp")]
 impl Solver for Sqp {
-    fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], _seed: u64) -> SolveReport {
-        let cn = Counted::new(nlp);
+    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], _seed: u64, control: &dyn Control) -> SolveReport {
+        let cn = Counted::new(nlp, control);
         let mut run = Run::new(self, &cn);
         let (status, iterations, last) = run.iterate(z0);
         let mut best = run.best;
@@ -170,6 +170,9 @@ impl Solver for Sqp {
             // The KKT point itself, not a nearby trial with a lower f.
             let last = last.expect("a converged run has a point");
             return cn.report(Some(&last), z0, status, iterations);
+        }
+        if matches!(status, Status::Interrupted | Status::BudgetExhausted) {
+            return cn.report(best.get(), z0, status, iterations);
         }
         if let Some(p) = best
             .get()
@@ -299,6 +302,9 @@ impl<'s, 'a> Run<'s, 'a> {
                 && kkt <= self.s.optimality_tolerance * scale
             {
                 return (Status::Converged, iteration, Some(at.point));
+            }
+            if let Some(stop) = self.cn.iteration(iteration, &at.point) {
+                return (stop, iteration, Some(at.point));
             }
             // The QP step.
             let step = match self.subproblem(&at) {
