@@ -12,7 +12,8 @@ use crate::clock::{FastClock, WallClock};
 use crate::emulator::{Emulator, EmulatorConfig, EmulatorLog};
 use crate::epos2::{Epos2, Epos2Config};
 use crate::measurement::Measurement;
-use crate::replay::{ReplayOptions, check_profile, replay};
+use crate::options::ReplayOptions;
+use crate::replay::{check_profile, replay};
 
 /// Raises the returned flag on SIGINT (Ctrl-C) and SIGTERM, for
 /// [`ReplayOptions::interrupt`] and [`emulate_command`].

@@ -9,10 +9,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::RigError;
 use crate::clock::{Clock, WallClock};
+use crate::drive::{DriveInfo, Exchange, Limits, Reading, SafeStop, StopStep};
 use crate::link::{Link, LinkConfig, LinkStats};
 use crate::protocol::Frame;
 use crate::protocol::objects::{self, DriveState, Object, controlword};
-use crate::rig::{DriveInfo, Exchange, Limits, Reading, Rig, SafeStop, StopStep};
+use crate::rig::Rig;
 use crate::transport::{SerialTransport, Transport};
 
 /// Settings of the EPOS2 driver.

@@ -43,18 +43,22 @@
 
 pub mod cli;
 pub mod clock;
+mod drive;
 pub mod emulator;
 mod epos2;
 mod error;
 pub mod grid;
 pub mod link;
 mod measurement;
+mod measurement_file;
+mod options;
 pub mod protocol;
 mod replay;
 mod rig;
 pub mod transport;
 
 pub use clock::{Clock, FastClock, WallClock};
+pub use drive::{DriveInfo, Exchange, HARD_MAX_CURRENT, Limits, Reading, SafeStop, StopStep};
 pub use emulator::{Emulator, EmulatorConfig, EmulatorHandle, EmulatorLog, FaultKind, FaultPlan};
 pub use epos2::{Epos2, Epos2Config};
 pub use error::RigError;
@@ -62,6 +66,7 @@ pub use link::{LinkConfig, LinkError, LinkStats};
 pub use measurement::{
     FaultRecord, MEASUREMENT_FORMAT, Measurement, SafeStopRecord, Sample, SetpointRecord,
 };
+pub use options::{Interrupt, ReplayOptions};
 pub use protocol::{Frame, Framing};
-pub use replay::{Interrupt, ReplayOptions, check_profile, replay};
-pub use rig::{DriveInfo, Exchange, HARD_MAX_CURRENT, Limits, Reading, Rig, SafeStop, StopStep};
+pub use replay::{check_profile, replay};
+pub use rig::Rig;

@@ -1,14 +1,18 @@
 //! The record of one replay: set points, samples, faults and the safe
 //! stop, written atomically as JSON.
-
-use std::path::Path;
+//!
+//! Plain data that names the drive's data types ([`crate::drive`]) and the
+//! options ([`crate::options`]) but nothing of the [`Rig`](crate::Rig) trait
+//! or of [`crate::replay`]. What needs those or returns a
+//! [`RigError`](crate::RigError) is defined above: [`Measurement::new`] in
+//! `replay.rs`, [`Measurement::write_atomic`] and [`Measurement::read`] in
+//! `measurement_file.rs`.
 
 use serde::{Deserialize, Serialize};
 
-use crate::RigError;
+use crate::drive::{DriveInfo, SafeStop, StopStep};
 use crate::link::LinkStats;
-use crate::replay::ReplayOptions;
-use crate::rig::{DriveInfo, Rig, SafeStop, StopStep};
+use crate::options::ReplayOptions;
 
 /// Version of the measurement file format.
 pub const MEASUREMENT_FORMAT: u32 = 1;
@@ -138,36 +142,6 @@ pub struct Measurement {
 }
 
 impl Measurement {
-    /// An empty measurement for this replay.
-    pub fn new(rig: &dyn Rig, profile: &[f64], stroke_time: f64, options: &ReplayOptions) -> Self {
-        let clock = rig.clock();
-        Measurement {
-            format: MEASUREMENT_FORMAT,
-            rig_version: env!("CARGO_PKG_VERSION").to_string(),
-            rig: rig.describe(),
-            clock: clock.name().to_string(),
-            dry_run: false,
-            label: String::new(),
-            profile: profile.to_vec(),
-            stroke_time,
-            options: options.clone(),
-            drive: None,
-            epoch: clock.seconds(),
-            start_counts: None,
-            start_position: None,
-            setpoints: vec![],
-            samples: vec![],
-            skipped_samples: 0,
-            rest_time: None,
-            final_position: None,
-            final_counts: None,
-            faults: vec![],
-            safe_stop: None,
-            link: None,
-            completed: false,
-        }
-    }
-
     /// The largest |actual − commanded| current over samples taken at least
     /// `settle` s after their set point was acknowledged, A.
     pub fn max_current_deviation(&self, settle: f64) -> f64 {
@@ -184,32 +158,5 @@ impl Measurement {
             }
         }
         worst
-    }
-
-    /// Writes the measurement as pretty JSON, atomically: a temporary file in
-    /// the same directory, synced, then renamed over `path`.
-    ///
-    /// # Errors
-    /// [`RigError::File`] if the directory or file cannot be written.
-    pub fn write_atomic(&self, path: &Path) -> Result<(), RigError> {
-        let err = |source| RigError::File {
-            path: path.to_path_buf(),
-            source,
-        };
-        let text = serde_json::to_string_pretty(self).map_err(|e| err(e.into()))? + "\n";
-        equifinal_core::fs::write_atomic(path, text.as_bytes()).map_err(err)
-    }
-
-    /// Reads a measurement file.
-    ///
-    /// # Errors
-    /// [`RigError::File`] if it cannot be read or parsed.
-    pub fn read(path: &Path) -> Result<Self, RigError> {
-        let err = |source| RigError::File {
-            path: path.to_path_buf(),
-            source,
-        };
-        let text = std::fs::read_to_string(path).map_err(err)?;
-        serde_json::from_str(&text).map_err(|e| err(e.into()))
     }
 }

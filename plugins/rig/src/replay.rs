@@ -1,94 +1,27 @@
-//! Replaying a profile: options, the sequence, and the sampling loops with
-//! the plugin's safety checks.
+//! Replaying a profile: the sequence and the sampling loops with the
+//! plugin's safety checks, as free functions around a [`Rig`].
+//!
+//! This is the only module that calls a [`Rig`]'s methods (besides the
+//! drivers themselves and tests): connect, configure, enable, play with
+//! sampling, run out to rest, read the final position, disable, and the safe
+//! stop on any error. Keeping the loop here rather than in default methods
+//! of the trait means no driver can override a safety rule.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
-
-use serde::{Deserialize, Serialize};
 
 use crate::RigError;
 use crate::clock::Clock;
-use crate::measurement::{FaultRecord, Measurement, SafeStopRecord, Sample, SetpointRecord};
+use crate::drive::{Limits, Reading, StopStep};
+use crate::measurement::{
+    FaultRecord, MEASUREMENT_FORMAT, Measurement, SafeStopRecord, Sample, SetpointRecord,
+};
+// `crate::replay::ReplayOptions` is the path `grid` imports it by.
+pub(crate) use crate::options::ReplayOptions;
 use crate::protocol::objects::DriveState;
-use crate::rig::{Limits, Reading, Rig, StopStep};
+use crate::rig::Rig;
 
-/// A flag that stops a replay when raised (the CLI raises it on Ctrl-C).
-///
-/// It is checked at least once per sample period; a raised flag ends the
-/// replay with [`RigError::Interrupted`] and a safe stop.
-#[derive(Debug, Clone, Default)]
-pub struct Interrupt(pub Option<Arc<AtomicBool>>);
-
-impl Interrupt {
-    /// An interrupt that follows `flag`.
-    pub fn new(flag: Arc<AtomicBool>) -> Self {
-        Interrupt(Some(flag))
-    }
-
-    /// Whether the flag is raised.
-    pub fn raised(&self) -> bool {
-        self.0.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
-    }
-}
-
-impl PartialEq for Interrupt {
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
-}
-
-/// How to replay: limits, timing and the rest criterion.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ReplayOptions {
-    /// The limits enforced throughout.
-    pub limits: Limits,
-    /// Interval between samples of position, current and state, s (default
-    /// `0.02`). Faults are noticed and the safe stop sent within about one
-    /// period; over RS232 a sample (three exchanges) takes 5–15 ms.
-    pub sample_period: f64,
-    /// How late a set point may be acknowledged before the replay aborts, s
-    /// (default `0.010`).
-    pub late_margin: f64,
-    /// Time from enabling to the first set point, s (default `0.05`).
-    pub lead_time: f64,
-    /// The arm is at rest once its position stays within `rest_tolerance`
-    /// for this long, s (default `0.25`).
-    pub rest_window: f64,
-    /// Position band for the rest test, rad (default `2e-4`, about 3 counts
-    /// of a 500-line encoder through 54:1).
-    pub rest_tolerance: f64,
-    /// Longest run-out after the stroke before giving up, s (default `5.0`).
-    pub max_runout: f64,
-    /// Largest allowed |actual − set point| current, A, once a set point has
-    /// settled; `None` only logs (default `Some(0.15)`).
-    pub current_tolerance: Option<f64>,
-    /// Time after a set point's acknowledgement before the current is
-    /// compared with it, s (default `0.005`).
-    pub current_settle: f64,
-    /// Stops the replay when raised (not serialised).
-    #[serde(skip)]
-    pub interrupt: Interrupt,
-}
-
-impl Default for ReplayOptions {
-    fn default() -> Self {
-        ReplayOptions {
-            limits: Limits::default(),
-            sample_period: 0.02,
-            late_margin: 0.010,
-            lead_time: 0.05,
-            rest_window: 0.25,
-            rest_tolerance: 2e-4,
-            max_runout: 5.0,
-            current_tolerance: Some(0.15),
-            current_settle: 0.005,
-            interrupt: Interrupt::default(),
-        }
-    }
-}
-
+// Defined here rather than with `ReplayOptions` in `options.rs` because it
+// returns a `RigError`, which sits above the records that store the options.
 impl ReplayOptions {
     /// Checks every option; the error names the field.
     ///
@@ -130,6 +63,40 @@ impl ReplayOptions {
             });
         }
         Ok(())
+    }
+}
+
+// Defined here rather than with the records in `measurement.rs` because it
+// asks the rig for its description and clock: only this module calls a `Rig`.
+impl Measurement {
+    /// An empty measurement for this replay.
+    pub fn new(rig: &dyn Rig, profile: &[f64], stroke_time: f64, options: &ReplayOptions) -> Self {
+        let clock = rig.clock();
+        Measurement {
+            format: MEASUREMENT_FORMAT,
+            rig_version: env!("CARGO_PKG_VERSION").to_string(),
+            rig: rig.describe(),
+            clock: clock.name().to_string(),
+            dry_run: false,
+            label: String::new(),
+            profile: profile.to_vec(),
+            stroke_time,
+            options: options.clone(),
+            drive: None,
+            epoch: clock.seconds(),
+            start_counts: None,
+            start_position: None,
+            setpoints: vec![],
+            samples: vec![],
+            skipped_samples: 0,
+            rest_time: None,
+            final_position: None,
+            final_counts: None,
+            faults: vec![],
+            safe_stop: None,
+            link: None,
+            completed: false,
+        }
     }
 }
 
@@ -249,8 +216,8 @@ fn run(
     m.start_position = Some(start.position);
     check_interrupt(options)?;
     rig.enable()?;
-    rig.play(profile, stroke_time, options, m)?;
-    rig.wait_for_rest(options, m)?;
+    play_profile(rig, profile, stroke_time, options, m)?;
+    sample_until_rest(rig, options, m)?;
     let (counts, position) = rig.read_position()?;
     m.final_counts = Some(counts - start.counts);
     m.final_position = Some(position - start.position);
@@ -386,8 +353,14 @@ impl Guard {
     }
 }
 
-/// The default [`Rig::play`]: set points by the rig's clock, samples between them.
-pub(crate) fn play_profile<R: Rig + ?Sized>(
+/// Plays `profile` (A per segment, `stroke_time` s in all) from
+/// `lead_time` after now, sampling in between, then sets 0 A at the end of
+/// the stroke: set points by the rig's clock, samples between them. Sets
+/// `m.epoch` to the stroke start; set points and samples go into `m`.
+///
+/// Errors on the first failed exchange or violated limit; the caller
+/// ([`replay`]) safe-stops.
+fn play_profile<R: Rig + ?Sized>(
     rig: &mut R,
     profile: &[f64],
     stroke_time: f64,
@@ -453,8 +426,12 @@ pub(crate) fn play_profile<R: Rig + ?Sized>(
     Ok(())
 }
 
-/// The default [`Rig::wait_for_rest`]: sample at 0 A until the position holds still.
-pub(crate) fn sample_until_rest<R: Rig + ?Sized>(
+/// Samples the run-out at 0 A until the position has stayed within
+/// `options.rest_tolerance` for `options.rest_window`; sets `m.rest_time`.
+///
+/// Errors with [`RigError::NoRest`] after `options.max_runout`, or on any
+/// failed exchange or violated limit.
+fn sample_until_rest<R: Rig + ?Sized>(
     rig: &mut R,
     options: &ReplayOptions,
     m: &mut Measurement,
