@@ -17,6 +17,35 @@
 //! - [`grid`]: the paper's hardware experiment (Table IV) on the emulated
 //!   rig: the grid of three-set-point profiles and their replays.
 //!
+//! # Module map
+//!
+//! Dependencies point one way, from the wire up to the commands (each
+//! module uses only those on earlier lines; a test in `tests/modules.rs`
+//! reads the `crate::` paths and checks the graph has no cycle):
+//!
+//! 1. `protocol`, `clock`, `transport`, then `link` (frames over bytes).
+//! 2. `drive`: the drive's plain data ([`Limits`], [`DriveInfo`],
+//!    [`Exchange`], [`Reading`], [`SafeStop`], [`StopStep`],
+//!    [`HARD_MAX_CURRENT`]); it knows only `protocol`.
+//! 3. `options`: [`ReplayOptions`] and [`Interrupt`], plain data over `drive`.
+//! 4. `measurement`: the records ([`Measurement`], [`Sample`], …); they name
+//!    drive types and options, never the [`Rig`] trait or the replay.
+//! 5. `error`: [`RigError`], whose `Aborted` variant carries a
+//!    [`Measurement`] — so everything that returns a `RigError` sits above
+//!    the records, and the few methods of lower types that do
+//!    ([`Limits::validate`], [`ReplayOptions::validate`], [`Measurement::new`],
+//!    [`Measurement::write_atomic`], [`Measurement::read`]) are defined in
+//!    the upper modules (`rig`, `replay`, `measurement_file`).
+//! 6. `rig`: the [`Rig`] trait, primitives only (connect, configure, enable,
+//!    one set point, one sample, disable, the driver's safe stop).
+//! 7. `replay`: the sequence and the safety loop as free functions. Apart
+//!    from the drivers themselves and tests, it is the only caller of a
+//!    [`Rig`]'s methods, so every safety rule (refusal, envelope, speed,
+//!    lateness, actual current, drive state, Ctrl-C, the safe stop after any
+//!    error) is applied in one place that no driver can override.
+//! 8. [`Epos2`] (`epos2`) implements [`Rig`]; [`emulator`] fakes a drive on
+//!    the wire and knows no `Rig`; [`cli`] and [`grid`] call [`replay()`].
+//!
 //! # Safety rules (the plugin's, not the caller's)
 //!
 //! - **Current:** a profile with any |I| > I_max is *refused* (never

@@ -16,7 +16,7 @@ use crate::drive::Limits;
 /// A flag that stops a replay when raised (the CLI raises it on Ctrl-C).
 ///
 /// It is checked at least once per sample period; a raised flag ends the
-/// replay with [`RigError::Interrupted`] and a safe stop.
+/// replay with [`RigError::Interrupted`](crate::RigError::Interrupted) and a safe stop.
 #[derive(Debug, Clone, Default)]
 pub struct Interrupt(pub Option<Arc<AtomicBool>>);
 
