@@ -139,7 +139,7 @@ fn graph() -> Graph {
     g
 }
 
-/// A cycle through `from`, if there is one (depth-first search).
+/// A cycle in `g`, if there is one (depth-first search).
 fn cycle(g: &Graph) -> Option<Vec<String>> {
     fn visit(
         g: &Graph,
