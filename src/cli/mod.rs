@@ -210,12 +210,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Merge { parts, out } => run::merge(&parts, &out),
         Command::Check { recipe } => {
             let loaded = crate::recipe::LoadedRecipe::load(&recipe)?;
-            let cases = loaded.plan()?.cases.len();
             println!(
-                "{}: ok ({} cases × {} starts)",
+                "{}: ok ({})",
                 recipe.display(),
-                cases,
-                loaded.recipe.search.planned_starts()
+                loaded.recipe.study.summary(&loaded)?
             );
             let r = &loaded.recipe;
             let joints: Vec<String> = r.plant.joints().into_iter().map(|j| j.name).collect();

@@ -40,6 +40,11 @@ impl Progress for Bar {
         self.0.set_message(case.name.clone());
     }
     fn case_finished(&self, _result: &CaseResult) {}
+    fn step(&self, done: usize, total: usize, what: &str) {
+        self.0.set_length(total as u64);
+        self.0.set_position(done as u64);
+        self.0.set_message(what.to_string());
+    }
 }
 
 impl Observer for Bar {

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use crate::core::{Budget, Executor, Status};
 use crate::recipe::{
-    IterationLog, LoadedRecipe, RecipeError, Results, Shard, merge as merge_parts,
+    IterationLog, LoadedRecipe, RecipeError, Results, Shard, StudyResults, merge as merge_parts,
 };
 use anyhow::Context;
 
@@ -53,7 +53,7 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
     if let Some(log) = &log {
         exec = exec.with_observer(log);
     }
-    let results = loaded.execute(threads, shard, &exec, &bar);
+    let results = loaded.run_study(threads, shard, &exec, &bar);
     bar.finish();
     drop(exec);
     if let (Some(log), Some(path)) = (log, &opts.log) {
@@ -65,7 +65,20 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
             eprintln!("{e}");
             return Ok(ExitCode::from(interrupt::EXIT_INTERRUPTED));
         }
-        other => other?,
+        Ok(StudyResults::Other(output)) => {
+            print!("{}", output.render());
+            let path = output.write(out)?;
+            println!("results: {}", path.display());
+            if opts.plots {
+                let dir = out.join(format!("{}-figures", loaded.recipe.name));
+                for file in output.figures(out, &dir)? {
+                    println!("figure: {}", file.display());
+                }
+            }
+            return Ok(ExitCode::SUCCESS);
+        }
+        Ok(StudyResults::Cases(results)) => results,
+        Err(e) => return Err(e.into()),
     };
     print!("{}", table::render(&results));
     print!("{}", table::timing(&results));

@@ -133,6 +133,12 @@ impl<'o> Executor<'o> {
         self.budget
     }
 
+    /// The cancellation flag, for work that checks it itself (a replay on
+    /// a rig, say).
+    pub fn cancel_flag(&self) -> Option<Arc<AtomicBool>> {
+        self.cancel.clone()
+    }
+
     /// Whether the cancellation flag is raised.
     pub fn cancelled(&self) -> bool {
         self.cancel

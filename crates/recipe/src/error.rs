@@ -41,6 +41,14 @@ pub enum RecipeError {
         /// What is wrong.
         message: String,
     },
+    /// Occurs when a study fails while it runs (a replay aborted, say).
+    #[error("{path}: {message}")]
+    Study {
+        /// The recipe.
+        path: PathBuf,
+        /// What went wrong, with where.
+        message: String,
+    },
     /// Occurs when a run is cancelled (Ctrl-C): no results are written.
     #[error(
         "{path}: interrupted during case {current} after {done} of {total} cases had finished; no results written"

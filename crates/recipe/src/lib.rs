@@ -24,7 +24,7 @@ pub use results::{
     SweepRow, SweepTable, TableRow, Timing, VariantResult, upgrade_format1,
 };
 pub use run::{Plan, PlannedCase, Progress, case_seed, merge};
-pub use study::{Case, ParameterGroup, Study, direction_word};
+pub use study::{Case, MinMax, ParameterGroup, Study, StudyOutput, StudyResults, direction_word};
 pub use sweep::{Sweep, SweepPoint};
 
 /// The `type` names registered for a plugin trait, e.g.

@@ -8,7 +8,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::RecipeError;
-use crate::study::{ParameterGroup, Study};
+use crate::study::{MinMax, ParameterGroup, Study};
 
 /// The default search: 16 seeded starts of the recipe's solver.
 fn default_search() -> Box<dyn Search> {
@@ -77,22 +77,43 @@ pub struct Recipe {
     pub task: Task,
     /// Decision vector → command (`type = "piecewise_constant"`, ...).
     pub parameterisation: Box<dyn Parameterisation>,
-    /// Variants and their scoring (`type = "rms"`, `"worst_case"`, `"multi_parameter"`).
-    pub objective: Box<dyn Objective>,
+    /// Variants and their scoring (`type = "rms"`, `"worst_case"`,
+    /// `"multi_parameter"`); a `min_max` study needs one, a `grid` study
+    /// computes its own E.
+    #[serde(default)]
+    pub objective: Option<Box<dyn Objective>>,
     /// The local solver run from every start (`type = "sqp"`, ...).
     pub solver: Box<dyn Solver>,
     /// Where the solver starts and what is done with its runs (`type =
     /// "multi_start"` (the default), `"elite"`, `"none"`).
     #[serde(default = "default_search", deserialize_with = "deserialize_search")]
     pub search: Box<dyn Search>,
-    /// Parameters and directions.
-    pub study: Study,
+    /// What the recipe does: `type = "min_max"` (the default: parameters
+    /// and directions) or a plugin's kind (`"grid"`, Table IV).
+    #[serde(deserialize_with = "deserialize_study")]
+    pub study: Box<dyn Study>,
     /// Published values to print beside the results.
     #[serde(default)]
     pub reference: Vec<Reference>,
     /// Optional: run the study at each value of one numeric field.
     #[serde(default)]
     pub sweep: Option<crate::Sweep>,
+}
+
+/// Reads `[study]`; a table without `type` is a `min_max` study (the only
+/// kind before studies were typed).
+fn deserialize_study<'de, D>(d: D) -> Result<Box<dyn Study>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    use serde::de::Error as _;
+    let mut table = toml::Table::deserialize(d)?;
+    if !table.contains_key("type") {
+        table.insert("type".into(), "min_max".into());
+    }
+    toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| D::Error::custom(e.message()))
 }
 
 /// A recipe with where it came from: the file and its exact text.
@@ -192,17 +213,44 @@ impl LoadedRecipe {
         r.parameterisation
             .validate()
             .map_err(|m| self.component("parameterisation", m))?;
-        r.objective
-            .validate()
-            .map_err(|m| self.component("objective", m))?;
+        if let Some(o) = &r.objective {
+            o.validate().map_err(|m| self.component("objective", m))?;
+        }
         r.solver
             .validate()
             .map_err(|m| self.component("solver", m))?;
         self.validate_joints()?;
         self.validate_search()?;
-        self.validate_study()?;
+        r.study.validate(self)?;
         self.validate_references()?;
+        if r.sweep.is_some() && r.study.min_max().is_none() {
+            return Err(self.invalid(
+                "sweep",
+                "a sweep reruns a min_max study; this study is not one",
+            ));
+        }
         self.validate_sweep()
+    }
+
+    /// The objective, which a min_max study needs.
+    ///
+    /// # Errors
+    /// If the recipe has none.
+    pub fn objective(&self) -> Result<&(dyn Objective + 'static), RecipeError> {
+        self.recipe.objective.as_deref().ok_or_else(|| {
+            self.invalid(
+                "objective",
+                "missing: a min_max study needs an [objective] (type = \"rms\", say)",
+            )
+        })
+    }
+
+    /// The checks of a [`MinMax`] study: its objective and groups.
+    pub(crate) fn validate_min_max(&self, study: &MinMax) -> Result<(), RecipeError> {
+        self.objective()?
+            .validate_joints(self.recipe.plant.joints().len())
+            .map_err(|m| self.component("objective", m))?;
+        self.validate_study(study)
     }
 
     /// The command the plant holds after the stroke, per joint: its holding
@@ -243,9 +291,6 @@ impl LoadedRecipe {
                 ));
             }
         }
-        r.objective
-            .validate_joints(joints.len())
-            .map_err(|m| self.component("objective", m))?;
         let hold = self.holding_command()?;
         let limit = r.actuator.limit();
         for (j, h) in hold.iter().enumerate() {
@@ -297,8 +342,7 @@ impl LoadedRecipe {
         Ok(())
     }
 
-    fn validate_study(&self) -> Result<(), RecipeError> {
-        let study = &self.recipe.study;
+    fn validate_study(&self, study: &MinMax) -> Result<(), RecipeError> {
         if study.parameters.is_empty() {
             return Err(self.invalid("study.parameters", "is empty; name at least one parameter"));
         }
@@ -347,8 +391,7 @@ impl LoadedRecipe {
                     .iter()
                     .map(|n| params.iter().position(|p| p.name == *n).unwrap_or(0))
                     .collect();
-                self.recipe
-                    .objective
+                self.objective()?
                     .variants(&idx, &params)
                     .map_err(|m| self.invalid("objective", m))?;
             }
@@ -363,18 +406,16 @@ impl LoadedRecipe {
     }
 
     fn validate_references(&self) -> Result<(), RecipeError> {
-        let labels: Vec<String> = self
-            .recipe
-            .study
-            .parameters
-            .iter()
-            .map(ParameterGroup::label)
-            .collect();
+        let labels = self.recipe.study.labels();
         for (i, r) in self.recipe.reference.iter().enumerate() {
             if !labels.contains(&r.parameter) {
                 return Err(self.invalid(
                     format!("reference[{i}].parameter"),
-                    format!("`{}` is not in study.parameters", r.parameter),
+                    format!(
+                        "`{}` is not in study.parameters ({})",
+                        r.parameter,
+                        labels.join(", ")
+                    ),
                 ));
             }
             for (name, v) in [("e_min", r.e_min), ("e_max", r.e_max), ("f", r.f)] {
@@ -401,7 +442,7 @@ impl LoadedRecipe {
             copy(&*r.plant),
             copy(&*r.actuator),
             copy(&*r.parameterisation),
-            copy(&*r.objective),
+            copy(self.objective()?),
             &group.names(),
         )
         .map_err(|e| {

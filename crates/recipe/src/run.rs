@@ -10,7 +10,7 @@ use crate::results::{
     CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats,
     SweepRow, SweepTable, TableRow, Timing, VariantResult,
 };
-use crate::study::{Case, ParameterGroup};
+use crate::study::{Case, MinMax, ParameterGroup};
 use crate::sweep::SweepPoint;
 use crate::{LoadedRecipe, RecipeError, Reference};
 
@@ -26,6 +26,11 @@ pub trait Progress: Sync {
     /// A case begins.
     fn case_started(&self, case: &Case) {
         let _ = case;
+    }
+    /// A study that is not made of cases finished step `done` of `total`
+    /// (a replay, say), described by `what`.
+    fn step(&self, done: usize, total: usize, what: &str) {
+        let _ = (done, total, what);
     }
     /// A case ended.
     fn case_finished(&self, result: &CaseResult) {
@@ -105,7 +110,13 @@ impl LoadedRecipe {
         let mut cases = vec![];
         for (ri, recipe) in recipes.iter().enumerate() {
             let point = points.get(ri).cloned();
-            for mut case in recipe.recipe.study.cases() {
+            let study_cases = recipe
+                .recipe
+                .study
+                .min_max()
+                .map(MinMax::cases)
+                .unwrap_or_default();
+            for mut case in study_cases {
                 if let Some(p) = &point {
                     case.name = format!("{p}/{}", case.name);
                 }
@@ -329,7 +340,7 @@ impl LoadedRecipe {
                     value: p.value,
                     text: p.text.clone(),
                     table: table(
-                        &pr.recipe.study.parameters,
+                        groups(&*pr.recipe.study),
                         &cases,
                         &r.reference,
                         Some(p.value),
@@ -340,7 +351,7 @@ impl LoadedRecipe {
         let table = if sweep.is_some() {
             vec![]
         } else {
-            table(&r.study.parameters, &cases, &r.reference, None)
+            table(groups(&*r.study), &cases, &r.reference, None)
         };
         Results {
             format: FORMAT,
@@ -366,6 +377,11 @@ impl LoadedRecipe {
         let table: toml::Table = toml::from_str(&self.text).expect("a loaded recipe parses");
         crate::results::plugin_types_of(&table)
     }
+}
+
+/// A min/max study's parameter groups (none for another kind).
+fn groups(study: &dyn crate::Study) -> &[ParameterGroup] {
+    study.min_max().map_or(&[], |m| m.parameters.as_slice())
 }
 
 fn table(

@@ -7,6 +7,8 @@
 //!   previous step's active set when that verifies, else by clarabel.
 //! - [`NelderMead`] and [`CmaEs`]: derivative-free direct searches inside an
 //!   augmented-Lagrangian loop, finished by a Gauss–Newton feasibility polish.
+//! - [`Newton`]: Newton's method for square systems `c(z) = 0` (the
+//!   Table IV grid's nominal solve).
 //! - [`BasinHopping`]: any of them restarted from perturbations of its best
 //!   point, for landscapes of many nearby local minima.
 //!
@@ -69,6 +71,7 @@ mod elite;
 mod linalg;
 mod multi_start;
 mod nelder_mead;
+mod newton;
 mod polish;
 mod qp;
 mod single;
@@ -83,6 +86,7 @@ pub use cma_es::CmaEs;
 pub use elite::Elite;
 pub use multi_start::MultiStart;
 pub use nelder_mead::NelderMead;
+pub use newton::Newton;
 pub use polish::Polish;
 pub use single::SingleRun;
 pub use sqp::Sqp;

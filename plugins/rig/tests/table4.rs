@@ -9,9 +9,10 @@ use std::sync::OnceLock;
 
 use equifinal_arm1dof::{Arm1Dof, Current};
 use equifinal_core::{Plant, Signal, Task};
+use equifinal_recipe::RecipeError;
 use equifinal_rig::Measurement;
 use equifinal_rig::grid::{
-    LoadedTable4, Span, Study, Table4Error, Table4Results, profiles, render_table, run_study,
+    LoadedTable4, Span, Table4Results, Table4Run, profiles, render_table, run_study,
 };
 
 fn recipe_path() -> PathBuf {
@@ -23,14 +24,14 @@ fn recipe() -> LoadedTable4 {
 }
 
 /// The study of experiments/table4.toml, run once for every test here.
-fn study() -> &'static Study {
-    static STUDY: OnceLock<Study> = OnceLock::new();
+fn study() -> &'static Table4Run {
+    static STUDY: OnceLock<Table4Run> = OnceLock::new();
     STUDY.get_or_init(|| {
         let _g = common::serial();
         let r = recipe();
-        let grid = profiles(&r).expect("grid");
+        let grid = profiles(r.view()).expect("grid");
         let started = std::time::Instant::now();
-        let s = run_study(&r, &grid, &mut |_: usize, _: usize, _: &str| {}).expect("study");
+        let s = run_study(r.view(), &grid, &mut |_: usize, _: usize, _: &str| {}).expect("study");
         eprintln!(
             "{}study: {} replays in {:.1} s ({} attempts)",
             render_table(&s.results),
@@ -68,7 +69,7 @@ fn end_of_stroke(profile: &[f64]) -> (f64, f64) {
 #[test]
 fn the_grid_has_32_profiles_that_meet_the_nominal_constraints() {
     let r = recipe();
-    let grid = profiles(&r).expect("grid");
+    let grid = profiles(r.view()).expect("grid");
     assert_eq!(grid.profiles.len(), 32);
     assert_eq!(grid.span, Span::Feasible);
     let feasible: Vec<_> = grid.feasible().collect();
@@ -102,12 +103,15 @@ fn the_grid_has_32_profiles_that_meet_the_nominal_constraints() {
 #[test]
 fn over_plus_minus_2_a_the_low_first_set_points_have_no_solution() {
     let r = recipe();
-    let text = r.text.replace("span = \"feasible\"", "span = \"range\"");
+    let text = r
+        .loaded
+        .text
+        .replace("span = \"feasible\"", "span = \"range\"");
     let r = LoadedTable4::from_text(&recipe_path(), text).expect("loads");
-    let grid = profiles(&r).expect("grid");
+    let grid = profiles(r.view()).expect("grid");
     assert_eq!(grid.profiles.len(), 32);
     assert_eq!(grid.infeasible(), 12);
-    let edge = recipe().recipe.grid.lower.unwrap_or(-2.0);
+    let edge = recipe().study.lower.unwrap_or(-2.0);
     for g in &grid.profiles {
         match &g.profile {
             Some(z) => {
@@ -188,7 +192,7 @@ fn the_emulated_rig_agrees_with_the_model_within_backlash_quantisation_and_lag()
                 } else {
                     (x.extra, 0.0)
                 };
-                let arm = loaded.arm_config(dc, dj, 0);
+                let arm = loaded.view().arm_config(dc, dj, 0);
                 let signal = common::signal_from(&x.applied);
                 let lagged = common::emulated_rest(&arm, &signal);
                 let unlagged = common::emulated_rest(
@@ -302,13 +306,13 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 
 /// The recipe with `from` replaced by `to`, loaded; the error's text.
 fn error_of(from: &str, to: &str) -> String {
-    let text = recipe().text;
+    let text = recipe().loaded.text;
     assert!(text.contains(from), "{from:?} is in the recipe");
     let err = LoadedTable4::from_text(Path::new("t4.toml"), text.replacen(from, to, 1))
         .expect_err("refused");
     assert!(matches!(
         err,
-        Table4Error::Invalid { .. } | Table4Error::Parse { .. }
+        RecipeError::Invalid { .. } | RecipeError::Parse { .. }
     ));
     err.to_string()
 }
@@ -324,43 +328,47 @@ fn the_recipe_is_validated_strictly_naming_file_and_field() {
         (
             "type = \"piecewise_constant\"\nsegments = 3",
             "type = \"spline\"\nknots = 2\ndegree = 1",
-            "t4.toml: parameterisation.type: `spline`",
+            "t4.toml: parameterisation.type: the rig replays set points",
         ),
         (
             "points = 32",
             "points = 1",
-            "t4.toml: grid.points: 1 must be at least 2",
+            "t4.toml: study.points: 1 must be at least 2",
         ),
-        ("lower = -2.0", "lower = -3.0", "t4.toml: grid.lower: -3 A"),
+        ("lower = -2.0", "lower = -3.0", "t4.toml: study.lower: -3 A"),
         (
             "name = \"coulomb_friction\"\nvalues",
             "name = \"viscous_friction\"\nvalues",
-            "t4.toml: parameters[0].name: `viscous_friction`",
+            "t4.toml: study.parameters[0].name: `viscous_friction`",
         ),
         (
             "values = [0.19, 0.22, 0.25]",
             "values = [0.20, 0.22, 0.25]",
-            "t4.toml: parameters[0].values: [0.2, 0.22, 0.25] must hold the plant's nominal coulomb_friction = 0.19",
+            "t4.toml: study.parameters[0].values: [0.2, 0.22, 0.25] must hold the plant's nominal coulomb_friction = 0.19",
         ),
         (
             "values = [0.17, 0.19, 0.21]",
             "values = [0.17, 0.19, 0.19]",
-            "t4.toml: parameters[1].values[2]: 0.19 is listed twice",
+            "t4.toml: study.parameters[1].values[2]: 0.19 is listed twice",
         ),
-        ("attempts = 20", "attempts = 0", "t4.toml: rig.attempts: 0"),
+        (
+            "attempts = 20",
+            "attempts = 0",
+            "t4.toml: study.rig.attempts: 0",
+        ),
         (
             "backlash = 0.001",
             "backlash = -0.001",
-            "t4.toml: rig.arm.backlash",
+            "t4.toml: study.rig.arm.backlash",
         ),
         (
             "sample_period = 0.02",
             "sample_period = 0.015",
-            "rig.replay.sample_period",
+            "study.rig.replay.sample_period",
         ),
         (
-            "[rig.arm]",
-            "[rig.arm]\ncoulomb_friction = 0.2",
+            "[study.rig.arm]",
+            "[study.rig.arm]\ncoulomb_friction = 0.2",
             "unknown field `coulomb_friction`",
         ),
         (

@@ -19,20 +19,23 @@
 //!    of the exact model; then Table IV: E_min, E_max over the grid and
 //!    f = 1 − E_min/E_max.
 
+mod figures;
+mod kind;
 mod recipe;
 mod solve;
 mod study;
 
 use std::path::{Path, PathBuf};
 
+pub use figures::figures;
 pub use recipe::{
-    ARM_PARAMETERS, GridSpec, LoadedTable4, RIG_PARAMETERS, Reference, RigArm, RigParameter,
-    RigSpec, Span, Table4Recipe,
+    ARM_PARAMETERS, GridStudy, LoadedTable4, RIG_PARAMETERS, RigArm, RigParameter, RigSpec, Span,
+    Table4, Table4Reference,
 };
-pub use solve::{Grid, GridProfile, profiles, solve_at};
+pub use solve::{Grid, GridProfile, profiles, profiles_with, solve_at};
 pub use study::{
-    CurvePoint, Extremes, ParameterRun, ProfileRun, Replay, Study, StudyProgress, TABLE4_FORMAT,
-    Table4Results, Table4Row, run_study,
+    CurvePoint, Extremes, ParameterRun, ProfileRun, Replay, StudyProgress, TABLE4_FORMAT,
+    Table4Results, Table4Row, Table4Run, run_study, run_study_with,
 };
 
 use crate::RigError;
@@ -76,6 +79,12 @@ pub enum Table4Error {
         context: String,
         /// What the rig reported.
         error: Box<RigError>,
+    },
+    /// Occurs when a figure cannot be drawn or its data read.
+    #[error("{message}")]
+    Plot {
+        /// What went wrong, with the file.
+        message: String,
     },
     /// Occurs when the exact model cannot simulate a replayed profile.
     #[error("{context}: {message}")]

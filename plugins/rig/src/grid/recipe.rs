@@ -1,9 +1,11 @@
-//! The Table IV recipe: the model, the grid of three-set-point profiles,
-//! the parameter values the rig is run at, and the emulated rig's settings.
+//! The grid study (`[study] type = "grid"`, Table IV): the grid of
+//! three-set-point profiles, the parameter values the rig is run at, and
+//! the emulated rig's settings; the model, task and solver are the
+//! recipe's.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use equifinal_core::{Actuator, Parameterisation, Plant, Task};
+use equifinal_recipe::{LoadedRecipe, RecipeError};
 use serde::{Deserialize, Serialize};
 
 use crate::grid::Table4Error;
@@ -38,48 +40,59 @@ pub enum Span {
     Feasible,
 }
 
-/// The grid of first set points and the Newton solve of the other two.
+/// The grid study (`[study] type = "grid"`, the paper's Table IV): a grid
+/// of first set points; at each the other two set points are solved by the
+/// recipe's solver (`newton`) so that the nominal motion ends at the goal at
+/// rest; every profile is replayed on the emulated rig at each value of each
+/// parameter.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GridSpec {
+#[serde(deny_unknown_fields)]
+pub struct GridStudy {
     /// How the range is used (default `range`).
+    #[serde(default = "range")]
     pub span: Span,
     /// Lowest first set point, A (default: −actuator limit).
+    #[serde(default)]
     pub lower: Option<f64>,
     /// Highest first set point, A (default: +actuator limit).
+    #[serde(default)]
     pub upper: Option<f64>,
     /// Number of equally spaced first set points, ends included (default `32`, the paper's).
+    #[serde(default = "thirty_two")]
     pub points: usize,
-    /// Newton stops once both residuals `|θ(t_f) − goal|` (rad) and
-    /// `|ω(t_f)|` (rad/s) are below this (default `1e-12`).
-    pub tolerance: f64,
     /// A solution counts as feasible when its true end-of-stroke residuals
-    /// are at most this (default `1e-9`, as `search.feasibility_tolerance`).
+    /// are at most this (default `1e-9`).
+    #[serde(default = "nano")]
     pub feasibility_tolerance: f64,
-    /// Newton iterations per start (default `60`).
-    pub max_iterations: usize,
     /// Starts per axis of the coarse grid of (second, third) set points
     /// tried at each grid value besides the neighbour's solution (default `5`).
+    #[serde(default = "five")]
     pub starts_per_axis: usize,
     /// First set points of the model's dense E curve over the grid's range
     /// (Fig. 7's line; default `161`, `0` for none).
+    #[serde(default = "curve")]
     pub curve_points: usize,
+    /// The parameters varied on the rig, one at a time.
+    pub parameters: Vec<RigParameter>,
+    /// The emulated rig.
+    #[serde(default)]
+    pub rig: RigSpec,
 }
 
-impl Default for GridSpec {
-    fn default() -> Self {
-        GridSpec {
-            span: Span::Range,
-            lower: None,
-            upper: None,
-            points: 32,
-            tolerance: 1e-12,
-            feasibility_tolerance: 1e-9,
-            max_iterations: 60,
-            starts_per_axis: 5,
-            curve_points: 161,
-        }
-    }
+fn range() -> Span {
+    Span::Range
+}
+fn thirty_two() -> usize {
+    32
+}
+fn nano() -> f64 {
+    1e-9
+}
+fn five() -> usize {
+    5
+}
+fn curve() -> usize {
+    161
 }
 
 /// One parameter the rig is run at several values of.
@@ -164,10 +177,10 @@ impl Default for RigSpec {
     }
 }
 
-/// Published values to print beside the results (the paper's Table IV).
+/// A published Table IV row (the recipe's `[[reference]]` with all three values).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Reference {
+pub struct Table4Reference {
     /// The parameter, e.g. `coulomb_friction`.
     pub parameter: String,
     /// Published smallest E over the grid, rad.
@@ -181,59 +194,34 @@ pub struct Reference {
     pub source: String,
 }
 
-/// The Table IV experiment (see `experiments/table4.toml`).
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Table4Recipe {
-    /// Short name; the results file is `NAME.json`.
-    pub name: String,
-    /// One line on what it reproduces.
-    #[serde(default)]
-    pub description: String,
-    /// The model whose nominal motion the grid's profiles satisfy
-    /// (`type = "arm1dof"`); the emulated arm takes its physics from it.
-    pub plant: Box<dyn Plant>,
-    /// The drive: `type = "current"` (the EPOS2 in Current Mode).
-    pub actuator: Box<dyn Actuator>,
-    /// Start, goal and stroke time (defaults: 0 → 1 rad in 1 s).
-    #[serde(default)]
-    pub task: Task,
-    /// `type = "piecewise_constant"` with `segments = 3`.
-    pub parameterisation: Box<dyn Parameterisation>,
-    /// The grid of first set points.
-    #[serde(default)]
-    pub grid: GridSpec,
-    /// The parameters varied on the rig, one at a time.
-    pub parameters: Vec<RigParameter>,
-    /// The emulated rig.
-    #[serde(default)]
-    pub rig: RigSpec,
-    /// Published values.
-    #[serde(default)]
-    pub reference: Vec<Reference>,
-}
-
-/// A Table IV recipe with its file and text.
+/// A recipe whose study is a [`GridStudy`], with its file and text (what
+/// [`profiles`](crate::grid::profiles) and [`run_study`](crate::grid::run_study) take).
 #[derive(Debug)]
 pub struct LoadedTable4 {
-    /// The parsed recipe.
-    pub recipe: Table4Recipe,
-    /// The file it came from.
-    pub path: PathBuf,
-    /// Its text, embedded in the results.
-    pub text: String,
+    /// The recipe (plant, actuator, task, parameterisation, solver, references).
+    pub loaded: LoadedRecipe,
+    /// Its grid study.
+    pub study: GridStudy,
+}
+
+/// A recipe and its grid study, borrowed.
+#[derive(Debug, Clone, Copy)]
+pub struct Table4<'a> {
+    /// The recipe.
+    pub loaded: &'a LoadedRecipe,
+    /// Its grid study.
+    pub study: &'a GridStudy,
 }
 
 impl LoadedTable4 {
-    /// Reads, parses and validates a Table IV recipe.
+    /// Reads, parses and validates a recipe whose study is a grid.
     ///
     /// # Errors
-    /// [`Table4Error::Io`], [`Table4Error::Parse`] or [`Table4Error::Invalid`],
-    /// each naming the file (and the field).
-    pub fn load(path: &Path) -> Result<Self, Table4Error> {
-        let text = std::fs::read_to_string(path).map_err(|error| Table4Error::Io {
+    /// The recipe's error, or if its study is not a `grid`.
+    pub fn load(path: &Path) -> Result<Self, RecipeError> {
+        let text = std::fs::read_to_string(path).map_err(|source| RecipeError::Io {
             path: path.to_path_buf(),
-            error,
+            source,
         })?;
         Self::from_text(path, text)
     }
@@ -242,27 +230,47 @@ impl LoadedTable4 {
     ///
     /// # Errors
     /// As [`LoadedTable4::load`], without the I/O.
-    pub fn from_text(path: &Path, text: String) -> Result<Self, Table4Error> {
-        let recipe: Table4Recipe = toml::from_str(&text).map_err(|e| Table4Error::Parse {
+    pub fn from_text(path: &Path, text: String) -> Result<Self, RecipeError> {
+        let loaded = LoadedRecipe::from_text(path, text)?;
+        let not_grid = |message: String| RecipeError::Invalid {
             path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
-        let loaded = LoadedTable4 {
-            recipe,
-            path: path.to_path_buf(),
-            text,
+            field: "study.type".into(),
+            message,
         };
-        loaded.validate()?;
-        Ok(loaded)
+        let doc: toml::Table =
+            toml::from_str(&loaded.text).map_err(|e| not_grid(e.message().to_string()))?;
+        let study = doc
+            .get("study")
+            .filter(|s| s.get("type").and_then(|t| t.as_str()) == Some("grid"))
+            .ok_or_else(|| not_grid("must be `grid` for Table IV".into()))?
+            .clone();
+        let mut study = study;
+        if let Some(t) = study.as_table_mut() {
+            t.remove("type");
+        }
+        let study: GridStudy = study
+            .try_into()
+            .map_err(|e: toml::de::Error| not_grid(e.message().to_string()))?;
+        Ok(LoadedTable4 { loaded, study })
     }
 
+    /// The borrowed view the grid's functions take.
+    pub fn view(&self) -> Table4<'_> {
+        Table4 {
+            loaded: &self.loaded,
+            study: &self.study,
+        }
+    }
+}
+
+impl Table4<'_> {
     pub(crate) fn invalid(
         &self,
         field: impl Into<String>,
         message: impl Into<String>,
     ) -> Table4Error {
         Table4Error::Invalid {
-            path: self.path.clone(),
+            path: self.loaded.path.clone(),
             field: field.into(),
             message: message.into(),
         }
@@ -285,12 +293,12 @@ impl LoadedTable4 {
 
     /// The actuator's current limit, A.
     pub fn limit(&self) -> f64 {
-        self.recipe.actuator.limit()
+        self.loaded.recipe.actuator.limit()
     }
 
     /// The range `[lower, upper]` of first set points, A.
     pub fn range(&self) -> (f64, f64) {
-        let g = &self.recipe.grid;
+        let g = self.study;
         (
             g.lower.unwrap_or(-self.limit()),
             g.upper.unwrap_or(self.limit()),
@@ -299,7 +307,8 @@ impl LoadedTable4 {
 
     /// The plant's nominal value of parameter `name`.
     pub fn nominal(&self, name: &str) -> Option<f64> {
-        self.recipe
+        self.loaded
+            .recipe
             .plant
             .parameters()
             .into_iter()
@@ -307,26 +316,12 @@ impl LoadedTable4 {
             .map(|p| p.nominal)
     }
 
-    /// Checks every value; the first problem found names the file and field.
+    /// Checks the study against the recipe; the first problem found names
+    /// the file and field.
     ///
     /// # Errors
     /// [`Table4Error::Invalid`].
     pub fn validate(&self) -> Result<(), Table4Error> {
-        let r = &self.recipe;
-        if r.name.trim().is_empty() || r.name.contains(['/', '\\']) {
-            return Err(self.invalid(
-                "name",
-                format!("{:?} must be a non-empty file name", r.name),
-            ));
-        }
-        r.task.validate().map_err(|m| self.component("task", m))?;
-        r.plant.validate().map_err(|m| self.component("plant", m))?;
-        r.actuator
-            .validate()
-            .map_err(|m| self.component("actuator", m))?;
-        r.parameterisation
-            .validate()
-            .map_err(|m| self.component("parameterisation", m))?;
         self.validate_model()?;
         self.validate_grid()?;
         self.validate_parameters()?;
@@ -335,15 +330,18 @@ impl LoadedTable4 {
     }
 
     fn validate_model(&self) -> Result<(), Table4Error> {
-        let r = &self.recipe;
-        let kind = serde_json::to_value(&r.parameterisation)
-            .ok()
-            .and_then(|v| v.get("type").and_then(|t| t.as_str()).map(str::to_string))
-            .unwrap_or_default();
-        if kind != "piecewise_constant" {
+        let r = &self.loaded.recipe;
+        let z = vec![0.0; r.parameterisation.dim()];
+        if r.parameterisation.signal(&z, r.task.stroke_time).order != 1 {
             return Err(self.invalid(
                 "parameterisation.type",
-                format!("`{kind}`: the rig replays set points, so it must be `piecewise_constant`"),
+                "the rig replays set points, so the command must be piecewise constant (`piecewise_constant`)",
+            ));
+        }
+        if r.plant.joints().len() != 1 {
+            return Err(self.invalid(
+                "plant",
+                "the rig is a one-joint arm; this plant has more joints",
             ));
         }
         if r.parameterisation.dim() != 3 {
@@ -392,9 +390,9 @@ impl LoadedTable4 {
     }
 
     fn validate_grid(&self) -> Result<(), Table4Error> {
-        let g = &self.recipe.grid;
+        let g = self.study;
         let limit = self.limit();
-        for (field, v) in [("grid.lower", g.lower), ("grid.upper", g.upper)] {
+        for (field, v) in [("study.lower", g.lower), ("study.upper", g.upper)] {
             if let Some(v) = v
                 && !(v.is_finite() && v.abs() <= limit)
             {
@@ -407,55 +405,42 @@ impl LoadedTable4 {
         let (lo, hi) = (g.lower.unwrap_or(-limit), g.upper.unwrap_or(limit));
         if lo >= hi {
             return Err(self.invalid(
-                "grid.lower",
-                format!("{lo} A must be below grid.upper = {hi} A"),
+                "study.lower",
+                format!("{lo} A must be below study.upper = {hi} A"),
             ));
         }
         if g.points < 2 {
-            return Err(self.invalid("grid.points", format!("{} must be at least 2", g.points)));
+            return Err(self.invalid("study.points", format!("{} must be at least 2", g.points)));
         }
-        for (field, v) in [
-            ("grid.tolerance", g.tolerance),
-            ("grid.feasibility_tolerance", g.feasibility_tolerance),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(self.invalid(field, format!("{v} must be finite and > 0")));
-            }
-        }
-        if g.tolerance > g.feasibility_tolerance {
+        let v = g.feasibility_tolerance;
+        if !(v.is_finite() && v > 0.0) {
             return Err(self.invalid(
-                "grid.tolerance",
-                format!(
-                    "{} must not exceed grid.feasibility_tolerance = {}",
-                    g.tolerance, g.feasibility_tolerance
-                ),
+                "study.feasibility_tolerance",
+                format!("{v} must be finite and > 0"),
             ));
-        }
-        if g.max_iterations == 0 {
-            return Err(self.invalid("grid.max_iterations", "0; must be at least 1"));
         }
         if g.curve_points == 1 || g.curve_points > 10_000 {
             return Err(self.invalid(
-                "grid.curve_points",
+                "study.curve_points",
                 format!("{} must be 0 (no curve) or in [2, 10000]", g.curve_points),
             ));
         }
         if g.starts_per_axis == 0 {
-            return Err(self.invalid("grid.starts_per_axis", "0; must be at least 1"));
+            return Err(self.invalid("study.starts_per_axis", "0; must be at least 1"));
         }
         Ok(())
     }
 
     fn validate_parameters(&self) -> Result<(), Table4Error> {
-        let ps = &self.recipe.parameters;
+        let ps = &self.study.parameters;
         if ps.is_empty() {
             return Err(self.invalid(
-                "parameters",
+                "study.parameters",
                 "is empty; list coulomb_friction and/or inertia with their values",
             ));
         }
         for (i, p) in ps.iter().enumerate() {
-            let field = format!("parameters[{i}]");
+            let field = format!("study.parameters[{i}]");
             if !RIG_PARAMETERS.contains(&p.name.as_str()) {
                 return Err(self.invalid(
                     format!("{field}.name"),
@@ -520,32 +505,32 @@ impl LoadedTable4 {
     }
 
     fn validate_rig(&self) -> Result<(), Table4Error> {
-        let rig = &self.recipe.rig;
+        let rig = &self.study.rig;
         if !(rig.reply_timeout.is_finite() && rig.reply_timeout > 0.0) {
             return Err(self.invalid(
-                "rig.reply_timeout",
+                "study.rig.reply_timeout",
                 format!("{} s must be finite and > 0", rig.reply_timeout),
             ));
         }
         if rig.attempts == 0 {
-            return Err(self.invalid("rig.attempts", "0; must be at least 1"));
+            return Err(self.invalid("study.rig.attempts", "0; must be at least 1"));
         }
         self.arm_config(0.0, 0.0, 0)
             .validate()
-            .map_err(|m| self.component("rig.arm", m))?;
+            .map_err(|m| self.component("study.rig.arm", m))?;
         let mut options = rig.replay.clone();
         options.limits.max_current = self.limit();
         options.validate().map_err(|e| match e {
             crate::RigError::Invalid { field, message } => {
-                self.invalid(format!("rig.replay.{field}"), message)
+                self.invalid(format!("study.rig.replay.{field}"), message)
             }
-            other => self.invalid("rig.replay", other.to_string()),
+            other => self.invalid("study.rig.replay", other.to_string()),
         })?;
         if options.sample_period < 2.0 * rig.reply_timeout {
             return Err(self.invalid(
-                "rig.replay.sample_period",
+                "study.rig.replay.sample_period",
                 format!(
-                    "{} s must be at least twice rig.reply_timeout = {} s",
+                    "{} s must be at least twice study.rig.reply_timeout = {} s",
                     options.sample_period, rig.reply_timeout
                 ),
             ));
@@ -554,23 +539,34 @@ impl LoadedTable4 {
     }
 
     fn validate_references(&self) -> Result<(), Table4Error> {
-        for (i, r) in self.recipe.reference.iter().enumerate() {
-            if !self.recipe.parameters.iter().any(|p| p.name == r.parameter) {
-                return Err(self.invalid(
-                    format!("reference[{i}].parameter"),
-                    format!("`{}` is not in parameters", r.parameter),
-                ));
-            }
+        for (i, r) in self.loaded.recipe.reference.iter().enumerate() {
             for (name, v) in [("e_min", r.e_min), ("e_max", r.e_max), ("f", r.f)] {
-                if !v.is_finite() {
+                if v.is_none() {
                     return Err(self.invalid(
                         format!("reference[{i}].{name}"),
-                        format!("{v} must be finite"),
+                        "missing: a Table IV reference gives e_min, e_max and f",
                     ));
                 }
             }
         }
         Ok(())
+    }
+
+    /// The published row of `parameter`, if the recipe gives one.
+    pub fn reference(&self, parameter: &str) -> Option<Table4Reference> {
+        let r = self
+            .loaded
+            .recipe
+            .reference
+            .iter()
+            .find(|r| r.parameter == parameter)?;
+        Some(Table4Reference {
+            parameter: r.parameter.clone(),
+            e_min: r.e_min?,
+            e_max: r.e_max?,
+            f: r.f?,
+            source: r.source.clone(),
+        })
     }
 
     /// The emulated arm: the plant's nominal physics, the rig's extra
@@ -582,7 +578,7 @@ impl LoadedTable4 {
         seed_offset: u64,
     ) -> crate::emulator::ArmConfig {
         let v = |n: &str| self.nominal(n).unwrap_or(f64::NAN);
-        let a = &self.recipe.rig.arm;
+        let a = &self.study.rig.arm;
         crate::emulator::ArmConfig {
             coulomb_friction: v("coulomb_friction"),
             viscous_friction: v("viscous_friction"),
@@ -604,7 +600,7 @@ impl LoadedTable4 {
 
     /// The replay options: the recipe's, with the actuator's current limit.
     pub fn replay_options(&self) -> ReplayOptions {
-        let mut o = self.recipe.rig.replay.clone();
+        let mut o = self.study.rig.replay.clone();
         o.limits.max_current = self.limit();
         o
     }

@@ -2,11 +2,13 @@
 //! simulator for the two others so that the nominal motion ends at the goal
 //! at rest.
 
-use equifinal_core::{Problem, Rms};
+use equifinal_core::{
+    Control, Direction, Nlp, NlpError, Problem, ProblemNlp, Rms, Solver, Unlimited,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::grid::Table4Error;
-use crate::grid::recipe::{LoadedTable4, Span};
+use crate::grid::recipe::{Span, Table4};
 
 /// One grid value and what the solve found.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,59 +40,43 @@ struct Root {
     iterations: usize,
 }
 
-/// Newton on `(u2, u3)` for the nominal constraint residuals at first set
-/// point `u1`, from `start`, with a backtracking line search on the
-/// residual norm. Iterates stay within ±`box_` A.
-fn newton(
-    problem: &Problem,
+/// The nominal constraints with the first set point fixed at `u1`: the
+/// system in `(u2, u3)` that the recipe's solver solves (its objective is
+/// zero), inside ±`box_` A.
+struct FixedFirst<'a> {
+    nlp: ProblemNlp<'a>,
     u1: f64,
-    start: [f64; 2],
-    tolerance: f64,
-    max_iterations: usize,
     box_: f64,
-) -> Option<Root> {
-    let eval = |x: [f64; 2]| problem.evaluate_with_gradient(&[u1, x[0], x[1]]).ok();
-    let norm = |r: [f64; 2]| r[0].abs().max(r[1].abs());
-    let mut x = start;
-    let (mut e, mut g) = eval(x)?;
-    for it in 0..=max_iterations {
-        let r = [e.residuals[0], e.residuals[1]];
-        if norm(r) <= tolerance {
-            return Some(Root { x, iterations: it });
-        }
-        if it == max_iterations {
-            break;
-        }
-        let (a, b, c, d) = (
-            g.residual_row(0)[1],
-            g.residual_row(0)[2],
-            g.residual_row(1)[1],
-            g.residual_row(1)[2],
-        );
-        let det = a * d - b * c;
-        if !(det.is_finite() && det.abs() > 1e-300) {
-            return None;
-        }
-        let dx = [-(d * r[0] - b * r[1]) / det, -(-c * r[0] + a * r[1]) / det];
-        let mut alpha = 1.0;
-        let mut accepted = None;
-        while alpha >= 1.0 / 1024.0 {
-            let y = [x[0] + alpha * dx[0], x[1] + alpha * dx[1]];
-            if y.iter().all(|v| v.abs() <= box_)
-                && let Some((e2, g2)) = eval(y)
-                && norm([e2.residuals[0], e2.residuals[1]]) < (1.0 - 1e-4 * alpha) * norm(r)
-            {
-                accepted = Some((y, e2, g2));
-                break;
-            }
-            alpha *= 0.5;
-        }
-        let (y, e2, g2) = accepted?;
-        x = y;
-        e = e2;
-        g = g2;
+}
+
+impl Nlp for FixedFirst<'_> {
+    fn dim(&self) -> usize {
+        2
     }
-    None
+    fn constraint_count(&self) -> usize {
+        2
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-self.box_; 2], vec![self.box_; 2])
+    }
+    fn eval(&self, z: &[f64], c: &mut [f64]) -> Result<f64, NlpError> {
+        self.nlp.eval(&[self.u1, z[0], z[1]], c)?;
+        Ok(0.0)
+    }
+    fn eval_with_gradient(
+        &self,
+        z: &[f64],
+        c: &mut [f64],
+        grad: &mut [f64],
+        jacobian: &mut [f64],
+    ) -> Result<f64, NlpError> {
+        let (mut g, mut j) = ([0.0; 3], [0.0; 6]);
+        self.nlp
+            .eval_with_gradient(&[self.u1, z[0], z[1]], c, &mut g, &mut j)?;
+        grad.fill(0.0);
+        jacobian.copy_from_slice(&[j[1], j[2], j[4], j[5]]);
+        Ok(0.0)
+    }
 }
 
 /// The grid: its range, how it was found, and every grid value's profile.
@@ -138,17 +124,19 @@ pub(crate) fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// The solver for one recipe: the nominal problem and the settings.
-struct Solver<'a> {
-    recipe: &'a LoadedTable4,
+/// The grid's nominal solves for one recipe: the nominal problem, the
+/// recipe's solver, the coarse starts and the control every solve reports to.
+struct GridSolve<'a> {
+    recipe: Table4<'a>,
     problem: Problem,
     coarse: Vec<[f64; 2]>,
+    control: &'a dyn Control,
 }
 
-impl<'a> Solver<'a> {
-    fn new(recipe: &'a LoadedTable4) -> Result<Self, Table4Error> {
+impl<'a> GridSolve<'a> {
+    fn new(recipe: Table4<'a>, control: &'a dyn Control) -> Result<Self, Table4Error> {
         let limit = recipe.limit();
-        let k = recipe.recipe.grid.starts_per_axis;
+        let k = recipe.study.starts_per_axis;
         let axis = linspace(-limit, limit, k);
         let coarse = if k == 1 {
             vec![[0.0, 0.0]]
@@ -157,23 +145,31 @@ impl<'a> Solver<'a> {
                 .flat_map(|&a| axis.iter().map(move |&b| [a, b]))
                 .collect()
         };
-        Ok(Solver {
+        Ok(GridSolve {
             recipe,
             problem: nominal_problem(recipe)?,
             coarse,
+            control,
         })
     }
 
+    fn solver(&self) -> &dyn Solver {
+        &*self.recipe.loaded.recipe.solver
+    }
+
+    /// The recipe's solver on the nominal constraints at `u1` from `start`;
+    /// a root if it converged.
     fn newton(&self, u1: f64, start: [f64; 2]) -> Option<Root> {
-        let g = &self.recipe.recipe.grid;
-        newton(
-            &self.problem,
+        let nlp = FixedFirst {
+            nlp: self.problem.nlp(Direction::Minimise),
             u1,
-            start,
-            g.tolerance,
-            g.max_iterations,
-            3.0 * self.recipe.limit(),
-        )
+            box_: 3.0 * self.recipe.limit(),
+        };
+        let r = self.solver().solve(&nlp, &start, 0, self.control);
+        r.converged().then(|| Root {
+            x: [r.z[0], r.z[1]],
+            iterations: r.iterations,
+        })
     }
 
     fn within(&self, r: &Root) -> bool {
@@ -185,7 +181,7 @@ impl<'a> Solver<'a> {
         let e = self.problem.evaluate(z).ok()?;
         let s = e.stroke_residuals(self.problem.task());
         let s = [s[0], s[1]];
-        (s[0].abs().max(s[1].abs()) <= self.recipe.recipe.grid.feasibility_tolerance).then_some(s)
+        (s[0].abs().max(s[1].abs()) <= self.recipe.study.feasibility_tolerance).then_some(s)
     }
 
     /// Whether first set point `u1` has a feasible solution from `start`
@@ -299,9 +295,17 @@ impl<'a> Solver<'a> {
 /// # Errors
 /// [`Table4Error::Invalid`] if the problem cannot be assembled, or if
 /// `span = feasible` and no scanned value is feasible.
-pub fn profiles(recipe: &LoadedTable4) -> Result<Grid, Table4Error> {
-    let solver = Solver::new(recipe)?;
-    let g = &recipe.recipe.grid;
+pub fn profiles(recipe: Table4<'_>) -> Result<Grid, Table4Error> {
+    profiles_with(recipe, &Unlimited)
+}
+
+/// [`profiles`] with every solve reporting to `control` (cancellation).
+///
+/// # Errors
+/// As [`profiles`].
+pub fn profiles_with(recipe: Table4<'_>, control: &dyn Control) -> Result<Grid, Table4Error> {
+    let solver = GridSolve::new(recipe, control)?;
+    let g = recipe.study;
     let limit = recipe.limit();
     let asked = recipe.range();
     let scan = solver.sweep(&linspace(asked.0, asked.1, g.points));
@@ -321,7 +325,7 @@ pub fn profiles(recipe: &LoadedTable4) -> Result<Grid, Table4Error> {
         .collect();
     let (Some(&i0), Some(&i1)) = (ok.first(), ok.last()) else {
         return Err(recipe.invalid(
-            "grid.span",
+            "study.span",
             format!(
                 "feasible: none of the {} first set points in [{}, {}] A has a solution within ±{limit} A",
                 g.points, asked.0, asked.1
@@ -356,14 +360,18 @@ pub fn profiles(recipe: &LoadedTable4) -> Result<Grid, Table4Error> {
 ///
 /// # Errors
 /// [`Table4Error::Invalid`] if the problem cannot be assembled.
-pub fn solve_at(recipe: &LoadedTable4, firsts: &[f64]) -> Result<Vec<GridProfile>, Table4Error> {
-    Ok(Solver::new(recipe)?.sweep(firsts))
+pub fn solve_at(
+    recipe: Table4<'_>,
+    firsts: &[f64],
+    control: &dyn Control,
+) -> Result<Vec<GridProfile>, Table4Error> {
+    Ok(GridSolve::new(recipe, control)?.sweep(firsts))
 }
 
 /// The nominal problem Newton runs on (its objective's variants are
 /// irrelevant here; one +10 % Coulomb variant keeps it cheap).
-fn nominal_problem(recipe: &LoadedTable4) -> Result<Problem, Table4Error> {
-    let r = &recipe.recipe;
+fn nominal_problem(recipe: Table4<'_>) -> Result<Problem, Table4Error> {
+    let r = &recipe.loaded.recipe;
     Problem::new(
         r.task.clone(),
         copy(r.plant.as_ref()),

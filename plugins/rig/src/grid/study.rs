@@ -5,14 +5,14 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use equifinal_core::Signal;
+use equifinal_core::{Control, Signal};
 use serde::{Deserialize, Serialize};
 
 use crate::RigError;
 use crate::clock::{Clock, FastClock};
 use crate::emulator::{Emulator, EmulatorConfig, EmulatorLog};
 use crate::epos2::{Epos2, Epos2Config};
-use crate::grid::recipe::{LoadedTable4, Reference, same};
+use crate::grid::recipe::{Table4, Table4Reference, same};
 use crate::grid::solve::Grid;
 use crate::grid::{Table4Error, write_json_atomic};
 use crate::link::LinkConfig;
@@ -139,7 +139,7 @@ pub struct Table4Row {
     /// Largest |E_rig − E_model_applied| over the grid, rad.
     pub max_rig_vs_model_applied: f64,
     /// The published row, if given.
-    pub reference: Option<Reference>,
+    pub reference: Option<Table4Reference>,
     /// Measurement files of the minimised and maximised profiles (rig E),
     /// one per value, relative to the results file's directory.
     pub measurements: [Vec<String>; 2],
@@ -230,14 +230,14 @@ impl Table4Results {
 
 /// A finished study: the results and every replay's measurement.
 #[derive(Debug)]
-pub struct Study {
+pub struct Table4Run {
     /// The results.
     pub results: Table4Results,
     /// Measurements by `(grid index, parameter index, value index)`.
     pub measurements: BTreeMap<(usize, usize, usize), Measurement>,
 }
 
-impl Study {
+impl Table4Run {
     /// Writes `DIR/NAME.json` and the measurement files named in the table
     /// (`DIR/NAME-measurements/...`), each atomically; returns the results path.
     ///
@@ -336,10 +336,13 @@ fn rms_from_nominal(x: &[f64], nominal: usize) -> f64 {
 /// The model's E (nominal timing and currents) for `profile` at every value
 /// of each parameter, in the recipe's order.
 fn model_e(runner: &Runner<'_>, profile: &[f64]) -> Vec<Option<f64>> {
-    let r = &runner.recipe.recipe;
+    let r = &runner.recipe.loaded.recipe;
     let params = r.plant.parameters();
     let signal = Signal::piecewise_constant(r.task.stroke_time, profile);
-    r.parameters
+    runner
+        .recipe
+        .study
+        .parameters
         .iter()
         .map(|p| {
             let i = params.iter().position(|q| q.name == p.name)?;
@@ -360,34 +363,40 @@ fn model_e(runner: &Runner<'_>, profile: &[f64]) -> Vec<Option<f64>> {
 }
 
 /// The dense model curve over the grid's range.
-fn model_curve(runner: &Runner<'_>, grid: &Grid) -> Result<Vec<CurvePoint>, Table4Error> {
-    let n = runner.recipe.recipe.grid.curve_points;
+fn model_curve(
+    runner: &Runner<'_>,
+    grid: &Grid,
+    control: &dyn Control,
+) -> Result<Vec<CurvePoint>, Table4Error> {
+    let n = runner.recipe.study.curve_points;
     if n == 0 {
         return Ok(vec![]);
     }
     let firsts = crate::grid::solve::linspace(grid.range.0, grid.range.1, n);
-    Ok(crate::grid::solve::solve_at(runner.recipe, &firsts)?
-        .into_iter()
-        .map(|g| CurvePoint {
-            first: g.first,
-            e: match &g.profile {
-                Some(z) => model_e(runner, z),
-                None => vec![None; runner.recipe.recipe.parameters.len()],
-            },
-            profile: g.profile,
-        })
-        .collect())
+    Ok(
+        crate::grid::solve::solve_at(runner.recipe, &firsts, control)?
+            .into_iter()
+            .map(|g| CurvePoint {
+                first: g.first,
+                e: match &g.profile {
+                    Some(z) => model_e(runner, z),
+                    None => vec![None; runner.recipe.study.parameters.len()],
+                },
+                profile: g.profile,
+            })
+            .collect(),
+    )
 }
 
 struct Runner<'a> {
-    recipe: &'a LoadedTable4,
+    recipe: Table4<'a>,
     values: Vec<f64>,
     counter: u64,
 }
 
 impl Runner<'_> {
     fn model(&self, values: &[f64], signal: &Signal) -> Result<f64, String> {
-        let r = &self.recipe.recipe;
+        let r = &self.recipe.loaded.recipe;
         r.plant
             .simulate(values, r.actuator.as_ref(), signal, &r.task)
             .map(|o| o.rest_position[0])
@@ -401,6 +410,7 @@ impl Runner<'_> {
         parameter: &str,
         value: f64,
         context: &str,
+        interrupt: &crate::Interrupt,
     ) -> Result<(Replay, Measurement), Table4Error> {
         let recipe = self.recipe;
         let nominal = recipe.nominal(parameter).unwrap_or(f64::NAN);
@@ -410,19 +420,23 @@ impl Runner<'_> {
         } else {
             (extra, 0.0)
         };
-        let rig = &recipe.recipe.rig;
-        let options = recipe.replay_options();
-        let stroke_time = recipe.recipe.task.stroke_time;
+        let rig = &recipe.study.rig;
+        let mut options = recipe.replay_options();
+        options.interrupt = interrupt.clone();
+        let stroke_time = recipe.loaded.recipe.task.stroke_time;
         let mut attempts = 0;
+        // Replay k's noise seed is `seed + k`; a rerun after a host stall
+        // replays the same noise, so a stall changes no later replay.
+        let seed_offset = self.counter;
+        self.counter += 1;
         let (m, log, truth) = loop {
             attempts += 1;
             let clock: Arc<dyn Clock> = Arc::new(FastClock::new());
             let emu = EmulatorConfig {
                 framing: rig.framing,
-                arm: recipe.arm_config(dc, dj, self.counter),
+                arm: recipe.arm_config(dc, dj, seed_offset),
                 ..EmulatorConfig::default()
             };
-            self.counter += 1;
             let fail = |e: RigError| Table4Error::Rig {
                 context: context.to_string(),
                 error: Box::new(e),
@@ -460,6 +474,7 @@ impl Runner<'_> {
             .ok_or_else(|| bad("a set point is missing from the emulator's log".into()))?;
         let mut values = self.values.clone();
         let i = recipe
+            .loaded
             .recipe
             .plant
             .parameters()
@@ -497,26 +512,54 @@ impl Runner<'_> {
 /// [`Table4Error::Rig`] if a replay fails (after the retries for timing),
 /// [`Table4Error::Simulation`] if the model cannot simulate a profile.
 pub fn run_study(
-    recipe: &LoadedTable4,
+    recipe: Table4<'_>,
     grid: &Grid,
     progress: &mut dyn StudyProgress,
-) -> Result<Study, Table4Error> {
+) -> Result<Table4Run, Table4Error> {
+    run_study_with(
+        recipe,
+        grid,
+        &crate::Interrupt::default(),
+        &equifinal_core::Unlimited,
+        progress,
+    )
+}
+
+/// [`run_study`] that stops when `interrupt` is raised (checked by every
+/// replay, every sample period) and whose model-curve solves report to
+/// `control`.
+///
+/// # Errors
+/// As [`run_study`]; an interrupted replay is [`Table4Error::Rig`] with
+/// [`RigError::Interrupted`].
+pub fn run_study_with(
+    recipe: Table4<'_>,
+    grid: &Grid,
+    interrupt: &crate::Interrupt,
+    control: &dyn Control,
+    progress: &mut dyn StudyProgress,
+) -> Result<Table4Run, Table4Error> {
     let started = std::time::Instant::now();
-    let r = &recipe.recipe;
+    let r = &recipe.loaded.recipe;
+    let study = recipe.study;
     let params = r.plant.parameters();
     let mut runner = Runner {
         recipe,
         values: params.iter().map(|p| p.nominal).collect(),
         counter: 0,
     };
-    let total =
-        grid.feasible().count() * r.parameters.iter().map(|p| p.values.len()).sum::<usize>();
+    let total = grid.feasible().count()
+        * study
+            .parameters
+            .iter()
+            .map(|p| p.values.len())
+            .sum::<usize>();
     let mut done = 0;
     let mut measurements = BTreeMap::new();
     let mut profiles = Vec::new();
     for (g, profile) in grid.feasible() {
         let mut runs = Vec::new();
-        for (pi, p) in r.parameters.iter().enumerate() {
+        for (pi, p) in study.parameters.iter().enumerate() {
             let nominal = recipe.nominal(&p.name).unwrap_or(f64::NAN);
             let inominal = p
                 .values
@@ -529,7 +572,7 @@ pub fn run_study(
                     "profile {} (first set point {:+.4} A), {} = {value}",
                     g.index, g.first, p.name
                 );
-                let (rep, mut m) = runner.replay(profile, &p.name, value, &what)?;
+                let (rep, mut m) = runner.replay(profile, &p.name, value, &what, interrupt)?;
                 m.label = what.clone();
                 measurements.insert((g.index, pi, vi), m);
                 replays.push(rep);
@@ -553,7 +596,7 @@ pub fn run_study(
         });
     }
     let mut table = Vec::new();
-    for (pi, p) in r.parameters.iter().enumerate() {
+    for (pi, p) in study.parameters.iter().enumerate() {
         let runs: Vec<(usize, &ParameterRun)> = profiles
             .iter()
             .map(|q| (q.index, &q.parameters[pi]))
@@ -591,22 +634,22 @@ pub fn run_study(
             rig,
             model,
             model_applied,
-            reference: r.reference.iter().find(|x| x.parameter == p.name).cloned(),
+            reference: recipe.reference(&p.name),
             measurements: [files("minimised"), files("maximised")],
         });
     }
-    let model_curve = model_curve(&runner, grid)?;
+    let model_curve = model_curve(&runner, grid, control)?;
     let arm = recipe.arm_config(0.0, 0.0, 0);
-    Ok(Study {
+    Ok(Table4Run {
         results: Table4Results {
             format: TABLE4_FORMAT,
             rig_version: env!("CARGO_PKG_VERSION").to_string(),
             recipe_name: r.name.clone(),
-            recipe_file: recipe.path.display().to_string(),
-            recipe_text: recipe.text.clone(),
+            recipe_file: recipe.loaded.path.display().to_string(),
+            recipe_text: recipe.loaded.text.clone(),
             rig: format!(
                 "emulated EPOS2 ({}, in-memory pipe, fast clock): backlash {} rad, {} pulses/turn, current-loop lag {} s",
-                r.rig.framing, arm.backlash, arm.encoder_pulses, arm.current_lag
+                study.rig.framing, arm.backlash, arm.encoder_pulses, arm.current_lag
             ),
             counts_per_rad: arm.counts_per_rad(),
             backlash: arm.backlash,
