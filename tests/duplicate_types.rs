@@ -36,7 +36,7 @@ impl Plant for Impostor {
     ) -> Result<Vec<State>, SimError> {
         Err(SimError::Unsupported("a stand-in".into()))
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal::core::ValidationError> {
         Ok(())
     }
 }

@@ -2,6 +2,8 @@
 
 use std::fmt::Debug;
 
+use crate::ValidationError;
+
 /// The electrical constants of a geared DC motor that an actuator needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotorConstants {
@@ -50,5 +52,5 @@ pub trait Actuator: Debug + Send + Sync {
         self.torque_law(motor)
     }
     /// Checks every setting; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), ValidationError>;
 }

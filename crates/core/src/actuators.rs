@@ -1,14 +1,17 @@
 //! DC-motor drives: a current drive and a voltage drive. They suit any
 //! plant driven by a geared DC motor, so they live here, not in a plant's crate.
 
-use crate::{Actuator, MotorConstants, TorqueLaw};
+use crate::{Actuator, MotorConstants, TorqueLaw, ValidationError};
 use serde::{Deserialize, Serialize};
 
-fn positive(name: &str, v: f64) -> Result<(), String> {
+fn positive(name: &str, v: f64) -> Result<(), ValidationError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(format!("{name} = {v} must be finite and > 0"))
+        Err(ValidationError::new(
+            name,
+            format!("{v} must be finite and > 0"),
+        ))
     }
 }
 
@@ -43,7 +46,7 @@ impl Actuator for Current {
             damping: 0.0,
         }
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         positive("max_current", self.max_current)
     }
 }
@@ -119,7 +122,7 @@ impl Actuator for Voltage {
             },
         }
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         positive("resistance", self.resistance)?;
         positive("max_voltage", self.max_voltage)
     }

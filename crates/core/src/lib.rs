@@ -32,6 +32,7 @@ pub mod problem;
 pub mod signal;
 pub mod solver;
 pub mod task;
+pub mod validation;
 
 pub use actuator::{Actuator, MotorConstants, TorqueLaw};
 pub use actuators::{AfterStroke, Current, Voltage};
@@ -48,3 +49,4 @@ pub use problem::{
 pub use signal::Signal;
 pub use solver::{Nlp, NlpError, SolveReport, Solver, Status};
 pub use task::{Runout, Task};
+pub use validation::ValidationError;

@@ -7,7 +7,7 @@ use std::rc::Rc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::Signal;
+use crate::{Signal, ValidationError};
 
 /// Maps a decision vector `z` to a command [`Signal`] over the stroke.
 ///
@@ -44,7 +44,7 @@ pub trait Parameterisation: Debug + Send + Sync {
     /// one with respect to `z` (multiplies by the transposed Jacobian).
     fn pull_back(&self, coefficient_gradient: &[f64], stroke_time: f64, out: &mut [f64]);
     /// Checks every setting; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), ValidationError>;
 }
 
 /// The paper's command: `segments` equal pieces over the stroke, each
@@ -82,9 +82,12 @@ impl Parameterisation for PiecewiseConstant {
         out.copy_from_slice(coefficient_gradient);
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         if self.segments < 2 {
-            return Err(format!("segments = {} must be at least 2", self.segments));
+            return Err(ValidationError::new(
+                "segments",
+                format!("{} must be at least 2", self.segments),
+            ));
         }
         Ok(())
     }
@@ -267,17 +270,17 @@ impl Parameterisation for Spline {
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         if !(1..=MAX_SPLINE_KNOTS).contains(&self.knots) {
-            return Err(format!(
-                "knots = {} must be in 1..={MAX_SPLINE_KNOTS}",
-                self.knots
+            return Err(ValidationError::new(
+                "knots",
+                format!("{} must be in 1..={MAX_SPLINE_KNOTS}", self.knots),
             ));
         }
         if self.degree > MAX_SPLINE_DEGREE {
-            return Err(format!(
-                "degree = {} must be in 0..={MAX_SPLINE_DEGREE}",
-                self.degree
+            return Err(ValidationError::new(
+                "degree",
+                format!("{} must be in 0..={MAX_SPLINE_DEGREE}", self.degree),
             ));
         }
         Ok(())
@@ -498,7 +501,8 @@ mod tests {
             }
             .validate()
             .unwrap_err()
-            .contains("knots = 0")
+            .to_string()
+            .contains("knots: 0")
         );
         assert!(
             Spline {
@@ -507,7 +511,8 @@ mod tests {
             }
             .validate()
             .unwrap_err()
-            .contains("degree = 6")
+            .to_string()
+            .contains("degree: 6")
         );
         let boxed: Box<dyn Parameterisation> = Box::new(Spline {
             knots: 6,

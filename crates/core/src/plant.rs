@@ -4,7 +4,7 @@ use std::fmt::Debug;
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Actuator, Joint, Joints, Parameter, Signal, Task};
+use crate::{Actuator, Joint, Joints, Parameter, Signal, Task, ValidationError};
 
 /// Positions and speeds of every joint of a plant (rad and rad/s for a
 /// revolute joint).
@@ -150,6 +150,18 @@ pub enum SimError {
     InvalidParameter(String),
 }
 
+/// A plant's parameter values that its `validate` refused, met again in a
+/// simulation: `invalid parameter: inertia = -1 must be > 0`.
+impl From<ValidationError> for SimError {
+    fn from(e: ValidationError) -> Self {
+        if e.field.is_empty() {
+            SimError::InvalidParameter(e.message)
+        } else {
+            SimError::InvalidParameter(format!("{} = {}", e.field, e.message))
+        }
+    }
+}
+
 /// A model with named parameters that simulates a command signal.
 ///
 /// `values` always holds one value per entry of [`Plant::parameters`], in
@@ -248,5 +260,5 @@ pub trait Plant: Debug + Send + Sync {
     ) -> Result<Vec<State>, SimError>;
 
     /// Checks the plant's settings; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), ValidationError>;
 }

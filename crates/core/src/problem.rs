@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use crate::objective::{Ensemble, EnsembleGradient};
 use crate::{
     Actuator, Joint, Joints, Nlp, NlpError, Objective, OneJointOutcome, Outcome, Parameter,
-    Parameterisation, Plant, Signal, SimError, Task, Variant,
+    Parameterisation, Plant, Signal, SimError, Task, ValidationError, Variant,
 };
 
 /// Why a [`Problem`] could not be assembled.
@@ -213,13 +213,19 @@ impl Problem {
         studied: &[&str],
     ) -> Result<Self, ProblemError> {
         let invalid = |component| move |message| ProblemError::Invalid { component, message };
-        task.validate().map_err(invalid("task"))?;
-        plant.validate().map_err(invalid("plant"))?;
-        actuator.validate().map_err(invalid("actuator"))?;
+        let refused = |component| {
+            move |e: ValidationError| ProblemError::Invalid {
+                component,
+                message: e.to_string(),
+            }
+        };
+        task.validate().map_err(refused("task"))?;
+        plant.validate().map_err(refused("plant"))?;
+        actuator.validate().map_err(refused("actuator"))?;
         parameterisation
             .validate()
-            .map_err(invalid("parameterisation"))?;
-        objective.validate().map_err(invalid("objective"))?;
+            .map_err(refused("parameterisation"))?;
+        objective.validate().map_err(refused("objective"))?;
         let joints = plant.joints();
         if task.joints() != joints.len() {
             let names: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
@@ -232,7 +238,7 @@ impl Problem {
         }
         objective
             .validate_joints(joints.len())
-            .map_err(invalid("objective"))?;
+            .map_err(refused("objective"))?;
         let parameters = plant.parameters();
         let mut indices = Vec::with_capacity(studied.len());
         for name in studied {

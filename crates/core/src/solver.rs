@@ -7,6 +7,8 @@ use std::fmt::Debug;
 
 use serde::{Deserialize, Serialize};
 
+use crate::ValidationError;
+
 /// Why a point could not be evaluated (a runaway simulation, say).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{0}")]
@@ -90,5 +92,5 @@ pub trait Solver: Debug + Send + Sync {
     /// Minimises `nlp` starting from `z0` (clipped to the bounds).
     fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport;
     /// Checks every setting; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), ValidationError>;
 }

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::Joints;
+use crate::{Joints, ValidationError};
 
 /// A point-to-point stroke: every joint from `start` at rest to `goal` at
 /// rest in `stroke_time`, followed by a run-out under the plant's holding
@@ -61,10 +61,13 @@ impl Task {
     }
 
     /// Checks that every value is usable; the message names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ValidationError> {
         for (name, v) in [("start", &self.start), ("goal", &self.goal)] {
             if v.is_empty() {
-                return Err(format!("{name} = [] must have one value per joint"));
+                return Err(ValidationError::new(
+                    name,
+                    "[] must have one value per joint",
+                ));
             }
             for (j, x) in v.iter().enumerate() {
                 if !x.is_finite() {
@@ -73,28 +76,37 @@ impl Task {
                     } else {
                         format!("[{j}]")
                     };
-                    return Err(format!("{name}{at} = {x} must be finite"));
+                    return Err(ValidationError::new(
+                        format!("{name}{at}"),
+                        format!("{x} must be finite"),
+                    ));
                 }
             }
         }
         if self.start.len() != self.goal.len() {
-            return Err(format!(
-                "goal = {:?} has {} values but start = {:?} has {}: give both one value per joint",
-                self.goal.as_slice(),
-                self.goal.len(),
-                self.start.as_slice(),
-                self.start.len()
+            return Err(ValidationError::new(
+                "goal",
+                format!(
+                    "{:?} has {} values but start = {:?} has {}: give both one value per joint",
+                    self.goal.as_slice(),
+                    self.goal.len(),
+                    self.start.as_slice(),
+                    self.start.len()
+                ),
             ));
         }
         if !(self.stroke_time.is_finite() && self.stroke_time > 0.0) {
-            return Err(format!(
-                "stroke_time = {} must be finite and > 0",
-                self.stroke_time
+            return Err(ValidationError::new(
+                "stroke_time",
+                format!("{} must be finite and > 0", self.stroke_time),
             ));
         }
         let d = self.runout.max_duration;
         if !(d.is_finite() && d > 0.0) {
-            return Err(format!("runout.max_duration = {d} must be finite and > 0"));
+            return Err(ValidationError::new(
+                "runout.max_duration",
+                format!("{d} must be finite and > 0"),
+            ));
         }
         Ok(())
     }

@@ -667,11 +667,13 @@ mod two_masses {
                 .collect())
         }
 
-        fn validate(&self) -> Result<(), String> {
+        fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
             if self.mass > 0.0 && self.coulomb_friction >= 0.0 && self.force_constant > 0.0 {
                 Ok(())
             } else {
-                Err(format!("bad settings {self:?}"))
+                Err(equifinal_core::ValidationError::whole(format!(
+                    "bad settings {self:?}"
+                )))
             }
         }
     }

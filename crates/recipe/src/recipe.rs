@@ -3,7 +3,9 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use equifinal_core::{Actuator, Objective, Parameterisation, Plant, Problem, Solver, Task};
+use equifinal_core::{
+    Actuator, Objective, Parameterisation, Plant, Problem, Solver, Task, ValidationError,
+};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -155,20 +157,10 @@ impl LoadedRecipe {
         }
     }
 
-    /// An error from a component's `validate`, whose message starts with
-    /// `field = value`: the field joins the section's path.
-    fn component(&self, section: &str, message: String) -> RecipeError {
-        let is_path = |s: &str| {
-            !s.is_empty()
-                && s.chars()
-                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '[' | ']'))
-        };
-        match message.split_once(" = ") {
-            Some((field, rest)) if is_path(field) => {
-                self.invalid(format!("{section}.{field}"), rest.to_string())
-            }
-            _ => self.invalid(section, message),
-        }
+    /// An error from a component's `validate`: its field joins the
+    /// section's path (`section.field`).
+    fn component(&self, section: &str, e: ValidationError) -> RecipeError {
+        self.invalid(e.field_in(section), e.message)
     }
 
     /// Checks every value and that the study fits the plant.

@@ -51,23 +51,26 @@ impl Default for AugmentedLagrangian {
 
 impl AugmentedLagrangian {
     /// Checks every setting; the message names the field and its value.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         if self.max_outer_iterations == 0 {
-            return Err("augmented.max_outer_iterations = 0 must be at least 1".into());
+            return Err(equifinal_core::ValidationError::new(
+                "max_outer_iterations",
+                "0 must be at least 1",
+            ));
         }
-        positive("augmented.initial_penalty", self.initial_penalty)?;
-        positive("augmented.max_penalty", self.max_penalty)?;
-        positive("augmented.tolerance", self.tolerance)?;
+        positive("initial_penalty", self.initial_penalty)?;
+        positive("max_penalty", self.max_penalty)?;
+        positive("tolerance", self.tolerance)?;
         if !(self.penalty_growth.is_finite() && self.penalty_growth > 1.0) {
-            return Err(format!(
-                "augmented.penalty_growth = {} must be finite and > 1",
-                self.penalty_growth
+            return Err(equifinal_core::ValidationError::new(
+                "penalty_growth",
+                format!("{} must be finite and > 1", self.penalty_growth),
             ));
         }
         if !(self.required_decrease > 0.0 && self.required_decrease < 1.0) {
-            return Err(format!(
-                "augmented.required_decrease = {} must be in (0, 1)",
-                self.required_decrease
+            return Err(equifinal_core::ValidationError::new(
+                "required_decrease",
+                format!("{} must be in (0, 1)", self.required_decrease),
             ));
         }
         Ok(())

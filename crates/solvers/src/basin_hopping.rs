@@ -138,14 +138,17 @@ impl Solver for BasinHopping {
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         open_unit("step", self.step, 1.0 + f64::EPSILON)?;
         open_unit("max_step", self.max_step, 1.0 + f64::EPSILON)?;
         if !(self.growth >= 1.0 && self.growth.is_finite()) {
-            return Err(format!("growth = {} must be finite and ≥ 1", self.growth));
+            return Err(equifinal_core::ValidationError::new(
+                "growth",
+                format!("{} must be finite and ≥ 1", self.growth),
+            ));
         }
         positive("feasibility_tolerance", self.feasibility_tolerance)?;
-        self.inner.validate().map_err(|e| format!("inner: {e}"))
+        self.inner.validate().map_err(|e| e.within("inner"))
     }
 }
 
@@ -219,7 +222,12 @@ mod tests {
             step: 0.0,
             ..BasinHopping::default()
         };
-        assert!(bad.validate().unwrap_err().contains("step = 0"));
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("step: 0")
+        );
         assert!(BasinHopping::default().validate().is_ok());
     }
 

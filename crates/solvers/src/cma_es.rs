@@ -104,22 +104,27 @@ impl Solver for CmaEs {
         )
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         open_unit("initial_step", self.initial_step, 1.0)?;
         positive("x_tolerance", self.x_tolerance)?;
         positive("f_tolerance", self.f_tolerance)?;
         positive("feasibility_tolerance", self.feasibility_tolerance)?;
         if self.population == 1 {
-            return Err("population = 1 must be 0 (automatic) or at least 2".into());
-        }
-        if self.max_evaluations < 2 {
-            return Err(format!(
-                "max_evaluations = {} must be at least 2",
-                self.max_evaluations
+            return Err(equifinal_core::ValidationError::new(
+                "population",
+                "1 must be 0 (automatic) or at least 2",
             ));
         }
-        self.augmented.validate()?;
-        self.polish.validate()
+        if self.max_evaluations < 2 {
+            return Err(equifinal_core::ValidationError::new(
+                "max_evaluations",
+                format!("{} must be at least 2", self.max_evaluations),
+            ));
+        }
+        self.augmented
+            .validate()
+            .map_err(|e| e.within("augmented"))?;
+        self.polish.validate().map_err(|e| e.within("polish"))
     }
 }
 
@@ -377,7 +382,12 @@ mod tests {
             population: 1,
             ..CmaEs::default()
         };
-        assert!(bad.validate().unwrap_err().contains("population = 1"));
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("population: 1")
+        );
         assert!(CmaEs::default().validate().is_ok());
     }
 

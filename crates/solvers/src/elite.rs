@@ -172,9 +172,9 @@ impl Solver for Elite {
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
-        self.search.validate().map_err(|e| format!("search: {e}"))?;
-        self.refine.validate().map_err(|e| format!("refine: {e}"))
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
+        self.search.validate().map_err(|e| e.within("search"))?;
+        self.refine.validate().map_err(|e| e.within("refine"))
     }
 }
 
@@ -250,7 +250,12 @@ mod tests {
             },
             ..Elite::default()
         };
-        assert!(e.validate().unwrap_err().starts_with("search: starts = 0"));
+        assert!(
+            e.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("search.starts: 0")
+        );
     }
 
     #[test]

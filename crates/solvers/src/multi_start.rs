@@ -247,12 +247,15 @@ impl Solver for MultiStart {
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         if self.starts == 0 {
-            return Err("starts = 0 must be at least 1".into());
+            return Err(equifinal_core::ValidationError::new(
+                "starts",
+                "0 must be at least 1",
+            ));
         }
         positive("feasibility_tolerance", self.feasibility_tolerance)?;
-        self.inner.validate().map_err(|e| format!("inner: {e}"))
+        self.inner.validate().map_err(|e| e.within("inner"))
     }
 }
 
@@ -367,13 +370,14 @@ mod tests {
         assert!(
             ms.validate()
                 .unwrap_err()
-                .contains("inner: backtrack = 1.5")
+                .to_string()
+                .contains("inner.backtrack: 1.5")
         );
         let ms = MultiStart {
             starts: 0,
             ..MultiStart::default()
         };
-        assert!(ms.validate().unwrap_err().contains("starts = 0"));
+        assert!(ms.validate().unwrap_err().to_string().contains("starts: 0"));
     }
 
     #[test]

@@ -100,19 +100,21 @@ impl Solver for NelderMead {
         )
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         open_unit("initial_step", self.initial_step, 1.0)?;
         positive("x_tolerance", self.x_tolerance)?;
         positive("f_tolerance", self.f_tolerance)?;
         positive("feasibility_tolerance", self.feasibility_tolerance)?;
         if self.max_evaluations < 2 {
-            return Err(format!(
-                "max_evaluations = {} must be at least 2",
-                self.max_evaluations
+            return Err(equifinal_core::ValidationError::new(
+                "max_evaluations",
+                format!("{} must be at least 2", self.max_evaluations),
             ));
         }
-        self.augmented.validate()?;
-        self.polish.validate()
+        self.augmented
+            .validate()
+            .map_err(|e| e.within("augmented"))?;
+        self.polish.validate().map_err(|e| e.within("polish"))
     }
 }
 
@@ -366,7 +368,12 @@ mod tests {
             initial_step: 2.0,
             ..NelderMead::default()
         };
-        assert!(bad.validate().unwrap_err().contains("initial_step = 2"));
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("initial_step: 2")
+        );
         assert!(NelderMead::default().validate().is_ok());
     }
 

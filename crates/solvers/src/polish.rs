@@ -29,11 +29,11 @@ impl Default for Polish {
 
 impl Polish {
     /// Checks every setting; the message names the field and its value.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            return Err(format!(
-                "polish.tolerance = {} must be finite and > 0",
-                self.tolerance
+            return Err(equifinal_core::ValidationError::new(
+                "tolerance",
+                format!("{} must be finite and > 0", self.tolerance),
             ));
         }
         Ok(())

@@ -143,19 +143,29 @@ impl Default for Sqp {
     }
 }
 
-pub(crate) fn positive(name: &str, v: f64) -> Result<(), String> {
+pub(crate) fn positive(name: &str, v: f64) -> Result<(), equifinal_core::ValidationError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(format!("{name} = {v} must be finite and > 0"))
+        Err(equifinal_core::ValidationError::new(
+            name,
+            format!("{v} must be finite and > 0"),
+        ))
     }
 }
 
-pub(crate) fn open_unit(name: &str, v: f64, hi: f64) -> Result<(), String> {
+pub(crate) fn open_unit(
+    name: &str,
+    v: f64,
+    hi: f64,
+) -> Result<(), equifinal_core::ValidationError> {
     if v > 0.0 && v < hi {
         Ok(())
     } else {
-        Err(format!("{name} = {v} must be in (0, {hi})"))
+        Err(equifinal_core::ValidationError::new(
+            name,
+            format!("{v} must be in (0, {hi})"),
+        ))
     }
 }
 
@@ -181,9 +191,12 @@ impl Solver for Sqp {
         cn.report(best.get(), z0, status, iterations)
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         if self.max_iterations == 0 {
-            return Err("max_iterations = 0 must be at least 1".into());
+            return Err(equifinal_core::ValidationError::new(
+                "max_iterations",
+                "0 must be at least 1",
+            ));
         }
         positive("optimality_tolerance", self.optimality_tolerance)?;
         positive("feasibility_tolerance", self.feasibility_tolerance)?;
@@ -191,32 +204,41 @@ impl Solver for Sqp {
         open_unit("backtrack", self.backtrack, 1.0)?;
         open_unit("damping", self.damping, 1.0)?;
         if !(self.wolfe == 0.0 || (self.wolfe >= self.armijo && self.wolfe < 1.0)) {
-            return Err(format!(
-                "wolfe = {} must be 0 or in [armijo = {}, 1)",
-                self.wolfe, self.armijo
+            return Err(equifinal_core::ValidationError::new(
+                "wolfe",
+                format!(
+                    "{} must be 0 or in [armijo = {}, 1)",
+                    self.wolfe, self.armijo
+                ),
             ));
         }
         if !(self.min_merit_weight >= 0.0 && self.min_merit_weight.is_finite()) {
-            return Err(format!(
-                "min_merit_weight = {} must be finite and ≥ 0",
-                self.min_merit_weight
+            return Err(equifinal_core::ValidationError::new(
+                "min_merit_weight",
+                format!("{} must be finite and ≥ 0", self.min_merit_weight),
             ));
         }
         if !(self.stall_tolerance >= 0.0 && self.stall_tolerance.is_finite()) {
-            return Err(format!(
-                "stall_tolerance = {} must be finite and ≥ 0",
-                self.stall_tolerance
+            return Err(equifinal_core::ValidationError::new(
+                "stall_tolerance",
+                format!("{} must be finite and ≥ 0", self.stall_tolerance),
             ));
         }
         if self.max_backtracks == 0 {
-            return Err("max_backtracks = 0 must be at least 1".into());
+            return Err(equifinal_core::ValidationError::new(
+                "max_backtracks",
+                "0 must be at least 1",
+            ));
         }
         positive("elastic_penalty", self.elastic_penalty)?;
         positive("qp_tolerance", self.qp_tolerance)?;
         if self.qp_max_iterations == 0 {
-            return Err("qp_max_iterations = 0 must be at least 1".into());
+            return Err(equifinal_core::ValidationError::new(
+                "qp_max_iterations",
+                "0 must be at least 1",
+            ));
         }
-        self.polish.validate()
+        self.polish.validate().map_err(|e| e.within("polish"))
     }
 }
 

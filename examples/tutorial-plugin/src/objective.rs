@@ -1,6 +1,8 @@
 //! The book's example objective: the mean absolute final-position error.
 
-use equifinal::core::{Ensemble, EnsembleGradient, Objective, Parameter, Variant};
+use equifinal::core::{
+    Ensemble, EnsembleGradient, Objective, Parameter, ValidationError, Variant,
+};
 use serde::{Deserialize, Serialize};
 
 /// Mean of `|θ_i − goal|` over each studied parameter changed on its own.
@@ -38,16 +40,16 @@ impl Objective for MeanAbsolute {
         e.iter().map(|x| (x * x + EPS2).sqrt()).sum::<f64>() / n
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         if self.variations.is_empty() {
-            return Err("variations must not be empty".into());
+            return Err(ValidationError::new("variations", "must not be empty"));
         }
         if let Some(v) = self
             .variations
             .iter()
             .find(|v| !(v.is_finite() && **v > -1.0 && **v != 0.0))
         {
-            return Err(format!("variations = {v} must be finite, > -1 and not 0"));
+            return Err(ValidationError::new("variations", format!("{v} must be finite, > -1 and not 0")));
         }
         Ok(())
     }

@@ -8,7 +8,7 @@
 use equifinal::core::autodiff::{phi1, phi2};
 use equifinal::core::{
     Actuator, Joint, Joints, MotorConstants, Outcome, Parameter, Plant, Signal, SimError, State,
-    Task,
+    Task, ValidationError,
 };
 use serde::{Deserialize, Serialize};
 
@@ -235,21 +235,17 @@ impl Plant for SlidingMass {
         Ok(out)
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         if !(self.mass.is_finite() && self.mass > 0.0) {
-            return Err(format!("mass = {} must be finite and > 0", self.mass));
+            return Err(ValidationError::new("mass", format!("{} must be finite and > 0", self.mass)));
         }
         if !(self.friction_force.is_finite() && self.friction_force >= 0.0) {
-            return Err(format!(
-                "friction_force = {} must be finite and ≥ 0",
-                self.friction_force
-            ));
+            return Err(ValidationError::new("friction_force", format!("{} must be finite and ≥ 0",
+                self.friction_force)));
         }
         if !self.force_constant.is_finite() || self.force_constant <= 0.0 {
-            return Err(format!(
-                "force_constant = {} must be finite and > 0",
-                self.force_constant
-            ));
+            return Err(ValidationError::new("force_constant", format!("{} must be finite and > 0",
+                self.force_constant)));
         }
         Ok(())
     }

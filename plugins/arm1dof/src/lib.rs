@@ -28,7 +28,7 @@ pub use equifinal_core::{AfterStroke, Current, Voltage};
 
 use equifinal_core::{
     Actuator, Joint, MotorConstants, OneJointOutcome, Outcome, OutcomeGradient, Parameter, Plant,
-    Signal, SimError, State, Task, TorqueLaw,
+    Signal, SimError, State, Task, TorqueLaw, ValidationError,
 };
 use serde::{Deserialize, Serialize};
 
@@ -106,7 +106,7 @@ impl Arm1Dof {
                 values.len()
             )));
         }
-        check_values(values).map_err(SimError::InvalidParameter)?;
+        check_values(values)?;
         let motor = MotorConstants {
             torque_constant: values[KT],
             gear_ratio: values[N],
@@ -140,7 +140,7 @@ const NAMES: [&str; 6] = [
     "gear_ratio",
 ];
 
-fn check_values(values: &[f64]) -> Result<(), String> {
+fn check_values(values: &[f64]) -> Result<(), ValidationError> {
     use index::*;
     let ok = values.iter().all(|v| v.is_finite())
         && values[J] > 0.0
@@ -153,20 +153,26 @@ fn check_values(values: &[f64]) -> Result<(), String> {
     }
     for (name, v) in NAMES.iter().zip(values) {
         if !v.is_finite() {
-            return Err(format!("{name} = {v} must be finite"));
+            return Err(ValidationError::new(*name, format!("{v} must be finite")));
         }
     }
     for i in [J, KT, N] {
         if values[i] <= 0.0 {
-            return Err(format!("{} = {} must be > 0", NAMES[i], values[i]));
+            return Err(ValidationError::new(
+                NAMES[i],
+                format!("{} must be > 0", values[i]),
+            ));
         }
     }
     if values[MU_C] < 0.0 {
-        return Err(format!("coulomb_friction = {} must be ≥ 0", values[MU_C]));
+        return Err(ValidationError::new(
+            "coulomb_friction",
+            format!("{} must be ≥ 0", values[MU_C]),
+        ));
     }
-    Err(format!(
-        "torque_friction = {} must be in [0, 1)",
-        values[MU_T]
+    Err(ValidationError::new(
+        "torque_friction",
+        format!("{} must be in [0, 1)", values[MU_T]),
     ))
 }
 
@@ -267,7 +273,7 @@ impl Plant for Arm1Dof {
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         check_values(&self.values())
     }
 }

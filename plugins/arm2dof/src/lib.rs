@@ -36,7 +36,7 @@ pub use simulate::{MAX_EVENTS, RUNAWAY_FACTOR, TOLERANCE};
 
 use equifinal_core::{
     Actuator, Joint, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal, SimError,
-    State, Task,
+    State, Task, ValidationError,
 };
 use serde::{Deserialize, Serialize};
 
@@ -199,7 +199,7 @@ impl Arm2Dof {
                 values.len()
             )));
         }
-        check_values(values).map_err(SimError::InvalidParameter)?;
+        check_values(values)?;
         let v = |i: usize| values[i];
         let motor = |j: usize| MotorConstants {
             torque_constant: v(KT),
@@ -222,29 +222,35 @@ impl Arm2Dof {
     }
 }
 
-fn check_values(values: &[f64]) -> Result<(), String> {
+fn check_values(values: &[f64]) -> Result<(), ValidationError> {
     use index::*;
     for ((name, ..), v) in PARAMETERS.iter().zip(values) {
         if !v.is_finite() {
-            return Err(format!("{name} = {v} must be finite"));
+            return Err(ValidationError::new(*name, format!("{v} must be finite")));
         }
     }
     let positive = [M1, M2, L1, LC1, LC2, KT, N[0], N[1], 11];
     for i in positive {
         if values[i] <= 0.0 {
-            return Err(format!("{} = {} must be > 0", PARAMETERS[i].0, values[i]));
+            return Err(ValidationError::new(
+                PARAMETERS[i].0,
+                format!("{} must be > 0", values[i]),
+            ));
         }
     }
     for i in [I1, I2, JR1, JR2].into_iter().chain(MU_C) {
         if values[i] < 0.0 {
-            return Err(format!("{} = {} must be ≥ 0", PARAMETERS[i].0, values[i]));
+            return Err(ValidationError::new(
+                PARAMETERS[i].0,
+                format!("{} must be ≥ 0", values[i]),
+            ));
         }
     }
     for i in MU_T {
         if !(0.0..1.0).contains(&values[i]) {
-            return Err(format!(
-                "{} = {} must be in [0, 1)",
-                PARAMETERS[i].0, values[i]
+            return Err(ValidationError::new(
+                PARAMETERS[i].0,
+                format!("{} must be in [0, 1)", values[i]),
             ));
         }
     }
@@ -306,7 +312,7 @@ impl Plant for Arm2Dof {
         simulate::sample(&model, signal, task, times)
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         check_values(&self.values())
     }
 }

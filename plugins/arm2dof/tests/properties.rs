@@ -288,7 +288,8 @@ fn validation_errors_name_the_field() {
     for (edit, message) in cases {
         let mut a = Arm2Dof::default();
         edit(&mut a);
-        assert_eq!(a.validate().unwrap_err(), message);
+        let e = a.validate().unwrap_err();
+        assert_eq!(format!("{} = {}", e.field, e.message), message);
     }
     assert!(Arm2Dof::default().validate().is_ok());
     let names: Vec<String> = Arm2Dof::default()

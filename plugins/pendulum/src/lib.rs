@@ -26,7 +26,7 @@ mod simulate;
 
 use equifinal_core::{
     Actuator, Joint, Joints, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal,
-    SimError, State, Task, TorqueLaw,
+    SimError, State, Task, TorqueLaw, ValidationError,
 };
 use equifinal_ode::Settings;
 use serde::{Deserialize, Serialize};
@@ -108,27 +108,33 @@ const NAMES: [&str; 9] = [
     "gear_ratio",
 ];
 
-fn check_values(values: &[f64]) -> Result<(), String> {
+fn check_values(values: &[f64]) -> Result<(), ValidationError> {
     use index::*;
     for (name, v) in NAMES.iter().zip(values) {
         if !v.is_finite() {
-            return Err(format!("{name} = {v} must be finite"));
+            return Err(ValidationError::new(*name, format!("{v} must be finite")));
         }
     }
     for i in [J, KT, N] {
         if values[i] <= 0.0 {
-            return Err(format!("{} = {} must be > 0", NAMES[i], values[i]));
+            return Err(ValidationError::new(
+                NAMES[i],
+                format!("{} must be > 0", values[i]),
+            ));
         }
     }
     for i in [MU_C, M, LC, G] {
         if values[i] < 0.0 {
-            return Err(format!("{} = {} must be ≥ 0", NAMES[i], values[i]));
+            return Err(ValidationError::new(
+                NAMES[i],
+                format!("{} must be ≥ 0", values[i]),
+            ));
         }
     }
     if !(0.0..1.0).contains(&values[MU_T]) {
-        return Err(format!(
-            "torque_friction = {} must be in [0, 1)",
-            values[MU_T]
+        return Err(ValidationError::new(
+            "torque_friction",
+            format!("{} must be in [0, 1)", values[MU_T]),
         ));
     }
     Ok(())
@@ -167,7 +173,7 @@ impl Pendulum {
                 values.len()
             )));
         }
-        check_values(values).map_err(SimError::InvalidParameter)?;
+        check_values(values)?;
         Ok(MotorConstants {
             torque_constant: values[index::KT],
             gear_ratio: values[index::N],
@@ -283,12 +289,12 @@ impl Plant for Pendulum {
         simulate::sample(&stroke, &runout, signal, task, times)
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         check_values(&self.values())?;
         if !(self.tolerance.is_finite() && self.tolerance >= 1e-14 && self.tolerance <= 1e-3) {
-            return Err(format!(
-                "tolerance = {} must be in [1e-14, 1e-3]",
-                self.tolerance
+            return Err(ValidationError::new(
+                "tolerance",
+                format!("{} must be in [1e-14, 1e-3]", self.tolerance),
             ));
         }
         Ok(())
@@ -320,7 +326,7 @@ mod tests {
                 damping: 0.0,
             }
         }
-        fn validate(&self) -> Result<(), String> {
+        fn validate(&self) -> Result<(), ValidationError> {
             Ok(())
         }
     }

@@ -243,7 +243,8 @@ fn validation_names_the_field() {
         ),
     ];
     for (plant, field) in cases {
-        let msg = plant.validate().unwrap_err();
+        let e = plant.validate().unwrap_err();
+        let msg = format!("{} = {}", e.field, e.message);
         assert!(msg.starts_with(field), "{msg:?} should name {field}");
     }
     assert_eq!(Pendulum::default().validate(), Ok(()));

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Ensemble, EnsembleGradient, Objective};
-use crate::{Parameter, Signal, Variant};
+use crate::{Parameter, Signal, ValidationError, Variant};
 
 /// Another objective plus `weight` times the command's effort
 /// `Q = Σ_j ∫₀^{t_f} u_j(t)² dt` (A²·s for a current drive): among commands
@@ -75,17 +75,20 @@ impl Objective for EffortPenalty {
         inner + self.weight * q
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         if !(self.weight.is_finite() && self.weight >= 0.0) {
-            return Err(format!("weight = {} must be finite and ≥ 0", self.weight));
+            return Err(ValidationError::new(
+                "weight",
+                format!("{} must be finite and ≥ 0", self.weight),
+            ));
         }
-        self.inner.validate().map_err(|m| format!("inner.{m}"))
+        self.inner.validate().map_err(|e| e.within("inner"))
     }
 
-    fn validate_joints(&self, joints: usize) -> Result<(), String> {
+    fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         self.inner
             .validate_joints(joints)
-            .map_err(|m| format!("inner.{m}"))
+            .map_err(|e| e.within("inner"))
     }
 }
 
@@ -170,6 +173,6 @@ mod tests {
             weight: -1.0,
             inner: Box::new(Rms::default()),
         };
-        assert!(bad.validate().unwrap_err().starts_with("weight"));
+        assert_eq!(bad.validate().unwrap_err().field, "weight");
     }
 }

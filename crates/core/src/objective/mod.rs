@@ -4,7 +4,7 @@ use std::fmt::Debug;
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Parameter, Signal, Variant};
+use crate::{Parameter, Signal, ValidationError, Variant};
 
 mod effort;
 mod multi;
@@ -77,32 +77,36 @@ pub trait Objective: Debug + Send + Sync {
     /// The surrogate value, writing its derivatives into `gradient`.
     fn surrogate(&self, ensemble: &Ensemble, gradient: &mut EnsembleGradient) -> f64;
     /// Checks every setting; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), ValidationError>;
     /// Checks the settings that depend on the plant's number of joints
     /// (per-joint weights, say); by default there are none.
-    fn validate_joints(&self, joints: usize) -> Result<(), String> {
+    fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         let _ = joints;
         Ok(())
     }
 }
 
 /// Per-joint weights of an error: empty means every joint weighs 1.
-fn check_weights(weights: &[f64], joints: usize) -> Result<(), String> {
+fn check_weights(weights: &[f64], joints: usize) -> Result<(), ValidationError> {
     if weights.is_empty() {
         return Ok(());
     }
     if weights.len() != joints {
-        return Err(format!(
-            "joint_weights = {weights:?} must have one weight per joint ({joints})"
+        return Err(ValidationError::new(
+            "joint_weights",
+            format!("{weights:?} must have one weight per joint ({joints})"),
         ));
     }
     for (j, &w) in weights.iter().enumerate() {
         if !(w.is_finite() && w >= 0.0) {
-            return Err(format!("joint_weights[{j}] = {w} must be finite and ≥ 0"));
+            return Err(ValidationError::new(
+                format!("joint_weights[{j}]"),
+                format!("{w} must be finite and ≥ 0"),
+            ));
         }
     }
     if weights.iter().all(|&w| w == 0.0) {
-        return Err("joint_weights must not all be 0".into());
+        return Err(ValidationError::new("joint_weights", "must not all be 0"));
     }
     Ok(())
 }
@@ -139,14 +143,15 @@ fn weighted_mean_square(e: &Ensemble, weights: &[f64], gradient: Option<&mut [f6
         / n
 }
 
-fn check_variations(variations: &[f64]) -> Result<(), String> {
+fn check_variations(variations: &[f64]) -> Result<(), ValidationError> {
     if variations.is_empty() {
-        return Err("variations must not be empty".into());
+        return Err(ValidationError::new("variations", "must not be empty"));
     }
     for (i, &v) in variations.iter().enumerate() {
         if !(v.is_finite() && v > -1.0 && v != 0.0) {
-            return Err(format!(
-                "variations[{i}] = {v} must be finite, > -1 and not 0"
+            return Err(ValidationError::new(
+                format!("variations[{i}]"),
+                format!("{v} must be finite, > -1 and not 0"),
             ));
         }
     }
@@ -205,11 +210,11 @@ impl Objective for Rms {
         weighted_mean_square(e, &self.joint_weights, Some(gradient.errors))
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         check_variations(&self.variations)
     }
 
-    fn validate_joints(&self, joints: usize) -> Result<(), String> {
+    fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         check_weights(&self.joint_weights, joints)
     }
 }
@@ -282,11 +287,11 @@ impl Objective for WorstCase {
         wx * wx
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         check_variations(&self.variations)
     }
 
-    fn validate_joints(&self, joints: usize) -> Result<(), String> {
+    fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         check_weights(&self.joint_weights, joints)
     }
 }

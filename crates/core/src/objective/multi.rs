@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Ensemble, EnsembleGradient, Objective, PAPER_VARIATIONS, check_variations};
-use crate::{Parameter, Variant};
+use crate::{Parameter, ValidationError, Variant};
 
 /// How the box of parameter changes is sampled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -214,10 +214,10 @@ impl Objective for MultiParameter {
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         check_variations(&self.variations)?;
         if self.design == Design::Sample && self.samples == 0 {
-            return Err("samples = 0 must be at least 1".into());
+            return Err(ValidationError::new("samples", "0 must be at least 1"));
         }
         Ok(())
     }

@@ -154,7 +154,12 @@ fn settings_are_validated_by_name() {
         armijo: 0.7,
         ..Sqp::default()
     };
-    assert!(bad.validate().unwrap_err().contains("armijo = 0.7"));
+    assert!(
+        bad.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("armijo: 0.7")
+    );
     let bad = Sqp {
         polish: Polish {
             tolerance: -1.0,
@@ -162,7 +167,7 @@ fn settings_are_validated_by_name() {
         },
         ..Sqp::default()
     };
-    assert!(bad.validate().unwrap_err().contains("polish.tolerance"));
+    assert!(bad.validate().unwrap_err().field == "polish.tolerance");
     assert!(Sqp::default().validate().is_ok());
 }
 

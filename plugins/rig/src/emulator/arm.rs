@@ -84,7 +84,7 @@ impl ArmConfig {
     ///
     /// # Errors
     /// If a value is not finite or out of its physical range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         let pos = [
             ("inertia", self.inertia + self.extra_inertia),
             ("torque_constant", self.torque_constant),
@@ -93,7 +93,10 @@ impl ArmConfig {
         ];
         for (name, v) in pos {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} = {v} must be finite and > 0"));
+                return Err(equifinal_core::ValidationError::new(
+                    name,
+                    format!("{v} must be finite and > 0"),
+                ));
             }
         }
         let nonneg = [
@@ -108,17 +111,26 @@ impl ArmConfig {
         ];
         for (name, v) in nonneg {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{name} = {v} must be finite and ≥ 0"));
+                return Err(equifinal_core::ValidationError::new(
+                    name,
+                    format!("{v} must be finite and ≥ 0"),
+                ));
             }
         }
         if !(self.viscous_friction.is_finite() && (0.0..1.0).contains(&self.torque_friction)) {
-            return Err(format!(
-                "viscous_friction = {} must be finite and torque_friction = {} in [0, 1)",
-                self.viscous_friction, self.torque_friction
+            return Err(equifinal_core::ValidationError::new(
+                "viscous_friction",
+                format!(
+                    "{} must be finite and torque_friction = {} in [0, 1)",
+                    self.viscous_friction, self.torque_friction
+                ),
             ));
         }
         if self.encoder_pulses == 0 {
-            return Err("encoder_pulses must be > 0".into());
+            return Err(equifinal_core::ValidationError::new(
+                "encoder_pulses",
+                "must be > 0",
+            ));
         }
         Ok(())
     }

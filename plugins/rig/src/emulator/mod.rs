@@ -327,9 +327,9 @@ impl Emulator {
         config: EmulatorConfig,
         clock: Arc<dyn Clock>,
     ) -> Result<EmulatorHandle, RigError> {
-        config.arm.validate().map_err(|message| RigError::Invalid {
+        config.arm.validate().map_err(|e| RigError::Invalid {
             field: "emulator.arm",
-            message,
+            message: e.to_string(),
         })?;
         if !(config.frame_timeout.is_finite() && config.frame_timeout > 0.0) {
             return Err(RigError::Invalid {

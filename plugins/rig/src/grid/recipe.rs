@@ -268,19 +268,9 @@ impl LoadedTable4 {
         }
     }
 
-    /// A component's message `field = value ...` joined to its section.
-    fn component(&self, section: &str, message: String) -> Table4Error {
-        match message.split_once(" = ") {
-            Some((field, rest))
-                if !field.is_empty()
-                    && field
-                        .chars()
-                        .all(|c| c.is_ascii_alphanumeric() || "_.[]".contains(c)) =>
-            {
-                self.invalid(format!("{section}.{field}"), rest.to_string())
-            }
-            _ => self.invalid(section, message),
-        }
+    /// A component's error, its field joined to the section.
+    fn component(&self, section: &str, e: equifinal_core::ValidationError) -> Table4Error {
+        self.invalid(e.field_in(section), e.message)
     }
 
     /// The actuator's current limit, A.
