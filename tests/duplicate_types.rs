@@ -9,6 +9,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Serialize, Deserialize)]
 struct Impostor;
 
+equifinal::core::register!(plant "arm1dof");
+
 #[typetag::serde(name = "arm1dof")]
 impl Plant for Impostor {
     fn joints(&self) -> Vec<Joint> {
@@ -48,6 +50,11 @@ fn a_doubly_registered_name_is_reported() {
     assert!(
         found[0].contains("plant type `arm1dof`"),
         "names the trait and the type: {}",
+        found[0]
+    );
+    assert!(
+        found[0].contains("`equifinal` and `equifinal-arm1dof`"),
+        "names both crates: {}",
         found[0]
     );
 }

@@ -6,47 +6,68 @@ use std::path::Path;
 use anyhow::bail;
 use serde::de::DeserializeOwned;
 
+use crate::core::registry;
 use crate::core::{Actuator, Objective, Parameterisation, Plant, Solver};
-use crate::recipe::{Results, registered};
+use crate::recipe::Results;
 
 /// Prints every registered `type` name, by trait.
 pub fn print() {
-    let kinds = [
-        ("plant", registered::<dyn Plant>()),
-        ("actuator", registered::<dyn Actuator>()),
-        ("parameterisation", registered::<dyn Parameterisation>()),
-        ("objective", registered::<dyn Objective>()),
-        ("solver", registered::<dyn Solver>()),
-    ];
-    for (kind, names) in kinds {
-        println!("{kind:<18} {}", names.join(", "));
+    for kind in registry::KINDS {
+        println!("{kind:<18} {}", registry::names(kind).join(", "));
     }
 }
 
 /// The `type` names that two linked crates register for the same trait
-/// (typetag then refuses to build either), one message each.
+/// (typetag then refuses to build either), one message each, naming the
+/// crates.
 pub fn duplicate_types() -> Vec<String> {
-    fn of<T: ?Sized>(kind: &str, out: &mut Vec<String>)
+    let mut out: Vec<String> = registry::duplicates()
+        .into_iter()
+        .map(|d| {
+            format!(
+                "two linked plugin crates register the {} type `{}`: {}; rename one (`#[typetag::serde(name = \"...\")]` and its `register!` line) or link only one of them",
+                d.kind,
+                d.name,
+                d.crates
+                    .iter()
+                    .map(|c| format!("`{c}`"))
+                    .collect::<Vec<_>>()
+                    .join(" and ")
+            )
+        })
+        .collect();
+    // A second crate that registers a listed name with typetag but forgot
+    // `register!`: typetag knows the name twice, the registry once.
+    fn unlisted<T: ?Sized>(kind: &'static str, out: &mut Vec<String>)
     where
         Box<T>: DeserializeOwned,
     {
-        for name in registered::<T>() {
+        let listed = registry::all();
+        for name in registry::names(kind) {
+            let crates: Vec<&str> = listed
+                .iter()
+                .filter(|r| r.kind == kind && r.name == name)
+                .map(|r| r.krate)
+                .collect();
+            if crates.len() > 1 {
+                continue;
+            }
             let probe = serde_json::json!({ "type": name });
             if let Err(e) = serde_json::from_value::<Box<T>>(probe)
                 && e.to_string().contains("non-unique tag")
             {
                 out.push(format!(
-                    "two linked plugin crates both register the {kind} type `{name}`; rename one (`#[typetag::serde(name = \"...\")]`) or link only one of them"
+                    "two linked plugin crates register the {kind} type `{name}`: `{}` and one that does not declare it with `register!`; rename one or link only one of them",
+                    crates.join("")
                 ));
             }
         }
     }
-    let mut out = vec![];
-    of::<dyn Plant>("plant", &mut out);
-    of::<dyn Actuator>("actuator", &mut out);
-    of::<dyn Parameterisation>("parameterisation", &mut out);
-    of::<dyn Objective>("objective", &mut out);
-    of::<dyn Solver>("solver", &mut out);
+    unlisted::<dyn Plant>("plant", &mut out);
+    unlisted::<dyn Actuator>("actuator", &mut out);
+    unlisted::<dyn Parameterisation>("parameterisation", &mut out);
+    unlisted::<dyn Objective>("objective", &mut out);
+    unlisted::<dyn Solver>("solver", &mut out);
     out
 }
 

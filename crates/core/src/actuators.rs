@@ -29,6 +29,8 @@ impl Default for Current {
     }
 }
 
+crate::register!(actuator "current");
+
 #[typetag::serde(name = "current")]
 impl Actuator for Current {
     fn limit(&self) -> f64 {
@@ -93,6 +95,8 @@ impl Default for Voltage {
         }
     }
 }
+
+crate::register!(actuator "voltage");
 
 #[typetag::serde(name = "voltage")]
 impl Actuator for Voltage {

@@ -29,6 +29,7 @@ pub mod parameter;
 pub mod parameterisation;
 pub mod plant;
 pub mod problem;
+pub mod registry;
 pub mod signal;
 pub mod solver;
 pub mod task;

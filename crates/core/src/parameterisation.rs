@@ -62,6 +62,8 @@ impl Default for PiecewiseConstant {
     }
 }
 
+crate::register!(parameterisation "piecewise_constant");
+
 #[typetag::serde(name = "piecewise_constant")]
 impl Parameterisation for PiecewiseConstant {
     fn dim(&self) -> usize {
@@ -215,6 +217,8 @@ impl Spline {
         (0..=self.degree).map(|m| h.powi(-(m as i32))).collect()
     }
 }
+
+crate::register!(parameterisation "spline");
 
 #[typetag::serde(name = "spline")]
 impl Parameterisation for Spline {

@@ -595,6 +595,8 @@ mod two_masses {
         Ok((end, rest.x, tf + after))
     }
 
+    equifinal_core::register!(plant "test_two_masses");
+
     #[typetag::serde(name = "test_two_masses")]
     impl Plant for TwoMasses {
         fn joints(&self) -> Vec<Joint> {

@@ -24,32 +24,3 @@ pub use results::{
 pub use run::{Plan, PlannedCase, Progress, case_seed, merge};
 pub use study::{Case, ParameterGroup, Study, direction_word};
 pub use sweep::{Sweep, SweepPoint};
-
-/// The `type` names registered for a plugin trait, e.g.
-/// `registered::<dyn equifinal_core::Plant>()`, sorted.
-///
-/// typetag keeps no public list, so this asks its deserializer for an
-/// unknown name and reads the expected ones from the answer.
-pub fn registered<T: ?Sized>() -> Vec<String>
-where
-    Box<T>: serde::de::DeserializeOwned,
-{
-    let err = match serde_json::from_str::<Box<T>>(r#"{"type":"\u0001"}"#) {
-        Ok(_) => return vec![],
-        Err(e) => e.to_string(),
-    };
-    let list = err
-        .split_once("expected one of ")
-        .or_else(|| err.split_once("expected "))
-        .map(|(_, rest)| rest)
-        .unwrap_or("");
-    let mut names: Vec<String> = list
-        .split('`')
-        .skip(1)
-        .step_by(2)
-        .map(str::to_string)
-        .collect();
-    names.sort();
-    names.dedup();
-    names
-}

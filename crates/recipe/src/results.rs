@@ -307,29 +307,21 @@ impl Results {
     /// The plugin types this file needs that the running binary does not
     /// have, as `(component, type)` pairs.
     pub fn missing_types(&self) -> Vec<(&'static str, String)> {
-        use equifinal_core::{Actuator, Objective, Parameterisation, Plant, Solver};
         let p = &self.plugins;
         let mut missing = vec![];
-        let mut check = |component: &'static str, names: &str, known: Vec<String>| {
+        let mut check = |component: &'static str, names: &str| {
+            let known = equifinal_core::registry::names(component);
             for name in names.split(", ").filter(|n| !n.is_empty()) {
-                if !known.iter().any(|k| k == name) {
+                if !known.contains(&name) {
                     missing.push((component, name.to_string()));
                 }
             }
         };
-        check("plant", &p.plant, crate::registered::<dyn Plant>());
-        check("actuator", &p.actuator, crate::registered::<dyn Actuator>());
-        check(
-            "parameterisation",
-            &p.parameterisation,
-            crate::registered::<dyn Parameterisation>(),
-        );
-        check(
-            "objective",
-            &p.objective,
-            crate::registered::<dyn Objective>(),
-        );
-        check("solver", &p.solver, crate::registered::<dyn Solver>());
+        check("plant", &p.plant);
+        check("actuator", &p.actuator);
+        check("parameterisation", &p.parameterisation);
+        check("objective", &p.objective);
+        check("solver", &p.solver);
         missing
     }
 

@@ -86,6 +86,8 @@ impl Default for BasinHopping {
     }
 }
 
+equifinal_core::register!(solver "basin_hopping");
+
 #[typetag::serde(name = "basin_hopping")]
 impl Solver for BasinHopping {
     /// The best point of all runs, with iterations and evaluations summed over them.

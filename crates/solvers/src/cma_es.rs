@@ -89,6 +89,8 @@ impl Default for CmaEs {
     }
 }
 
+equifinal_core::register!(solver "cma_es");
+
 #[typetag::serde(name = "cma_es")]
 impl Solver for CmaEs {
     fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {

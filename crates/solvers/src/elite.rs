@@ -159,6 +159,8 @@ impl Elite {
     }
 }
 
+equifinal_core::register!(solver "elite");
+
 #[typetag::serde(name = "elite")]
 impl Solver for Elite {
     /// The best point of both phases, with iterations and evaluations summed over every run.

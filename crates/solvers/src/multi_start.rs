@@ -234,6 +234,8 @@ pub(crate) fn better(a: &SolveReport, b: &SolveReport, tolerance: f64) -> bool {
     }
 }
 
+equifinal_core::register!(solver "multi_start");
+
 #[typetag::serde(name = "multi_start")]
 impl Solver for MultiStart {
     /// The best start's point, with iterations and evaluations summed over all starts.

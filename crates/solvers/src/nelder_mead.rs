@@ -85,6 +85,8 @@ impl Default for NelderMead {
     }
 }
 
+equifinal_core::register!(solver "nelder_mead");
+
 #[typetag::serde(name = "nelder_mead")]
 impl Solver for NelderMead {
     fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {

@@ -169,6 +169,8 @@ pub(crate) fn open_unit(
     }
 }
 
+equifinal_core::register!(solver "sqp");
+
 #[typetag::serde(name = "sqp")]
 impl Solver for Sqp {
     fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], _seed: u64) -> SolveReport {

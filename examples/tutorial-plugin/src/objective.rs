@@ -16,6 +16,8 @@ pub struct MeanAbsolute {
 /// The surrogate's smoothing: `sqrt(e² + ε²)` with ε = 1 µrad.
 const EPS2: f64 = 1e-12;
 
+equifinal::core::register!(objective "mean_absolute");
+
 #[typetag::serde(name = "mean_absolute")]
 impl Objective for MeanAbsolute {
     fn variants(&self, studied: &[usize], _: &[Parameter]) -> Result<Vec<Variant>, String> {

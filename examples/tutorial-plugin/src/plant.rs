@@ -141,6 +141,8 @@ fn check(signal: &Signal) -> Result<(), SimError> {
     Ok(())
 }
 
+equifinal::core::register!(plant "sliding_mass");
+
 #[typetag::serde(name = "sliding_mass")]
 impl Plant for SlidingMass {
     fn joints(&self) -> Vec<Joint> {

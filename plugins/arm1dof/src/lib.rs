@@ -176,6 +176,8 @@ fn check_values(values: &[f64]) -> Result<(), ValidationError> {
     ))
 }
 
+equifinal_core::register!(plant "arm1dof");
+
 #[typetag::serde(name = "arm1dof")]
 impl Plant for Arm1Dof {
     fn joints(&self) -> Vec<Joint> {

@@ -259,6 +259,8 @@ fn check_values(values: &[f64]) -> Result<(), ValidationError> {
     Ok(())
 }
 
+equifinal_core::register!(plant "arm2dof");
+
 #[typetag::serde(name = "arm2dof")]
 impl Plant for Arm2Dof {
     fn joints(&self) -> Vec<Joint> {

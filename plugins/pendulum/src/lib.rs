@@ -201,6 +201,8 @@ impl Pendulum {
     }
 }
 
+equifinal_core::register!(plant "pendulum");
+
 #[typetag::serde(name = "pendulum")]
 impl Plant for Pendulum {
     fn joints(&self) -> Vec<Joint> {
@@ -308,6 +310,8 @@ mod tests {
     /// A drive whose torque does not depend on its command.
     #[derive(Debug, Serialize, Deserialize)]
     struct Dead;
+
+    equifinal_core::register!(actuator "pendulum_test_dead");
 
     #[typetag::serde(name = "pendulum_test_dead")]
     impl Actuator for Dead {

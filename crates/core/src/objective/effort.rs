@@ -51,6 +51,8 @@ impl EffortPenalty {
     }
 }
 
+crate::register!(objective "effort_penalty");
+
 #[typetag::serde(name = "effort_penalty")]
 impl Objective for EffortPenalty {
     fn variants(

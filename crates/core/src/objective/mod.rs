@@ -192,6 +192,8 @@ impl Default for Rms {
     }
 }
 
+crate::register!(objective "rms");
+
 #[typetag::serde(name = "rms")]
 impl Objective for Rms {
     fn variants(
@@ -261,6 +263,8 @@ fn largest(e: &Ensemble, weights: &[f64]) -> (usize, f64, f64) {
             }
         })
 }
+
+crate::register!(objective "worst_case");
 
 #[typetag::serde(name = "worst_case")]
 impl Objective for WorstCase {

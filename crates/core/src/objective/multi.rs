@@ -161,6 +161,8 @@ impl MultiParameter {
     }
 }
 
+crate::register!(objective "multi_parameter");
+
 #[typetag::serde(name = "multi_parameter")]
 impl Objective for MultiParameter {
     fn variants(
