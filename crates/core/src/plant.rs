@@ -148,6 +148,15 @@ pub enum SimError {
     /// Occurs when parameter values are not physical (negative inertia, say).
     #[error("invalid parameter: {0}")]
     InvalidParameter(String),
+    /// Occurs when a plant's exact derivatives do not fit the signal (a
+    /// plugin bug): the wrong length, or given for some variants only.
+    #[error("the plant `{plant}` gave unusable derivatives: {message}")]
+    BadGradient {
+        /// The plant's `type` name.
+        plant: String,
+        /// What was wrong, with the lengths given and expected.
+        message: String,
+    },
 }
 
 /// A plant's parameter values that its `validate` refused, met again in a

@@ -520,6 +520,31 @@ impl Problem {
             let count = |runs: usize| {
                 self.simulations.fetch_add(runs as u64, Ordering::Relaxed);
             };
+            // A plant's derivatives that do not fit: an error, not a panic.
+            let expected = n * signal.coefficients.len();
+            let bad = |variant: usize, message: String| {
+                count(variant + 1);
+                EvalError {
+                    variant,
+                    source: SimError::BadGradient {
+                        plant: self.plant_name(),
+                        message,
+                    },
+                }
+            };
+            let fits = |variant: usize, what: &str, got: &[f64]| {
+                if got.len() == expected {
+                    return Ok(());
+                }
+                Err(bad(
+                    variant,
+                    format!(
+                        "∂{what} has {} values; expected {expected} ({n} joint(s) × {} signal coefficients)",
+                        got.len(),
+                        expected / n.max(1)
+                    ),
+                ))
+            };
             let run = |i: usize, values: &[f64]| {
                 let (plant, actuator, task) = (&self.plant, self.actuator.as_ref(), &self.task);
                 if n == 1 {
@@ -540,19 +565,19 @@ impl Problem {
                 count(1);
                 return Ok(None);
             };
+            fits(0, "constraint_position", &nominal_grad.constraint_position)?;
+            fits(0, "constraint_speed", &nominal_grad.constraint_speed)?;
             let mut rests = Vec::with_capacity(self.variants.len() * (n + 1));
             let mut rest_grads = Vec::with_capacity(self.variants.len());
             for (i, v) in self.variants.iter().enumerate() {
                 v.apply(&self.nominal, values);
                 let Some((o, g)) = run(i + 1, values)? else {
-                    count(i + 2);
-                    return Err(EvalError {
-                        variant: i + 1,
-                        source: SimError::Unsupported(
-                            "the plant gave exact derivatives for the nominal model but not for this variant".into(),
-                        ),
-                    });
+                    return Err(bad(
+                        i + 1,
+                        "exact derivatives for the nominal model but none for this variant".into(),
+                    ));
                 };
+                fits(i + 1, "rest_position", &g.rest_position)?;
                 o.push_rest(&mut rests);
                 rest_grads.push(g.rest_position);
             }
@@ -598,6 +623,21 @@ impl Problem {
             Some(found) => Ok(found),
             None => self.finite_differences(z),
         }
+    }
+
+    /// The plant's `type` name, for messages.
+    fn plant_name(&self) -> String {
+        serde_json::to_value(&self.plant)
+            .ok()
+            .and_then(|v| v.get("type").and_then(|t| t.as_str()).map(str::to_string))
+            .unwrap_or_else(|| {
+                let debug = format!("{:?}", self.plant);
+                debug
+                    .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+                    .next()
+                    .unwrap_or_default()
+                    .to_string()
+            })
     }
 
     fn score(
@@ -829,5 +869,136 @@ impl Nlp for ProblemNlp<'_> {
             row.copy_from_slice(r);
         }
         Ok(s * e.surrogate)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde::{Deserialize, Serialize};
+
+    use super::*;
+    use crate::{Current, OutcomeGradient, PiecewiseConstant, Rms, State, ValidationError};
+
+    /// A one-joint plant that comes to rest at the sum of its command's
+    /// coefficients times its `gain`, with derivatives that may be broken.
+    #[derive(Debug, Clone, Serialize, Deserialize)]
+    struct Broken {
+        /// Drop this many entries from every gradient.
+        short_by: usize,
+        /// Give derivatives for the nominal model only.
+        nominal_only: bool,
+    }
+
+    impl Broken {
+        fn outcome(values: &[f64], signal: &Signal) -> Outcome {
+            let x: f64 = values[0] * signal.coefficients.iter().sum::<f64>();
+            Outcome {
+                end_of_stroke: State::one(x, 0.0),
+                constraint_state: State::one(x, 0.0),
+                rest_position: Joints::one(x),
+                rest_time: 1.0,
+            }
+        }
+    }
+
+    #[typetag::serde(name = "problem_test_broken")]
+    impl Plant for Broken {
+        fn joints(&self) -> Vec<Joint> {
+            vec![Joint::new("joint", "rad")]
+        }
+        fn parameters(&self) -> Vec<Parameter> {
+            vec![Parameter::new("gain", "k", 1.0, "1", true)]
+        }
+        fn simulate(
+            &self,
+            values: &[f64],
+            _: &dyn Actuator,
+            signal: &Signal,
+            _: &Task,
+        ) -> Result<Outcome, SimError> {
+            Ok(Self::outcome(values, signal))
+        }
+        fn simulate_with_gradient(
+            &self,
+            values: &[f64],
+            _: &dyn Actuator,
+            signal: &Signal,
+            _: &Task,
+        ) -> Result<Option<(Outcome, OutcomeGradient)>, SimError> {
+            if self.nominal_only && values[0] != 1.0 {
+                return Ok(None);
+            }
+            let len = signal.coefficients.len() - self.short_by;
+            let g = vec![values[0]; len];
+            let gradient = OutcomeGradient {
+                rest_position: g.clone(),
+                constraint_position: g,
+                constraint_speed: vec![0.0; len],
+            };
+            Ok(Some((Self::outcome(values, signal), gradient)))
+        }
+        fn sample(
+            &self,
+            _: &[f64],
+            _: &dyn Actuator,
+            _: &Signal,
+            _: &Task,
+            _: &[f64],
+        ) -> Result<Vec<State>, SimError> {
+            Err(SimError::Unsupported("no samples".into()))
+        }
+        fn validate(&self) -> Result<(), ValidationError> {
+            Ok(())
+        }
+    }
+
+    fn problem(plant: Broken) -> Problem {
+        Problem::new(
+            Task::default(),
+            Box::new(plant),
+            Box::new(Current::default()),
+            Box::new(PiecewiseConstant { segments: 4 }),
+            Box::new(Rms::default()),
+            &["gain"],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn sound_derivatives_are_exact() {
+        let p = problem(Broken {
+            short_by: 0,
+            nominal_only: false,
+        });
+        let (_, g) = p.evaluate_with_gradient(&[0.1, 0.2, 0.3, 0.4]).unwrap();
+        assert!(g.exact);
+    }
+
+    #[test]
+    fn derivatives_of_the_wrong_length_are_an_error() {
+        let p = problem(Broken {
+            short_by: 1,
+            nominal_only: false,
+        });
+        let e = p.evaluate_with_gradient(&[0.1, 0.2, 0.3, 0.4]).unwrap_err();
+        assert_eq!(e.variant, 0);
+        assert_eq!(
+            e.to_string(),
+            "variant 0: the plant `problem_test_broken` gave unusable derivatives: \
+             ∂constraint_position has 3 values; expected 4 (1 joint(s) × 4 signal coefficients)"
+        );
+    }
+
+    #[test]
+    fn derivatives_for_some_variants_only_are_an_error() {
+        let p = problem(Broken {
+            short_by: 0,
+            nominal_only: true,
+        });
+        let e = p.evaluate_with_gradient(&[0.1, 0.2, 0.3, 0.4]).unwrap_err();
+        assert_eq!(e.variant, 1);
+        let m = e.to_string();
+        assert!(m.contains("`problem_test_broken`"), "{m}");
+        assert!(m.contains("none for this variant"), "{m}");
     }
 }
