@@ -6,7 +6,7 @@ use equifinal::core::{Actuator, Joint, Outcome, Parameter, Plant, Signal, SimErr
 use serde::{Deserialize, Serialize};
 
 /// A stand-in that claims the arm's name.
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct Impostor;
 
 equifinal::core::register!(plant "arm1dof");

@@ -34,8 +34,11 @@ impl TorqueLaw {
 ///
 /// Its command limit is the solver's box: every command value a
 /// parameterisation produces stays within `±limit()`.
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Actuator>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Actuator: Debug + Send + Sync {
+pub trait Actuator: Debug + Send + Sync + dyn_clone::DynClone {
     /// Largest command magnitude, in [`Actuator::command_unit`]s.
     fn limit(&self) -> f64;
     /// Unit of the command, e.g. `A` or `V`.
@@ -54,3 +57,6 @@ pub trait Actuator: Debug + Send + Sync {
     /// Checks every setting; the message names the field and its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }
+
+// `Box<dyn Actuator>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Actuator);

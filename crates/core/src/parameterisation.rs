@@ -13,8 +13,11 @@ use crate::{Signal, ValidationError};
 ///
 /// The map must be linear in `z`, so that bounds on `z` and derivatives with
 /// respect to the signal's coefficients carry over exactly.
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Parameterisation>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Parameterisation: Debug + Send + Sync {
+pub trait Parameterisation: Debug + Send + Sync + dyn_clone::DynClone {
     /// Length of the decision vector.
     fn dim(&self) -> usize;
     /// The signal over `[0, stroke_time]` for decision vector `z`.
@@ -46,6 +49,9 @@ pub trait Parameterisation: Debug + Send + Sync {
     /// Checks every setting; the message names the field and its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }
+
+// `Box<dyn Parameterisation>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Parameterisation);
 
 /// The paper's command: `segments` equal pieces over the stroke, each
 /// constant at its own decision variable.

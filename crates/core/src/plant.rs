@@ -177,8 +177,11 @@ impl From<ValidationError> for SimError {
 /// that order; a variant is the same plant with other values. Every joint
 /// is actuated: the signal has one channel per joint, in the order of
 /// [`Plant::joints`].
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Plant>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Plant: Debug + Send + Sync {
+pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
     /// The plant's joints, in the order of states, tasks and signal channels.
     fn joints(&self) -> Vec<Joint>;
 
@@ -271,3 +274,6 @@ pub trait Plant: Debug + Send + Sync {
     /// Checks the plant's settings; the message names the field and its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }
+
+// `Box<dyn Plant>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Plant);

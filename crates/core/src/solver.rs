@@ -87,10 +87,16 @@ impl SolveReport {
 /// An optimiser: minimises an [`Nlp`] from a start point.
 ///
 /// `seed` drives any randomness, so a run is a pure function of its inputs.
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Solver>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Solver: Debug + Send + Sync {
+pub trait Solver: Debug + Send + Sync + dyn_clone::DynClone {
     /// Minimises `nlp` starting from `z0` (clipped to the bounds).
     fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport;
     /// Checks every setting; the message names the field and its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }
+
+// `Box<dyn Solver>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Solver);

@@ -16,7 +16,7 @@ mod study;
 mod sweep;
 
 pub use error::RecipeError;
-pub use recipe::{LoadedRecipe, Recipe, Reference, Search, copy};
+pub use recipe::{LoadedRecipe, Recipe, Reference, Search};
 pub use results::{
     CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats,
     SweepRow, SweepTable, TableRow, Timing, VariantResult, upgrade_format1,

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use equifinal_core::{
     Actuator, Objective, Parameterisation, Plant, Problem, Solver, Task, ValidationError,
 };
-use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::RecipeError;
@@ -398,10 +397,10 @@ impl LoadedRecipe {
         let r = &self.recipe;
         Problem::new(
             r.task.clone(),
-            copy(&*r.plant),
-            copy(&*r.actuator),
-            copy(&*r.parameterisation),
-            copy(&*r.objective),
+            r.plant.clone(),
+            r.actuator.clone(),
+            r.parameterisation.clone(),
+            r.objective.clone(),
             &group.names(),
         )
         .map_err(|e| {
@@ -416,16 +415,4 @@ impl LoadedRecipe {
 /// The recipe field of an actuator's limit, by its command's name.
 fn limit_field(command: &str) -> String {
     format!("max_{command}")
-}
-
-/// A copy of a trait object through its serialised form.
-///
-/// # Panics
-/// If the object does not round-trip through serde (a plugin bug).
-pub fn copy<T: ?Sized + Serialize>(b: &T) -> Box<T>
-where
-    Box<T>: DeserializeOwned,
-{
-    let v = serde_json::to_value(b).expect("component serialises");
-    serde_json::from_value(v).expect("component deserialises from its own serialisation")
 }

@@ -13,7 +13,7 @@ use crate::results::{
 };
 use crate::study::{Case, ParameterGroup};
 use crate::sweep::SweepPoint;
-use crate::{LoadedRecipe, RecipeError, Reference, copy};
+use crate::{LoadedRecipe, RecipeError, Reference};
 
 /// Hooks a caller (the CLI's progress bar) is told about as a run proceeds.
 /// Every method has a no-op default; `()` ignores everything.
@@ -133,7 +133,7 @@ impl LoadedRecipe {
         let nlp = problem.nlp(case.direction);
         let search = MultiStart {
             starts: r.search.starts,
-            inner: copy(&*r.solver),
+            inner: r.solver.clone(),
             feasibility_tolerance: r.search.feasibility_tolerance,
         };
         let (z0, seed) = (self.initial_guess(), case_seed(r.seed, &case.name));

@@ -46,7 +46,7 @@ use crate::sqp::{open_unit, positive};
 /// let r = BasinHopping { hops: 3, ..BasinHopping::default() }.minimise(&Circle, &[-1.0, -0.5], 7);
 /// assert!(r.max_residual <= 1e-9 && (r.f - f_star).abs() < 1e-8);
 /// ```
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BasinHopping {
     /// Perturbed restarts after the first run (default `10`).

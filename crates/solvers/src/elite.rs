@@ -46,7 +46,7 @@ use crate::{BasinHopping, MultiStart, MultiStartReport, Sqp, StartRecord};
 /// assert_eq!(report.starts.len(), 5);
 /// assert!((report.best.f - f_star).abs() < 1e-8);
 /// ```
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Elite {
     /// The first phase (default [`MultiStart`] with its defaults).

@@ -45,7 +45,7 @@ use crate::sqp::positive;
 /// assert_eq!(report.starts.len(), 4);
 /// assert!((report.best.f - f_star).abs() < 1e-8);
 /// ```
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MultiStart {
     /// Number of starts, including the caller's (default `8`).

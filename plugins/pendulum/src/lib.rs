@@ -308,7 +308,7 @@ mod tests {
     use super::*;
 
     /// A drive whose torque does not depend on its command.
-    #[derive(Debug, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Serialize, Deserialize)]
     struct Dead;
 
     equifinal_core::register!(actuator "pendulum_test_dead");

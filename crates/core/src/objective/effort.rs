@@ -13,7 +13,7 @@ use crate::{Parameter, Signal, ValidationError, Variant};
 /// gradient; [`Objective::value`] reports the inner objective alone (E for
 /// RMS), so tables stay comparable, and the effort is a pure function of the
 /// stored command.
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EffortPenalty {
     /// Weight on the effort, in the surrogate's unit per unit of `Q`.

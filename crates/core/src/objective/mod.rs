@@ -66,8 +66,11 @@ pub struct EnsembleGradient<'a> {
 /// The reported [`Objective::value`] is what tables show (eq. 5's E for
 /// [`Rms`]); solvers work on [`Objective::surrogate`], an increasing function
 /// of it that is smoother (E² for RMS: same optimum, no kink at zero).
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Objective>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Objective: Debug + Send + Sync {
+pub trait Objective: Debug + Send + Sync + dyn_clone::DynClone {
     /// The variants to simulate when the parameters with these indices are
     /// under study. The nominal model is not among them.
     fn variants(&self, studied: &[usize], parameters: &[Parameter])
@@ -85,6 +88,9 @@ pub trait Objective: Debug + Send + Sync {
         Ok(())
     }
 }
+
+// `Box<dyn Objective>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Objective);
 
 /// Per-joint weights of an error: empty means every joint weighs 1.
 fn check_weights(weights: &[f64], joints: usize) -> Result<(), ValidationError> {

@@ -366,9 +366,9 @@ fn nominal_problem(recipe: &LoadedTable4) -> Result<Problem, Table4Error> {
     let r = &recipe.recipe;
     Problem::new(
         r.task.clone(),
-        copy(r.plant.as_ref()),
-        copy(r.actuator.as_ref()),
-        copy(r.parameterisation.as_ref()),
+        r.plant.clone(),
+        r.actuator.clone(),
+        r.parameterisation.clone(),
         Box::new(Rms {
             variations: vec![0.1],
             ..Rms::default()
@@ -376,13 +376,4 @@ fn nominal_problem(recipe: &LoadedTable4) -> Result<Problem, Table4Error> {
         &["coulomb_friction"],
     )
     .map_err(|e| recipe.invalid("plant", e.to_string()))
-}
-
-/// A copy of a trait object through its serialised form.
-fn copy<T: ?Sized + Serialize>(b: &T) -> Box<T>
-where
-    Box<T>: serde::de::DeserializeOwned,
-{
-    let v = serde_json::to_value(b).expect("component serialises");
-    serde_json::from_value(v).expect("component deserialises from its own serialisation")
 }
