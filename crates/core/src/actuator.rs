@@ -54,7 +54,7 @@ pub trait Actuator: Debug + Send + Sync + dyn_clone::DynClone {
     fn runout_torque_law(&self, motor: &MotorConstants) -> TorqueLaw {
         self.torque_law(motor)
     }
-    /// Checks every setting; the message names the field and its value.
+    /// Checks every setting; the error names the field and gives its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }
 

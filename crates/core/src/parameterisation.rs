@@ -46,7 +46,7 @@ pub trait Parameterisation: Debug + Send + Sync + dyn_clone::DynClone {
     /// Pulls a gradient with respect to the signal's coefficients back to
     /// one with respect to `z` (multiplies by the transposed Jacobian).
     fn pull_back(&self, coefficient_gradient: &[f64], stroke_time: f64, out: &mut [f64]);
-    /// Checks every setting; the message names the field and its value.
+    /// Checks every setting; the error names the field and gives its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }
 

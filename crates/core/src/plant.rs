@@ -271,7 +271,7 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
         times: &[f64],
     ) -> Result<Vec<State>, SimError>;
 
-    /// Checks the plant's settings; the message names the field and its value.
+    /// Checks the plant's settings; the error names the field and gives its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }
 

@@ -94,7 +94,7 @@ impl SolveReport {
 pub trait Solver: Debug + Send + Sync + dyn_clone::DynClone {
     /// Minimises `nlp` starting from `z0` (clipped to the bounds).
     fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport;
-    /// Checks every setting; the message names the field and its value.
+    /// Checks every setting; the error names the field and gives its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }
 

@@ -60,7 +60,7 @@ impl Task {
         self.goal[j] - self.start[j]
     }
 
-    /// Checks that every value is usable; the message names the field.
+    /// Checks that every value is usable; the error names the field.
     pub fn validate(&self) -> Result<(), ValidationError> {
         for (name, v) in [("start", &self.start), ("goal", &self.goal)] {
             if v.is_empty() {

@@ -79,7 +79,7 @@ pub trait Objective: Debug + Send + Sync + dyn_clone::DynClone {
     fn value(&self, ensemble: &Ensemble) -> f64;
     /// The surrogate value, writing its derivatives into `gradient`.
     fn surrogate(&self, ensemble: &Ensemble, gradient: &mut EnsembleGradient) -> f64;
-    /// Checks every setting; the message names the field and its value.
+    /// Checks every setting; the error names the field and gives its value.
     fn validate(&self) -> Result<(), ValidationError>;
     /// Checks the settings that depend on the plant's number of joints
     /// (per-joint weights, say); by default there are none.
