@@ -1,8 +1,6 @@
 //! The book's example objective: the mean absolute final-position error.
 
-use equifinal::core::{
-    Ensemble, EnsembleGradient, Objective, Parameter, ValidationError, Variant,
-};
+use equifinal::core::{Ensemble, EnsembleGradient, Objective, Parameter, ValidationError, Variant};
 use serde::{Deserialize, Serialize};
 
 /// Mean of `|θ_i − goal|` over each studied parameter changed on its own.
@@ -51,7 +49,10 @@ impl Objective for MeanAbsolute {
             .iter()
             .find(|v| !(v.is_finite() && **v > -1.0 && **v != 0.0))
         {
-            return Err(ValidationError::new("variations", format!("{v} must be finite, > -1 and not 0")));
+            return Err(ValidationError::new(
+                "variations",
+                format!("{v} must be finite, > -1 and not 0"),
+            ));
         }
         Ok(())
     }

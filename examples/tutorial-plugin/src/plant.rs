@@ -239,15 +239,22 @@ impl Plant for SlidingMass {
 
     fn validate(&self) -> Result<(), ValidationError> {
         if !(self.mass.is_finite() && self.mass > 0.0) {
-            return Err(ValidationError::new("mass", format!("{} must be finite and > 0", self.mass)));
+            return Err(ValidationError::new(
+                "mass",
+                format!("{} must be finite and > 0", self.mass),
+            ));
         }
         if !(self.friction_force.is_finite() && self.friction_force >= 0.0) {
-            return Err(ValidationError::new("friction_force", format!("{} must be finite and ≥ 0",
-                self.friction_force)));
+            return Err(ValidationError::new(
+                "friction_force",
+                format!("{} must be finite and ≥ 0", self.friction_force),
+            ));
         }
         if !self.force_constant.is_finite() || self.force_constant <= 0.0 {
-            return Err(ValidationError::new("force_constant", format!("{} must be finite and > 0",
-                self.force_constant)));
+            return Err(ValidationError::new(
+                "force_constant",
+                format!("{} must be finite and > 0", self.force_constant),
+            ));
         }
         Ok(())
     }
