@@ -6,8 +6,10 @@ use equifinal::core::{Actuator, Joint, Outcome, Parameter, Plant, Signal, SimErr
 use serde::{Deserialize, Serialize};
 
 /// A stand-in that claims the arm's name.
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 struct Impostor;
+
+equifinal::core::register!(plant "arm1dof");
 
 #[typetag::serde(name = "arm1dof")]
 impl Plant for Impostor {
@@ -36,7 +38,7 @@ impl Plant for Impostor {
     ) -> Result<Vec<State>, SimError> {
         Err(SimError::Unsupported("a stand-in".into()))
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal::core::ValidationError> {
         Ok(())
     }
 }
@@ -48,6 +50,11 @@ fn a_doubly_registered_name_is_reported() {
     assert!(
         found[0].contains("plant type `arm1dof`"),
         "names the trait and the type: {}",
+        found[0]
+    );
+    assert!(
+        found[0].contains("`equifinal` and `equifinal-arm1dof`"),
+        "names both crates: {}",
         found[0]
     );
 }

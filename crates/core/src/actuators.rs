@@ -1,14 +1,17 @@
 //! DC-motor drives: a current drive and a voltage drive. They suit any
 //! plant driven by a geared DC motor, so they live here, not in a plant's crate.
 
-use crate::{Actuator, MotorConstants, TorqueLaw};
+use crate::{Actuator, MotorConstants, TorqueLaw, ValidationError};
 use serde::{Deserialize, Serialize};
 
-fn positive(name: &str, v: f64) -> Result<(), String> {
+fn positive(name: &str, v: f64) -> Result<(), ValidationError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(format!("{name} = {v} must be finite and > 0"))
+        Err(ValidationError::new(
+            name,
+            format!("{v} must be finite and > 0"),
+        ))
     }
 }
 
@@ -25,6 +28,8 @@ impl Default for Current {
         Current { max_current: 2.0 }
     }
 }
+
+crate::register!(actuator "current");
 
 #[typetag::serde(name = "current")]
 impl Actuator for Current {
@@ -43,7 +48,7 @@ impl Actuator for Current {
             damping: 0.0,
         }
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         positive("max_current", self.max_current)
     }
 }
@@ -91,6 +96,8 @@ impl Default for Voltage {
     }
 }
 
+crate::register!(actuator "voltage");
+
 #[typetag::serde(name = "voltage")]
 impl Actuator for Voltage {
     fn limit(&self) -> f64 {
@@ -119,7 +126,7 @@ impl Actuator for Voltage {
             },
         }
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         positive("resistance", self.resistance)?;
         positive("max_voltage", self.max_voltage)
     }

@@ -31,9 +31,11 @@ pub mod parameterisation;
 pub mod plant;
 pub mod problem;
 pub mod search;
+pub mod registry;
 pub mod signal;
 pub mod solver;
 pub mod task;
+pub mod validation;
 
 pub use actuator::{Actuator, MotorConstants, TorqueLaw};
 pub use actuators::{AfterStroke, Current, Voltage};
@@ -52,3 +54,4 @@ pub use search::{Search, SearchReport, StartRecord};
 pub use signal::Signal;
 pub use solver::{Control, Iterate, Nlp, NlpError, SolveReport, Solver, Status, Stop, Unlimited};
 pub use task::{Runout, Task};
+pub use validation::ValidationError;

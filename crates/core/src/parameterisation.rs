@@ -7,14 +7,17 @@ use std::rc::Rc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::Signal;
+use crate::{Signal, ValidationError};
 
 /// Maps a decision vector `z` to a command [`Signal`] over the stroke.
 ///
 /// The map must be linear in `z`, so that bounds on `z` and derivatives with
 /// respect to the signal's coefficients carry over exactly.
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Parameterisation>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Parameterisation: Debug + Send + Sync {
+pub trait Parameterisation: Debug + Send + Sync + dyn_clone::DynClone {
     /// Length of the decision vector.
     fn dim(&self) -> usize;
     /// The signal over `[0, stroke_time]` for decision vector `z`.
@@ -43,9 +46,12 @@ pub trait Parameterisation: Debug + Send + Sync {
     /// Pulls a gradient with respect to the signal's coefficients back to
     /// one with respect to `z` (multiplies by the transposed Jacobian).
     fn pull_back(&self, coefficient_gradient: &[f64], stroke_time: f64, out: &mut [f64]);
-    /// Checks every setting; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    /// Checks every setting; the error names the field and gives its value.
+    fn validate(&self) -> Result<(), ValidationError>;
 }
+
+// `Box<dyn Parameterisation>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Parameterisation);
 
 /// The paper's command: `segments` equal pieces over the stroke, each
 /// constant at its own decision variable.
@@ -61,6 +67,8 @@ impl Default for PiecewiseConstant {
         PiecewiseConstant { segments: 10 }
     }
 }
+
+crate::register!(parameterisation "piecewise_constant");
 
 #[typetag::serde(name = "piecewise_constant")]
 impl Parameterisation for PiecewiseConstant {
@@ -82,9 +90,12 @@ impl Parameterisation for PiecewiseConstant {
         out.copy_from_slice(coefficient_gradient);
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         if self.segments < 2 {
-            return Err(format!("segments = {} must be at least 2", self.segments));
+            return Err(ValidationError::new(
+                "segments",
+                format!("{} must be at least 2", self.segments),
+            ));
         }
         Ok(())
     }
@@ -213,6 +224,8 @@ impl Spline {
     }
 }
 
+crate::register!(parameterisation "spline");
+
 #[typetag::serde(name = "spline")]
 impl Parameterisation for Spline {
     fn dim(&self) -> usize {
@@ -267,17 +280,17 @@ impl Parameterisation for Spline {
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         if !(1..=MAX_SPLINE_KNOTS).contains(&self.knots) {
-            return Err(format!(
-                "knots = {} must be in 1..={MAX_SPLINE_KNOTS}",
-                self.knots
+            return Err(ValidationError::new(
+                "knots",
+                format!("{} must be in 1..={MAX_SPLINE_KNOTS}", self.knots),
             ));
         }
         if self.degree > MAX_SPLINE_DEGREE {
-            return Err(format!(
-                "degree = {} must be in 0..={MAX_SPLINE_DEGREE}",
-                self.degree
+            return Err(ValidationError::new(
+                "degree",
+                format!("{} must be in 0..={MAX_SPLINE_DEGREE}", self.degree),
             ));
         }
         Ok(())
@@ -498,7 +511,8 @@ mod tests {
             }
             .validate()
             .unwrap_err()
-            .contains("knots = 0")
+            .to_string()
+            .contains("knots: 0")
         );
         assert!(
             Spline {
@@ -507,7 +521,8 @@ mod tests {
             }
             .validate()
             .unwrap_err()
-            .contains("degree = 6")
+            .to_string()
+            .contains("degree: 6")
         );
         let boxed: Box<dyn Parameterisation> = Box::new(Spline {
             knots: 6,

@@ -4,7 +4,7 @@ use std::fmt::Debug;
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Actuator, Joint, Joints, Parameter, Signal, Task};
+use crate::{Actuator, Joint, Joints, Parameter, Signal, Task, ValidationError};
 
 /// Positions and speeds of every joint of a plant (rad and rad/s for a
 /// revolute joint).
@@ -148,6 +148,27 @@ pub enum SimError {
     /// Occurs when parameter values are not physical (negative inertia, say).
     #[error("invalid parameter: {0}")]
     InvalidParameter(String),
+    /// Occurs when a plant's exact derivatives do not fit the signal (a
+    /// plugin bug): the wrong length, or given for some variants only.
+    #[error("the plant `{plant}` gave unusable derivatives: {message}")]
+    BadGradient {
+        /// The plant's `type` name.
+        plant: String,
+        /// What was wrong, with the lengths given and expected.
+        message: String,
+    },
+}
+
+/// A plant's parameter values that its `validate` refused, met again in a
+/// simulation: `invalid parameter: inertia = -1 must be > 0`.
+impl From<ValidationError> for SimError {
+    fn from(e: ValidationError) -> Self {
+        if e.field.is_empty() {
+            SimError::InvalidParameter(e.message)
+        } else {
+            SimError::InvalidParameter(format!("{} = {}", e.field, e.message))
+        }
+    }
 }
 
 /// A model with named parameters that simulates a command signal.
@@ -156,8 +177,11 @@ pub enum SimError {
 /// that order; a variant is the same plant with other values. Every joint
 /// is actuated: the signal has one channel per joint, in the order of
 /// [`Plant::joints`].
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Plant>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Plant: Debug + Send + Sync {
+pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
     /// The plant's joints, in the order of states, tasks and signal channels.
     fn joints(&self) -> Vec<Joint>;
 
@@ -247,6 +271,9 @@ pub trait Plant: Debug + Send + Sync {
         times: &[f64],
     ) -> Result<Vec<State>, SimError>;
 
-    /// Checks the plant's settings; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    /// Checks the plant's settings; the error names the field and gives its value.
+    fn validate(&self) -> Result<(), ValidationError>;
 }
+
+// `Box<dyn Plant>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Plant);

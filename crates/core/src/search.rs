@@ -57,7 +57,7 @@ pub trait Search: Debug + Send + Sync {
     fn feasibility_tolerance(&self) -> f64;
 
     /// Checks every setting; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), crate::ValidationError>;
 }
 
 /// What one start (or refinement) of a search produced.

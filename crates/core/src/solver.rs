@@ -8,6 +8,8 @@ use std::ops::ControlFlow;
 
 use serde::{Deserialize, Serialize};
 
+use crate::ValidationError;
+
 /// Why a point could not be evaluated (a runaway simulation, say).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{0}")]
@@ -163,8 +165,11 @@ impl Control for Unlimited {
 /// [`Executor`](crate::Executor) gives that start; tests and simple uses
 /// call [`Solver::minimise`]. A solver sees only the [`Nlp`], never the
 /// plant, and must call the control once per main-loop iteration.
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Solver>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Solver: Debug + Send + Sync {
+pub trait Solver: Debug + Send + Sync + dyn_clone::DynClone {
     /// Minimises `nlp` starting from `z0` (clipped to the bounds), asking
     /// `control` after every iteration whether to go on.
     fn solve(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64, control: &dyn Control) -> SolveReport;
@@ -173,6 +178,9 @@ pub trait Solver: Debug + Send + Sync {
     fn minimise(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64) -> SolveReport {
         self.solve(nlp, z0, seed, &Unlimited)
     }
-    /// Checks every setting; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    /// Checks every setting; the error names the field and gives its value.
+    fn validate(&self) -> Result<(), ValidationError>;
 }
+
+// `Box<dyn Solver>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Solver);

@@ -595,6 +595,8 @@ mod two_masses {
         Ok((end, rest.x, tf + after))
     }
 
+    equifinal_core::register!(plant "test_two_masses");
+
     #[typetag::serde(name = "test_two_masses")]
     impl Plant for TwoMasses {
         fn joints(&self) -> Vec<Joint> {
@@ -667,11 +669,13 @@ mod two_masses {
                 .collect())
         }
 
-        fn validate(&self) -> Result<(), String> {
+        fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
             if self.mass > 0.0 && self.coulomb_friction >= 0.0 && self.force_constant > 0.0 {
                 Ok(())
             } else {
-                Err(format!("bad settings {self:?}"))
+                Err(equifinal_core::ValidationError::whole(format!(
+                    "bad settings {self:?}"
+                )))
             }
         }
     }

@@ -3,8 +3,9 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use equifinal_core::{Actuator, Objective, Parameterisation, Plant, Problem, Search, Solver, Task};
-use serde::de::DeserializeOwned;
+use equifinal_core::{
+    Actuator, Objective, Parameterisation, Plant, Problem, Search, Solver, Task, ValidationError,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::RecipeError;
@@ -177,20 +178,10 @@ impl LoadedRecipe {
         }
     }
 
-    /// An error from a component's `validate`, whose message starts with
-    /// `field = value`: the field joins the section's path.
-    fn component(&self, section: &str, message: String) -> RecipeError {
-        let is_path = |s: &str| {
-            !s.is_empty()
-                && s.chars()
-                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '[' | ']'))
-        };
-        match message.split_once(" = ") {
-            Some((field, rest)) if is_path(field) => {
-                self.invalid(format!("{section}.{field}"), rest.to_string())
-            }
-            _ => self.invalid(section, message),
-        }
+    /// An error from a component's `validate`: its field joins the
+    /// section's path (`section.field`).
+    fn component(&self, section: &str, e: ValidationError) -> RecipeError {
+        self.invalid(e.field_in(section), e.message)
     }
 
     /// Checks every value and that the study fits the plant.
@@ -237,12 +228,17 @@ impl LoadedRecipe {
     /// # Errors
     /// If the recipe has none.
     pub fn objective(&self) -> Result<&(dyn Objective + 'static), RecipeError> {
-        self.recipe.objective.as_deref().ok_or_else(|| {
-            self.invalid(
-                "objective",
-                "missing: a min_max study needs an [objective] (type = \"rms\", say)",
-            )
-        })
+        self.recipe
+            .objective
+            .as_deref()
+            .ok_or_else(|| self.missing_objective())
+    }
+
+    fn missing_objective(&self) -> RecipeError {
+        self.invalid(
+            "objective",
+            "missing: a min_max study needs an [objective] (type = \"rms\", say)",
+        )
     }
 
     /// The checks of a [`MinMax`] study: its objective and groups.
@@ -439,10 +435,10 @@ impl LoadedRecipe {
         let r = &self.recipe;
         Problem::new(
             r.task.clone(),
-            copy(&*r.plant),
-            copy(&*r.actuator),
-            copy(&*r.parameterisation),
-            copy(self.objective()?),
+            r.plant.clone(),
+            r.actuator.clone(),
+            r.parameterisation.clone(),
+            r.objective.clone().ok_or_else(|| self.missing_objective())?,
             &group.names(),
         )
         .map_err(|e| {
@@ -457,16 +453,4 @@ impl LoadedRecipe {
 /// The recipe field of an actuator's limit, by its command's name.
 fn limit_field(command: &str) -> String {
     format!("max_{command}")
-}
-
-/// A copy of a trait object through its serialised form.
-///
-/// # Panics
-/// If the object does not round-trip through serde (a plugin bug).
-pub fn copy<T: ?Sized + Serialize>(b: &T) -> Box<T>
-where
-    Box<T>: DeserializeOwned,
-{
-    let v = serde_json::to_value(b).expect("component serialises");
-    serde_json::from_value(v).expect("component deserialises from its own serialisation")
 }

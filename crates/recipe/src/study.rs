@@ -198,6 +198,8 @@ pub fn direction_word(d: Direction) -> &'static str {
     }
 }
 
+equifinal_core::register!(study "min_max");
+
 #[typetag::serde(name = "min_max")]
 impl Study for MinMax {
     fn min_max(&self) -> Option<&MinMax> {

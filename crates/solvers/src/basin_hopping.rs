@@ -46,7 +46,7 @@ use crate::sqp::{open_unit, positive};
 /// let r = BasinHopping { hops: 3, ..BasinHopping::default() }.minimise(&Circle, &[-1.0, -0.5], 7);
 /// assert!(r.max_residual <= 1e-9 && (r.f - f_star).abs() < 1e-8);
 /// ```
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BasinHopping {
     /// Perturbed restarts after the first run (default `10`).
@@ -90,6 +90,7 @@ impl Default for BasinHopping {
 fn stop_status(status: &Status) -> Option<Status> {
     matches!(status, Status::Interrupted | Status::BudgetExhausted).then(|| status.clone())
 }
+equifinal_core::register!(solver "basin_hopping");
 
 #[typetag::serde(name = "basin_hopping")]
 impl Solver for BasinHopping {
@@ -149,14 +150,17 @@ impl Solver for BasinHopping {
         }
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         open_unit("step", self.step, 1.0 + f64::EPSILON)?;
         open_unit("max_step", self.max_step, 1.0 + f64::EPSILON)?;
         if !(self.growth >= 1.0 && self.growth.is_finite()) {
-            return Err(format!("growth = {} must be finite and ≥ 1", self.growth));
+            return Err(equifinal_core::ValidationError::new(
+                "growth",
+                format!("{} must be finite and ≥ 1", self.growth),
+            ));
         }
         positive("feasibility_tolerance", self.feasibility_tolerance)?;
-        self.inner.validate().map_err(|e| format!("inner: {e}"))
+        self.inner.validate().map_err(|e| e.within("inner"))
     }
 }
 
@@ -230,7 +234,12 @@ mod tests {
             step: 0.0,
             ..BasinHopping::default()
         };
-        assert!(bad.validate().unwrap_err().contains("step = 0"));
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("step: 0")
+        );
         assert!(BasinHopping::default().validate().is_ok());
     }
 

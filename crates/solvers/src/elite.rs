@@ -46,7 +46,7 @@ use crate::{BasinHopping, MultiStart, Sqp};
 /// assert_eq!(report.starts.len(), 5);
 /// assert!((report.best.f - f_star).abs() < 1e-8);
 /// ```
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Elite {
     /// Starts of the first phase, including the caller's (default `16`).
@@ -137,6 +137,8 @@ impl Elite {
     }
 }
 
+equifinal_core::register!(search "elite");
+
 #[typetag::serde(name = "elite")]
 impl Search for Elite {
     fn run(
@@ -195,12 +197,12 @@ impl Search for Elite {
         self.feasibility_tolerance
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         if self.starts == 0 {
-            return Err("starts = 0 must be at least 1".into());
+            return Err(equifinal_core::ValidationError::new("starts", "0 must be at least 1"));
         }
         validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)?;
-        self.refine.validate().map_err(|e| format!("refine.{e}"))
+        self.refine.validate().map_err(|e| e.within("refine"))
     }
 }
 
@@ -267,7 +269,7 @@ mod tests {
             starts: 0,
             ..Elite::default()
         };
-        assert!(e.validate().unwrap_err().starts_with("starts = 0"));
+        assert!(e.validate().unwrap_err().to_string().starts_with("starts: 0"));
         let e = Elite {
             refine: Box::new(Sqp {
                 backtrack: 1.5,
@@ -278,7 +280,8 @@ mod tests {
         assert!(
             e.validate()
                 .unwrap_err()
-                .starts_with("refine.backtrack = 1.5")
+                .to_string()
+                .starts_with("refine.backtrack: 1.5")
         );
     }
 

@@ -150,7 +150,6 @@ pub(crate) fn better(a: &SolveReport, b: &SolveReport, tolerance: f64) -> bool {
     }
 }
 
-/// The report of a run that never began: the start point, not evaluated.
 pub(crate) fn not_run(z: Vec<f64>, status: equifinal_core::Status) -> SolveReport {
     SolveReport {
         z,
@@ -167,7 +166,7 @@ pub(crate) fn not_run(z: Vec<f64>, status: equifinal_core::Status) -> SolveRepor
 pub(crate) fn validate_common(
     initial_guess: Option<&[f64]>,
     feasibility_tolerance: f64,
-) -> Result<(), String> {
+) -> Result<(), equifinal_core::ValidationError> {
     positive("feasibility_tolerance", feasibility_tolerance)?;
     if let Some((i, v)) = initial_guess
         .unwrap_or_default()
@@ -175,10 +174,15 @@ pub(crate) fn validate_common(
         .enumerate()
         .find(|(_, v)| !v.is_finite())
     {
-        return Err(format!("initial_guess[{i}] = {v} must be finite"));
+        return Err(equifinal_core::ValidationError::new(
+            format!("initial_guess[{i}]"),
+            format!("{v} must be finite"),
+        ));
     }
     Ok(())
 }
+
+equifinal_core::register!(search "multi_start");
 
 #[typetag::serde(name = "multi_start")]
 impl Search for MultiStart {
@@ -216,9 +220,12 @@ impl Search for MultiStart {
         self.feasibility_tolerance
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         if self.starts == 0 {
-            return Err("starts = 0 must be at least 1".into());
+            return Err(equifinal_core::ValidationError::new(
+                "starts",
+                "0 must be at least 1",
+            ));
         }
         validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)
     }
@@ -381,12 +388,12 @@ mod tests {
             starts: 0,
             ..MultiStart::default()
         };
-        assert!(ms.validate().unwrap_err().contains("starts = 0"));
+        assert!(ms.validate().unwrap_err().to_string().contains("starts: 0"));
         let ms = MultiStart {
             initial_guess: Some(vec![0.0, f64::NAN]),
             ..MultiStart::default()
         };
-        assert!(ms.validate().unwrap_err().contains("initial_guess[1]"));
+        assert!(ms.validate().unwrap_err().to_string().contains("initial_guess[1]"));
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! Newton's method for square systems `c(z) = 0`.
 
-use equifinal_core::{Control, Nlp, SolveReport, Solver, Status};
+use equifinal_core::{Control, Nlp, SolveReport, Solver, Status, ValidationError};
 use serde::{Deserialize, Serialize};
 
 use crate::counted::{Counted, Differentiated, max_abs};
@@ -102,6 +102,8 @@ fn step(jac: &[f64], c: &[f64]) -> Option<Vec<f64>> {
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
+equifinal_core::register!(solver "newton");
+
 #[typetag::serde(name = "newton")]
 impl Solver for Newton {
     fn solve(&self, nlp: &dyn Nlp, z0: &[f64], _seed: u64, control: &dyn Control) -> SolveReport {
@@ -174,13 +176,16 @@ impl Solver for Newton {
         )
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         positive("tolerance", self.tolerance)?;
         if self.max_iterations == 0 {
-            return Err("max_iterations = 0 must be at least 1".into());
+            return Err(ValidationError::new("max_iterations", "0 must be at least 1"));
         }
         if !(self.min_step > 0.0 && self.min_step <= 1.0) {
-            return Err(format!("min_step = {} must be in (0, 1]", self.min_step));
+            return Err(ValidationError::new(
+                "min_step",
+                format!("{} must be in (0, 1]", self.min_step),
+            ));
         }
         Ok(())
     }
@@ -256,6 +261,6 @@ mod tests {
             min_step: 0.0,
             ..Newton::default()
         };
-        assert!(n.validate().unwrap_err().starts_with("min_step = 0"));
+        assert_eq!(n.validate().unwrap_err().to_string(), "min_step: 0 must be in (0, 1]");
     }
 }

@@ -33,6 +33,8 @@ impl Default for SingleRun {
     }
 }
 
+equifinal_core::register!(search "none");
+
 #[typetag::serde(name = "none")]
 impl Search for SingleRun {
     fn run(
@@ -67,7 +69,7 @@ impl Search for SingleRun {
         self.feasibility_tolerance
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)
     }
 }

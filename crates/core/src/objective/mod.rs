@@ -4,7 +4,7 @@ use std::fmt::Debug;
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Parameter, Signal, Variant};
+use crate::{Parameter, Signal, ValidationError, Variant};
 
 mod effort;
 mod multi;
@@ -66,8 +66,11 @@ pub struct EnsembleGradient<'a> {
 /// The reported [`Objective::value`] is what tables show (eq. 5's E for
 /// [`Rms`]); solvers work on [`Objective::surrogate`], an increasing function
 /// of it that is smoother (E² for RMS: same optimum, no kink at zero).
+///
+/// An implementation derives `Clone` (which gives the `DynClone`
+/// supertrait), so a `Box<dyn Objective>` clones without serialising.
 #[typetag::serde(tag = "type")]
-pub trait Objective: Debug + Send + Sync {
+pub trait Objective: Debug + Send + Sync + dyn_clone::DynClone {
     /// The variants to simulate when the parameters with these indices are
     /// under study. The nominal model is not among them.
     fn variants(&self, studied: &[usize], parameters: &[Parameter])
@@ -76,33 +79,40 @@ pub trait Objective: Debug + Send + Sync {
     fn value(&self, ensemble: &Ensemble) -> f64;
     /// The surrogate value, writing its derivatives into `gradient`.
     fn surrogate(&self, ensemble: &Ensemble, gradient: &mut EnsembleGradient) -> f64;
-    /// Checks every setting; the message names the field and its value.
-    fn validate(&self) -> Result<(), String>;
+    /// Checks every setting; the error names the field and gives its value.
+    fn validate(&self) -> Result<(), ValidationError>;
     /// Checks the settings that depend on the plant's number of joints
     /// (per-joint weights, say); by default there are none.
-    fn validate_joints(&self, joints: usize) -> Result<(), String> {
+    fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         let _ = joints;
         Ok(())
     }
 }
 
+// `Box<dyn Objective>: Clone`, through each type's own `Clone`.
+dyn_clone::clone_trait_object!(Objective);
+
 /// Per-joint weights of an error: empty means every joint weighs 1.
-fn check_weights(weights: &[f64], joints: usize) -> Result<(), String> {
+fn check_weights(weights: &[f64], joints: usize) -> Result<(), ValidationError> {
     if weights.is_empty() {
         return Ok(());
     }
     if weights.len() != joints {
-        return Err(format!(
-            "joint_weights = {weights:?} must have one weight per joint ({joints})"
+        return Err(ValidationError::new(
+            "joint_weights",
+            format!("{weights:?} must have one weight per joint ({joints})"),
         ));
     }
     for (j, &w) in weights.iter().enumerate() {
         if !(w.is_finite() && w >= 0.0) {
-            return Err(format!("joint_weights[{j}] = {w} must be finite and ≥ 0"));
+            return Err(ValidationError::new(
+                format!("joint_weights[{j}]"),
+                format!("{w} must be finite and ≥ 0"),
+            ));
         }
     }
     if weights.iter().all(|&w| w == 0.0) {
-        return Err("joint_weights must not all be 0".into());
+        return Err(ValidationError::new("joint_weights", "must not all be 0"));
     }
     Ok(())
 }
@@ -139,14 +149,15 @@ fn weighted_mean_square(e: &Ensemble, weights: &[f64], gradient: Option<&mut [f6
         / n
 }
 
-fn check_variations(variations: &[f64]) -> Result<(), String> {
+fn check_variations(variations: &[f64]) -> Result<(), ValidationError> {
     if variations.is_empty() {
-        return Err("variations must not be empty".into());
+        return Err(ValidationError::new("variations", "must not be empty"));
     }
     for (i, &v) in variations.iter().enumerate() {
         if !(v.is_finite() && v > -1.0 && v != 0.0) {
-            return Err(format!(
-                "variations[{i}] = {v} must be finite, > -1 and not 0"
+            return Err(ValidationError::new(
+                format!("variations[{i}]"),
+                format!("{v} must be finite, > -1 and not 0"),
             ));
         }
     }
@@ -187,6 +198,8 @@ impl Default for Rms {
     }
 }
 
+crate::register!(objective "rms");
+
 #[typetag::serde(name = "rms")]
 impl Objective for Rms {
     fn variants(
@@ -205,11 +218,11 @@ impl Objective for Rms {
         weighted_mean_square(e, &self.joint_weights, Some(gradient.errors))
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         check_variations(&self.variations)
     }
 
-    fn validate_joints(&self, joints: usize) -> Result<(), String> {
+    fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         check_weights(&self.joint_weights, joints)
     }
 }
@@ -257,6 +270,8 @@ fn largest(e: &Ensemble, weights: &[f64]) -> (usize, f64, f64) {
         })
 }
 
+crate::register!(objective "worst_case");
+
 #[typetag::serde(name = "worst_case")]
 impl Objective for WorstCase {
     fn variants(
@@ -282,11 +297,11 @@ impl Objective for WorstCase {
         wx * wx
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ValidationError> {
         check_variations(&self.variations)
     }
 
-    fn validate_joints(&self, joints: usize) -> Result<(), String> {
+    fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         check_weights(&self.joint_weights, joints)
     }
 }

@@ -36,6 +36,8 @@ fn recipe_error(path: &Path, e: Table4Error) -> RecipeError {
     }
 }
 
+equifinal_core::register!(study "grid");
+
 #[typetag::serde(name = "grid")]
 impl Study for GridStudy {
     fn validate(&self, recipe: &LoadedRecipe) -> Result<(), RecipeError> {
