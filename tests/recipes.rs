@@ -62,8 +62,8 @@ fn bad_recipes() -> Vec<(&'static str, String, &'static str)> {
         ),
         (
             "unknown solver type",
-            with("type = \"sqp\"", "type = \"newton\""),
-            "unknown variant `newton`, expected one of",
+            with("type = \"sqp\"", "type = \"gauss_seidel\""),
+            "unknown variant `gauss_seidel`, expected one of",
         ),
         (
             "NaN value",

@@ -71,3 +71,66 @@ fn the_fig8_sweeps_are_unchanged() {
         rerun_and_compare(name);
     }
 }
+
+/// Table IV through `equifinal run`'s path (the grid study of the unified
+/// recipe) against the file `equifinal rig table4` wrote at 60156a1. What
+/// the exact model computes is identical bit for bit: the grid (every
+/// profile, Newton's iterations, the solutions counted), each replay's
+/// model prediction, E of the model per profile, the model's Table IV
+/// columns and the dense model curve. What the emulated rig measures is
+/// timed by real serial I/O on a shared machine (the set points' applied
+/// times jitter by tens of µs), so it is compared within a tolerance: each
+/// run's E on the rig is within the proven bound of the model's E (backlash,
+/// quantisation and current lag: at most 2.2e-3 rad over the grid, see
+/// plugins/rig/tests/table4.rs), so two runs differ by at most twice that.
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "a minute unoptimised: cargo test --release --test study_engine_numbers"
+)]
+fn table4_is_unchanged() {
+    use equifinal::recipe::StudyResults;
+    use equifinal_rig::grid::Table4Results;
+    let old = Table4Results::read(Path::new("tests/data/before-12/table4.json")).unwrap();
+    let loaded = LoadedRecipe::load(Path::new("experiments/table4.toml")).expect("loads");
+    let exec = equifinal::core::Executor::new();
+    let Ok(StudyResults::Other(output)) = loaded.run_study(2, None, &exec, &()) else {
+        panic!("the grid study runs and is not made of cases");
+    };
+    let dir = std::env::temp_dir().join(format!("equifinal-t4-numbers-{}", std::process::id()));
+    let path = output.write(&dir).expect("written");
+    let new = Table4Results::read(&path).expect("reads");
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    assert_eq!(new.grid, old.grid, "the grid and its nominal solves");
+    assert_eq!(new.model_curve, old.model_curve, "the dense model curve");
+    assert_eq!(new.profiles.len(), old.profiles.len());
+    const RIG: f64 = 4.4e-3;
+    for (n, o) in new.profiles.iter().zip(&old.profiles) {
+        assert_eq!((n.index, &n.profile), (o.index, &o.profile));
+        for (pn, po) in n.parameters.iter().zip(&o.parameters) {
+            let at = format!("profile {} {}", n.index, pn.parameter);
+            assert_eq!(pn.e_model, po.e_model, "{at}: E of the model");
+            assert!((pn.e_rig - po.e_rig).abs() <= RIG, "{at}: E on the rig");
+            for (rn, ro) in pn.replays.iter().zip(&po.replays) {
+                assert_eq!(
+                    (rn.value, rn.nominal, rn.extra, rn.model),
+                    (ro.value, ro.nominal, ro.extra, ro.model),
+                    "{at}"
+                );
+                assert!((rn.final_position - ro.final_position).abs() <= RIG, "{at}");
+            }
+        }
+    }
+    assert_eq!(new.table.len(), old.table.len());
+    for (n, o) in new.table.iter().zip(&old.table) {
+        assert_eq!(
+            n.model, o.model,
+            "{}: the model's Table IV columns",
+            n.parameter
+        );
+        assert_eq!(n.reference, o.reference);
+        assert!((n.rig.e_min - o.rig.e_min).abs() <= RIG, "{n:?}");
+        assert!((n.rig.e_max - o.rig.e_max).abs() <= RIG, "{n:?}");
+    }
+}

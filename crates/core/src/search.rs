@@ -24,11 +24,30 @@ use crate::solver::{Nlp, SolveReport, Solver, Status};
 /// are refined by a second solver) and `none` (one run from the initial
 /// guess, for a global solver).
 ///
+/// A search that runs the solver once from `z0` (as `none` does):
+///
 /// ```
-/// use equifinal_core::Search;
-/// let s: Box<dyn Search> =
-///     serde_json::from_str(r#"{"type":"multi_start","starts":8}"#).unwrap();
-/// assert_eq!(s.planned_starts(), 8);
+/// use equifinal_core::{
+///     CaseRun, Nlp, Search, SearchReport, Solver, StartRecord, ValidationError,
+/// };
+///
+/// #[derive(Debug, serde::Serialize, serde::Deserialize)]
+/// struct Once;
+///
+/// #[typetag::serde(name = "once")]
+/// impl Search for Once {
+///     fn run(&self, nlp: &dyn Nlp, solver: &dyn Solver, z0: &[f64], seed: u64,
+///            case: &CaseRun<'_>) -> SearchReport {
+///         let best = solver.solve(nlp, z0, seed, &case.control(0));
+///         case.finished(0, &best);
+///         SearchReport { starts: vec![StartRecord::of(0, &best, None)], best, best_start: 0 }
+///     }
+///     fn planned_starts(&self) -> usize { 1 }
+///     fn feasibility_tolerance(&self) -> f64 { 1e-9 }
+///     fn validate(&self) -> Result<(), ValidationError> { Ok(()) }
+/// }
+/// let s: Box<dyn Search> = serde_json::from_str(r#"{"type":"once"}"#).unwrap();
+/// assert_eq!(s.planned_starts(), 1);
 /// ```
 #[typetag::serde(tag = "type")]
 pub trait Search: Debug + Send + Sync {
