@@ -100,6 +100,17 @@ fn table4_is_unchanged() {
     let dir = std::env::temp_dir().join(format!("equifinal-t4-numbers-{}", std::process::id()));
     let path = output.write(&dir).expect("written");
     let new = Table4Results::read(&path).expect("reads");
+    // Figs. 6 and 7, from the results and the measurements beside them.
+    let figures = output.figures(&dir, &dir.join("figures")).expect("drawn");
+    assert_eq!(figures.len(), 6, "{figures:?}");
+    let plotted = equifinal_rig::grid::figures(
+        &new,
+        &dir,
+        &dir.join("plotted"),
+        &[equifinal_plot::Format::Svg],
+    )
+    .expect("the results file alone draws them too");
+    assert_eq!(plotted.len(), 3);
     std::fs::remove_dir_all(&dir).unwrap();
 
     assert_eq!(new.grid, old.grid, "the grid and its nominal solves");

@@ -9,12 +9,28 @@ use equifinal_plot::{Format, draw_all, fig4, fig5};
 
 /// Draws every figure `results` supports into `out`.
 pub fn plot(results: &Path, out: &Path, formats: &[Format]) -> anyhow::Result<ExitCode> {
+    if let Some(t4) = table4_results(results) {
+        let base = results.parent().unwrap_or(Path::new("."));
+        for f in equifinal_rig::grid::figures(&t4, base, out, formats)? {
+            println!("figure: {}", f.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let r = super::open_results(results)?;
     let files = draw(&r, out, formats)?;
     if files.is_empty() {
         println!("{}: no figure applies to these results", results.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The results of a grid study (Table IV), if `path` holds them: they have
+/// a format of their own, with the rig plugin's version.
+fn table4_results(path: &Path) -> Option<equifinal_rig::grid::Table4Results> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v.get("rig_version")?;
+    equifinal_rig::grid::Table4Results::read(path).ok()
 }
 
 /// Draws and lists the figures of `results` in `out`.

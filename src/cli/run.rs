@@ -77,7 +77,7 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
             }
             return Ok(ExitCode::SUCCESS);
         }
-        Ok(StudyResults::Cases(results)) => results,
+        Ok(StudyResults::Cases(results)) => *results,
         Err(e) => return Err(e.into()),
     };
     print!("{}", table::render(&results));

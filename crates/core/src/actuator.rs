@@ -15,6 +15,18 @@ pub struct MotorConstants {
 
 /// Joint torque as an affine function of command `u` and joint speed `ω`:
 /// `T = gain · u − damping · ω`.
+///
+/// Not a trait: the plain value an [`Actuator`] hands a [`Plant`](crate::Plant)
+/// from [`Actuator::torque_law`] (during the stroke) and
+/// [`Actuator::runout_torque_law`] (after it). A plant asks for it with its
+/// own motor constants (which may be varied parameters) inside each
+/// simulation and builds its equations of motion from `gain` and `damping`.
+///
+/// ```
+/// use equifinal_core::TorqueLaw;
+/// let law = TorqueLaw { gain: 2.0, damping: 0.5 };
+/// assert_eq!(law.torque(1.0, 2.0), 1.0); // 2·1 − 0.5·2
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TorqueLaw {
     /// Torque per unit command (N·m per A or per V).
@@ -37,6 +49,38 @@ impl TorqueLaw {
 ///
 /// An implementation derives `Clone` (which gives the `DynClone`
 /// supertrait), so a `Box<dyn Actuator>` clones without serialising.
+///
+/// # Who calls it
+///
+/// - [`Actuator::validate`] is called once when a recipe loads and again by
+///   [`Problem::new`](crate::Problem::new) for each case.
+/// - The [`Problem`](crate::Problem) reads [`Actuator::limit`]: when it is
+///   built (the holding command must lie within it; the error message names
+///   [`Actuator::command_name`] and [`Actuator::command_unit`]), for
+///   [`Problem::bounds`](crate::Problem::bounds) and
+///   [`Problem::initial_guess`](crate::Problem::initial_guess) (through
+///   [`Parameterisation::bounds`](crate::Parameterisation::bounds) and
+///   [`Parameterisation::initial_guess`](crate::Parameterisation::initial_guess)),
+///   and for the step of finite differences.
+/// - The [`Plant`](crate::Plant) receives the actuator in every call
+///   ([`Plant::holding_command`](crate::Plant::holding_command),
+///   [`Plant::simulate`](crate::Plant::simulate), ...) and asks it for
+///   [`Actuator::torque_law`] and [`Actuator::runout_torque_law`] with the
+///   motor constants of the parameter values it simulates. The actuator
+///   never sees the signal.
+///
+/// # Example
+///
+/// ```
+/// use equifinal_core::{Actuator, AfterStroke, Current, MotorConstants, Voltage};
+/// let motor = MotorConstants { torque_constant: 0.03, gear_ratio: 10.0 };
+/// let current = Current::default();
+/// assert_eq!((current.limit(), current.command_unit()), (2.0, "A"));
+/// assert_eq!(current.torque_law(&motor).damping, 0.0);
+/// let coast = Voltage { runout: AfterStroke::Coast, ..Voltage::default() };
+/// assert!(coast.torque_law(&motor).damping > 0.0); // back-EMF brakes the stroke
+/// assert_eq!(coast.runout_torque_law(&motor).damping, 0.0); // and not the run-out
+/// ```
 #[typetag::serde(tag = "type")]
 pub trait Actuator: Debug + Send + Sync + dyn_clone::DynClone {
     /// Largest command magnitude, in [`Actuator::command_unit`]s.

@@ -17,6 +17,60 @@
 //!
 //! All trait objects are serialisable with `typetag` under a `type = "..."`
 //! tag, so experiment recipes can name them.
+//!
+//! # Map: the data path of a run
+//!
+//! ```text
+//! recipe ─▶ study ─▶ Problem per case ─▶ Executor ─▶ Search ─▶ Solver ─▶ results ─▶ figures
+//!                                                                │ Nlp::eval(_with_gradient), per point
+//!                                                                ▼
+//! Problem::evaluate: z ─▶ Parameterisation ─▶ Signal ─▶ Plant (via the Actuator's TorqueLaw),
+//!                    nominal model, then each Variant ─▶ Ensemble ─▶ Objective ─▶ f(z)
+//!                    nominal state at t_f ─▶ Residuals ─▶ c(z)
+//! ```
+//!
+//! 1. **Load.** `equifinal-recipe` parses the TOML recipe and calls
+//!    `validate` of every component ([`Task::validate`],
+//!    [`Plant::validate`], [`Actuator::validate`],
+//!    [`Parameterisation::validate`], [`Objective::validate`],
+//!    [`Solver::validate`], [`Search::validate`], then the study's) before
+//!    any work, once per loaded recipe (a sweep loads one per point); it
+//!    also asks the plant for its
+//!    [`Plant::holding_command`] to check it against the actuator's limit.
+//! 2. **Study.** The recipe's `[study]` (`min_max` by default, or a
+//!    plugin's kind such as the rig's `grid`) decides the cases: for
+//!    `min_max`, one per parameter group and [`Direction`].
+//! 3. **Problem.** For each case of a `min_max` study the recipe builds a
+//!    [`Problem`] with [`Problem::new`] (other kinds build their own), which
+//!    validates the components again, asks
+//!    [`Objective::variants`] once for the [`Variant`]s and
+//!    [`Plant::holding_command`] once for the nominal model.
+//! 4. **Execute.** An [`Executor`] (budget, cancellation, [`Observer`]s)
+//!    opens a [`CaseRun`] for the case.
+//! 5. **Search.** The recipe's [`Search`] runs the recipe's [`Solver`]
+//!    ([`Solver::solve`]) on [`Problem::nlp`] (an [`Nlp`]) from each start,
+//!    with the [`Control`] the case run gives that start.
+//! 6. **Evaluate.** The solver calls [`Nlp::eval`] or
+//!    [`Nlp::eval_with_gradient`], which call [`Problem::evaluate`] or
+//!    [`Problem::evaluate_with_gradient`]: the [`Parameterisation`] turns `z`
+//!    into a [`Signal`]; the [`Plant`] simulates it for the nominal model
+//!    and then each variant ([`Plant::simulate`], or
+//!    [`Plant::simulate_one_joint`] for one joint, or their
+//!    `_with_gradient` forms), turning command into torque through the
+//!    [`Actuator`]'s [`TorqueLaw`]; the [`Objective`] scores the
+//!    [`Ensemble`] of final-position errors (its derivatives go into an
+//!    [`EnsembleGradient`]); the nominal model's state at `t_f`
+//!    ([`Outcome::constraint_state`]) gives the [`Residuals`].
+//! 7. **Results.** The recipe evaluates the best point once more and
+//!    records it (`equifinal-recipe`'s `Results`); `equifinal-plot` draws
+//!    the figures, re-simulating with [`Plant::simulate`] and
+//!    [`Plant::sample`].
+//!
+//! Plugins plug in at steps 2 to 6: a plugin crate implements one of these
+//! traits (or the recipe crate's `Study`) for its type, marks the impl with
+//! `#[typetag::serde(name = "...")]` so a recipe can name it as
+//! `type = "..."`, and declares the same name with
+//! [`register!`]`(kind "name")` (see [`registry`]).
 #![warn(missing_docs)]
 
 pub mod actuator;
@@ -30,8 +84,8 @@ pub mod parameter;
 pub mod parameterisation;
 pub mod plant;
 pub mod problem;
-pub mod search;
 pub mod registry;
+pub mod search;
 pub mod signal;
 pub mod solver;
 pub mod task;

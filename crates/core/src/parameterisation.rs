@@ -16,6 +16,47 @@ use crate::{Signal, ValidationError};
 ///
 /// An implementation derives `Clone` (which gives the `DynClone`
 /// supertrait), so a `Box<dyn Parameterisation>` clones without serialising.
+///
+/// # Who calls it
+///
+/// Only the [`Problem`](crate::Problem) and the recipe; solvers see `z`,
+/// plants see the [`Signal`]. A multi-joint problem uses the same
+/// parameterisation once per joint, on that joint's slice of `z`.
+///
+/// - [`Parameterisation::validate`] once when a recipe loads and again in
+///   [`Problem::new`](crate::Problem::new); [`Parameterisation::dim`] for
+///   [`Problem::dim`](crate::Problem::dim) and the recipe's checks.
+/// - [`Parameterisation::bounds`] with the actuator's limit for
+///   [`Problem::bounds`](crate::Problem::bounds), which the solver and the
+///   search read through [`Nlp::bounds`](crate::Nlp::bounds).
+/// - [`Parameterisation::initial_guess`] for start 0 of every case, per
+///   joint with that joint's travel, unless the recipe's `search` gives an
+///   `initial_guess` (also [`Problem::initial_guess`](crate::Problem::initial_guess)).
+/// - At the start of every [`Problem::evaluate`](crate::Problem::evaluate)
+///   and [`Problem::evaluate_with_gradient`](crate::Problem::evaluate_with_gradient):
+///   [`Parameterisation::signal_into`] for a one-joint plant (reusing a
+///   per-thread signal), [`Parameterisation::signal`] per joint otherwise;
+///   the problem then sets [`Signal::hold`] to the holding command.
+/// - After exact plant derivatives, [`Parameterisation::pull_back`] turns
+///   each derivative by the signal's coefficients (the surrogate's and
+///   each constraint residual's) into one by `z`.
+///
+/// # Example
+///
+/// ```
+/// use equifinal_core::{Parameterisation, PiecewiseConstant, Spline};
+/// let p = PiecewiseConstant { segments: 4 };
+/// let s = p.signal(&[1.0, 0.5, -0.5, -1.0], 2.0);
+/// assert_eq!(s.breaks, [0.0, 0.5, 1.0, 1.5, 2.0]);
+/// assert_eq!(s.value(0.75), 0.5);
+/// let mut dz = [0.0; 4];
+/// p.pull_back(&[1.0, 2.0, 3.0, 4.0], 2.0, &mut dz); // the identity here
+/// assert_eq!(dz, [1.0, 2.0, 3.0, 4.0]);
+/// let cubic = Spline { knots: 5, degree: 3 };
+/// assert_eq!(cubic.dim(), 8);
+/// assert_eq!(cubic.bounds(2.0).1, vec![2.0; 8]);
+/// assert!(cubic.initial_guess(2.0, -1.0)[0] < 0.0); // pushes towards a lower goal
+/// ```
 #[typetag::serde(tag = "type")]
 pub trait Parameterisation: Debug + Send + Sync + dyn_clone::DynClone {
     /// Length of the decision vector.

@@ -180,6 +180,73 @@ impl From<ValidationError> for SimError {
 ///
 /// An implementation derives `Clone` (which gives the `DynClone`
 /// supertrait), so a `Box<dyn Plant>` clones without serialising.
+///
+/// # Who calls it
+///
+/// - When a recipe loads, `equifinal-recipe` calls [`Plant::validate`]
+///   once, then [`Plant::joints`], [`Plant::parameters`] and
+///   [`Plant::holding_command`] (nominal values) to check the task, the
+///   study and the actuator's limit against the plant.
+/// - [`Problem::new`](crate::Problem::new), once per case, calls
+///   [`Plant::validate`], [`Plant::joints`], [`Plant::parameters`], then
+///   [`Plant::holding_command`] once for the nominal model; that command
+///   becomes the signal's [`Signal::hold`] for every variant.
+/// - Every [`Problem::evaluate`](crate::Problem::evaluate) simulates the
+///   nominal model first, then each of
+///   [`Problem::variants`](crate::Problem::variants) in order, stopping at
+///   the first error: with [`Plant::simulate_one_joint`] for a one-joint
+///   plant and [`Plant::simulate`] otherwise.
+///   [`Problem::evaluate_with_gradient`](crate::Problem::evaluate_with_gradient)
+///   does the same with [`Plant::simulate_one_joint_with_gradient`] or
+///   [`Plant::simulate_with_gradient`]; if the nominal model gives
+///   `Ok(None)` it falls back to central finite differences, `2·dim + 1`
+///   calls of `evaluate`.
+/// - Plotting (`equifinal-plot`) calls [`Plant::simulate`] and
+///   [`Plant::sample`] on the best command to draw trajectories.
+///
+/// The plant reads the command through the actuator it is given: it asks
+/// [`Actuator::torque_law`] (and [`Actuator::runout_torque_law`]) for its
+/// motor constants and integrates `T = gain · u − damping · ω`.
+///
+/// # Example
+///
+/// A plant needs only `joints`, `parameters`, `simulate`, `sample` and
+/// `validate`; this one comes to rest at `gain · T` times the mean command,
+/// `T` being the actuator's torque per unit command.
+///
+/// ```
+/// use equifinal_core::*;
+/// #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+/// struct Gain;
+///
+/// #[typetag::serde(name = "doc_plant_gain")]
+/// impl Plant for Gain {
+///     fn joints(&self) -> Vec<Joint> {
+///         vec![Joint::new("x", "m")]
+///     }
+///     fn parameters(&self) -> Vec<Parameter> {
+///         vec![Parameter::new("gain", "k", 1.0, "m/N", true)]
+///     }
+///     fn simulate(&self, values: &[f64], actuator: &dyn Actuator, signal: &Signal, task: &Task)
+///         -> Result<Outcome, SimError> {
+///         let motor = MotorConstants { torque_constant: 1.0, gear_ratio: 1.0 };
+///         let law = actuator.torque_law(&motor);
+///         let c = &signal.coefficients;
+///         let x = task.start[0] + values[0] * law.torque(c.iter().sum::<f64>() / c.len() as f64, 0.0);
+///         let at_rest = State::one(x, 0.0);
+///         Ok(Outcome { end_of_stroke: at_rest.clone(), constraint_state: at_rest,
+///                      rest_position: Joints::one(x), rest_time: task.stroke_time })
+///     }
+/// #   fn sample(&self, _: &[f64], _: &dyn Actuator, _: &Signal, _: &Task, _: &[f64])
+/// #       -> Result<Vec<State>, SimError> { Err(SimError::Unsupported("no samples".into())) }
+/// #   fn validate(&self) -> Result<(), ValidationError> { Ok(()) }
+/// }
+///
+/// let signal = Signal::piecewise_constant(1.0, &[0.5, 1.5]);
+/// let o = Gain.simulate(&[1.0], &Current::default(), &signal, &Task::default()).unwrap();
+/// assert_eq!(o.rest_position[0], 1.0);
+/// assert_eq!(Gain.holding_command(&[1.0], &Current::default(), &Task::default()).unwrap()[0], 0.0);
+/// ```
 #[typetag::serde(tag = "type")]
 pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
     /// The plant's joints, in the order of states, tasks and signal channels.

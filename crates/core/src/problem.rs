@@ -170,7 +170,7 @@ pub struct Gradients {
 }
 
 impl Gradients {
-    /// Row `r` of the residuals' Jacobian: ∂ residuals[r] / ∂z.
+    /// Row `r` of the residuals' Jacobian: `∂ residuals[r] / ∂z`.
     pub fn residual_row(&self, r: usize) -> &[f64] {
         &self.residuals[r]
     }
@@ -181,6 +181,82 @@ impl Gradients {
 ///
 /// The decision vector holds one parameterisation's variables per joint,
 /// joint after joint; joint `j` drives channel `j` of the signal.
+///
+/// # Who builds it
+///
+/// `equifinal-recipe` builds one per case of a `min_max` study
+/// (`LoadedRecipe::problem`, from copies of the recipe's components and the
+/// case's parameter group), then hands [`Problem::nlp`] to the recipe's
+/// [`Search`](crate::Search) and evaluates the best point once more with
+/// [`Problem::evaluate`] for the results; plotting re-simulates through
+/// [`Problem::signal`], [`Problem::values_of`] and the accessors. Other
+/// studies (the rig's `grid`) and tests call [`Problem::new`] directly.
+///
+/// [`Problem::new`] validates every component, checks the task against the
+/// plant's joints, resolves the studied names, asks
+/// [`Objective::variants`] once and [`Plant::holding_command`] once (for the
+/// nominal values) and checks that command against [`Actuator::limit`].
+///
+/// # What an evaluation does, in order
+///
+/// [`Problem::evaluate`]`(z)`:
+/// 1. the [`Parameterisation`] turns `z` into the [`Signal`] (one channel
+///    per joint), which holds the holding command after the stroke;
+/// 2. the [`Plant`] simulates the nominal model, then each variant in the
+///    order of [`Problem::variants`] ([`Plant::simulate_one_joint`] for
+///    one joint, [`Plant::simulate`] otherwise); the first failure is the
+///    [`EvalError`];
+/// 3. the variants' rest positions minus the goal form the [`Ensemble`];
+///    the [`Objective`] gives [`Objective::surrogate`], then
+///    [`Objective::value`];
+/// 4. the nominal [`Outcome::constraint_state`] gives the [`Residuals`].
+///
+/// [`Problem::evaluate_with_gradient`] does the same with the plants'
+/// `_with_gradient` methods and pulls the derivatives back to `z`
+/// ([`Parameterisation::pull_back`]), or, when the plant has none, takes
+/// central finite differences of [`Problem::evaluate`].
+/// [`Problem::simulations`] counts the simulations either way.
+///
+/// # Example
+///
+/// ```
+/// use equifinal_core::*;
+/// # #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+/// # struct Gain; // comes to rest at `gain` times the mean command
+/// # #[typetag::serde(name = "doc_problem_gain")]
+/// # impl Plant for Gain {
+/// #   fn joints(&self) -> Vec<Joint> { vec![Joint::new("x", "m")] }
+/// #   fn parameters(&self) -> Vec<Parameter> { vec![Parameter::new("gain", "k", 1.0, "m/A", true)] }
+/// #   fn simulate(&self, v: &[f64], _: &dyn Actuator, s: &Signal, t: &Task) -> Result<Outcome, SimError> {
+/// #       let x = v[0] * s.coefficients.iter().sum::<f64>() / s.coefficients.len() as f64;
+/// #       Ok(Outcome { end_of_stroke: State::one(x, 0.0), constraint_state: State::one(x, 0.0),
+/// #                    rest_position: Joints::one(x), rest_time: t.stroke_time })
+/// #   }
+/// #   fn sample(&self, _: &[f64], _: &dyn Actuator, _: &Signal, _: &Task, _: &[f64])
+/// #       -> Result<Vec<State>, SimError> { Err(SimError::Unsupported("no samples".into())) }
+/// #   fn validate(&self) -> Result<(), ValidationError> { Ok(()) }
+/// # }
+/// let problem = Problem::new(
+///     Task::default(), // from 0 to 1 in 1 s
+///     Box::new(Gain),
+///     Box::new(Current::default()),
+///     Box::new(PiecewiseConstant { segments: 4 }),
+///     Box::new(Rms::default()), // gain −20 %, −10 %, +10 %, +20 %
+///     &["gain"],
+/// )
+/// .unwrap();
+/// assert_eq!((problem.dim(), problem.variants().len()), (4, 4));
+/// let e = problem.evaluate(&[1.0; 4]).unwrap();
+/// assert_eq!(e.residuals.iter().collect::<Vec<_>>(), [0.0, 0.0]); // nominal lands at rest
+/// assert!((e.value - 0.025_f64.sqrt()).abs() < 1e-12); // RMS of ±0.1, ±0.2
+/// assert_eq!(problem.simulations(), 5);
+///
+/// let (_, g) = problem.evaluate_with_gradient(&[1.0; 4]).unwrap();
+/// assert!(!g.exact); // the plant gives no derivatives: finite differences
+/// let nlp = problem.nlp(Direction::Maximise);
+/// let mut c = [0.0; 2];
+/// assert!((nlp.eval(&[1.0; 4], &mut c).unwrap() + e.surrogate).abs() < 1e-15);
+/// ```
 #[derive(Debug)]
 pub struct Problem {
     task: Task,

@@ -13,6 +13,23 @@ use crate::Joints;
 /// piecewise-constant signal has `order = 1`. After the last break channel
 /// `j` holds `hold[j]` (the plant's holding command; zero for a horizontal
 /// arm) through the run-out.
+///
+/// Who makes and reads it: on every evaluation the [`Problem`](crate::Problem)
+/// has its [`Parameterisation`](crate::Parameterisation) write one (one
+/// channel per joint, stacked with [`Signal::stack`] for several joints)
+/// and sets `hold` to the plant's holding command; the
+/// [`Plant`](crate::Plant) simulates it and the
+/// [`Objective`](crate::Objective) sees it as
+/// [`Ensemble::signal`](crate::Ensemble::signal). Plant derivatives are
+/// taken by [`Signal::coefficients`], in their order.
+///
+/// ```
+/// use equifinal_core::{Joints, Signal};
+/// let mut s = Signal::piecewise_constant(1.0, &[2.0, -2.0]);
+/// s.hold = Joints::one(0.25);
+/// assert_eq!((s.pieces(), s.value(0.25), s.value(0.75)), (2, 2.0, -2.0));
+/// assert_eq!(s.value(1.0), 0.25); // the holding command after the stroke
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Signal {
     /// Piece boundaries in s, increasing, `breaks[0] = 0`.

@@ -17,6 +17,53 @@ pub struct NlpError(pub String);
 
 /// A smooth-enough nonlinear program:
 /// minimise `f(z)` subject to `lb ≤ z ≤ ub` and `c(z) = 0`.
+///
+/// The framework's implementation is [`ProblemNlp`](crate::ProblemNlp),
+/// made per case by [`Problem::nlp`](crate::Problem::nlp): its `eval` is
+/// `±surrogate` of [`Problem::evaluate`](crate::Problem::evaluate) (`+` to
+/// minimise, `−` to maximise) with the 2n nominal residuals as `c`, and its
+/// `eval_with_gradient` calls
+/// [`Problem::evaluate_with_gradient`](crate::Problem::evaluate_with_gradient).
+/// A study may wrap it (the rig's `grid` fixes a variable).
+///
+/// # Who calls it
+///
+/// A [`Solver`] inside [`Solver::solve`], which the recipe's
+/// [`Search`](crate::Search) calls once per start (a study may also call a
+/// solver directly). The search reads [`Nlp::bounds`] to draw its starts;
+/// the solver reads [`Nlp::dim`], [`Nlp::constraint_count`] and
+/// [`Nlp::bounds`] first, then calls [`Nlp::eval`] and
+/// [`Nlp::eval_with_gradient`] as its method needs: a gradient-based solver
+/// (`sqp`, `newton`) calls `eval_with_gradient` at its iterates and may call
+/// `eval` at trial points; a derivative-free one (`nelder_mead`, `cma_es`)
+/// calls only `eval`. Starts run in parallel threads, hence `Sync`.
+/// [`SolveReport`] counts both kinds of call.
+///
+/// # Example
+///
+/// ```
+/// use equifinal_core::{Nlp, NlpError};
+/// /// Minimise z₀² + z₁² subject to z₀ + z₁ − 1 = 0, within ±2.
+/// struct Line;
+/// impl Nlp for Line {
+///     fn dim(&self) -> usize { 2 }
+///     fn constraint_count(&self) -> usize { 1 }
+///     fn bounds(&self) -> (Vec<f64>, Vec<f64>) { (vec![-2.0; 2], vec![2.0; 2]) }
+///     fn eval(&self, z: &[f64], c: &mut [f64]) -> Result<f64, NlpError> {
+///         c[0] = z[0] + z[1] - 1.0;
+///         Ok(z[0] * z[0] + z[1] * z[1])
+///     }
+///     fn eval_with_gradient(&self, z: &[f64], c: &mut [f64], grad: &mut [f64],
+///                           jacobian: &mut [f64]) -> Result<f64, NlpError> {
+///         grad.copy_from_slice(&[2.0 * z[0], 2.0 * z[1]]);
+///         jacobian.copy_from_slice(&[1.0, 1.0]); // row-major m × n
+///         self.eval(z, c)
+///     }
+/// }
+/// let (mut c, mut g, mut jac) = ([0.0], [0.0; 2], [0.0; 2]);
+/// let f = Line.eval_with_gradient(&[0.5, 0.5], &mut c, &mut g, &mut jac).unwrap();
+/// assert_eq!((f, c[0], g), (0.5, 0.0, [1.0, 1.0]));
+/// ```
 pub trait Nlp: Sync {
     /// Number of variables `n`.
     fn dim(&self) -> usize;

@@ -10,6 +10,21 @@ use crate::{Joints, ValidationError};
 ///
 /// In a recipe, `start` and `goal` are a number for a one-joint plant and a
 /// list with one entry per joint otherwise.
+///
+/// Who reads it: the recipe calls [`Task::validate`] when it loads and the
+/// [`Problem`](crate::Problem) again when it is built; the problem passes
+/// the task to every [`Plant`](crate::Plant) call, the `stroke_time` to
+/// the [`Parameterisation`](crate::Parameterisation), [`Task::travel`] to
+/// its initial guess, and subtracts `goal` from rest positions (the
+/// objective's errors) and from the nominal state at `t_f` (the
+/// constraint residuals).
+///
+/// ```
+/// use equifinal_core::{Joints, Task};
+/// let task = Task { goal: Joints::one(-0.5), ..Task::default() };
+/// assert_eq!((task.joints(), task.travel(0)), (1, -0.5));
+/// assert!(Task { stroke_time: 0.0, ..task }.validate().is_err());
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Task {

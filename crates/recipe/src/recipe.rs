@@ -438,7 +438,9 @@ impl LoadedRecipe {
             r.plant.clone(),
             r.actuator.clone(),
             r.parameterisation.clone(),
-            r.objective.clone().ok_or_else(|| self.missing_objective())?,
+            r.objective
+                .clone()
+                .ok_or_else(|| self.missing_objective())?,
             &group.names(),
         )
         .map_err(|e| {

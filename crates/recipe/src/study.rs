@@ -96,7 +96,7 @@ pub trait StudyOutput: Send {
 /// What running a recipe's study produced.
 pub enum StudyResults {
     /// A min/max study's cases and tables (the results format of this crate).
-    Cases(Results),
+    Cases(Box<Results>),
     /// Any other study's own results.
     Other(Box<dyn StudyOutput>),
 }
@@ -118,7 +118,7 @@ impl LoadedRecipe {
         if self.recipe.study.min_max().is_some() {
             return self
                 .execute(threads, shard, exec, progress)
-                .map(StudyResults::Cases);
+                .map(|r| StudyResults::Cases(Box::new(r)));
         }
         if shard.is_some() {
             return Err(RecipeError::Invalid {

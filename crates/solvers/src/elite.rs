@@ -199,7 +199,10 @@ impl Search for Elite {
 
     fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
         if self.starts == 0 {
-            return Err(equifinal_core::ValidationError::new("starts", "0 must be at least 1"));
+            return Err(equifinal_core::ValidationError::new(
+                "starts",
+                "0 must be at least 1",
+            ));
         }
         validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)?;
         self.refine.validate().map_err(|e| e.within("refine"))
@@ -269,7 +272,12 @@ mod tests {
             starts: 0,
             ..Elite::default()
         };
-        assert!(e.validate().unwrap_err().to_string().starts_with("starts: 0"));
+        assert!(
+            e.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("starts: 0")
+        );
         let e = Elite {
             refine: Box::new(Sqp {
                 backtrack: 1.5,

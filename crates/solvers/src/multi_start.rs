@@ -393,7 +393,12 @@ mod tests {
             initial_guess: Some(vec![0.0, f64::NAN]),
             ..MultiStart::default()
         };
-        assert!(ms.validate().unwrap_err().to_string().contains("initial_guess[1]"));
+        assert!(
+            ms.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("initial_guess[1]")
+        );
     }
 
     #[test]

@@ -87,10 +87,12 @@ fn step(jac: &[f64], c: &[f64]) -> Option<Vec<f64>> {
             return None;
         }
         m.swap(k, p);
-        for i in k + 1..n {
-            let factor = m[i][k] / m[k][k];
-            for j in k..=n {
-                m[i][j] -= factor * m[k][j];
+        let (top, rest) = m.split_at_mut(k + 1);
+        let pivot = &top[k];
+        for row in rest {
+            let factor = row[k] / pivot[k];
+            for (x, p) in row[k..].iter_mut().zip(&pivot[k..]) {
+                *x -= factor * p;
             }
         }
     }
@@ -179,7 +181,10 @@ impl Solver for Newton {
     fn validate(&self) -> Result<(), ValidationError> {
         positive("tolerance", self.tolerance)?;
         if self.max_iterations == 0 {
-            return Err(ValidationError::new("max_iterations", "0 must be at least 1"));
+            return Err(ValidationError::new(
+                "max_iterations",
+                "0 must be at least 1",
+            ));
         }
         if !(self.min_step > 0.0 && self.min_step <= 1.0) {
             return Err(ValidationError::new(
@@ -261,6 +266,9 @@ mod tests {
             min_step: 0.0,
             ..Newton::default()
         };
-        assert_eq!(n.validate().unwrap_err().to_string(), "min_step: 0 must be in (0, 1]");
+        assert_eq!(
+            n.validate().unwrap_err().to_string(),
+            "min_step: 0 must be in (0, 1]"
+        );
     }
 }

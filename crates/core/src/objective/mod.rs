@@ -69,6 +69,46 @@ pub struct EnsembleGradient<'a> {
 ///
 /// An implementation derives `Clone` (which gives the `DynClone`
 /// supertrait), so a `Box<dyn Objective>` clones without serialising.
+///
+/// # Who calls it
+///
+/// - When a recipe loads: [`Objective::validate`], then (for a `min_max`
+///   study) [`Objective::validate_joints`] with the plant's joint count, and
+///   [`Objective::variants`] for every group of parameters varied together,
+///   to check that the objective accepts it.
+/// - [`Problem::new`](crate::Problem::new), once per case: `validate`,
+///   `validate_joints`, then [`Objective::variants`] once with the indices
+///   of the studied parameters; the problem keeps that list
+///   ([`Problem::variants`](crate::Problem::variants)) and simulates it on
+///   every evaluation. An empty list is refused.
+/// - Every [`Problem::evaluate`](crate::Problem::evaluate) and
+///   [`Problem::evaluate_with_gradient`](crate::Problem::evaluate_with_gradient),
+///   after all simulations: [`Objective::surrogate`] (the derivatives are
+///   always asked for, into zeroed buffers), then [`Objective::value`], both
+///   on the same [`Ensemble`] of the variants' errors (the nominal model is
+///   not in it; it enters through the constraints). The problem chains
+///   [`EnsembleGradient::errors`] with the plant's derivatives and adds
+///   [`EnsembleGradient::coefficients`] directly.
+///
+/// Solvers minimise `±surrogate` ([`Direction::sign`](crate::Direction::sign));
+/// results and tables report `value`.
+///
+/// # Example
+///
+/// ```
+/// use equifinal_core::{Ensemble, EnsembleGradient, Objective, Parameter, Rms};
+/// let rms = Rms::default(); // the paper's −20 %, −10 %, +10 %, +20 %
+/// let params = [Parameter::new("inertia", "J", 1.0, "kg·m²", true)];
+/// assert_eq!(rms.variants(&[0], &params).unwrap().len(), 4);
+///
+/// let errors = [0.3, -0.1, 0.1, -0.3];
+/// let ensemble = Ensemble::of_errors(&errors);
+/// let (mut de, mut dc) = ([0.0; 4], [0.0; 0]);
+/// let mut grad = EnsembleGradient { errors: &mut de, coefficients: &mut dc };
+/// let e2 = rms.surrogate(&ensemble, &mut grad);
+/// assert!((rms.value(&ensemble) - e2.sqrt()).abs() < 1e-15); // E and E²
+/// assert!((de[0] - 2.0 * 0.3 / 4.0).abs() < 1e-15);
+/// ```
 #[typetag::serde(tag = "type")]
 pub trait Objective: Debug + Send + Sync + dyn_clone::DynClone {
     /// The variants to simulate when the parameters with these indices are
