@@ -94,7 +94,7 @@ fn table4_is_unchanged() {
     let old = Table4Results::read(Path::new("tests/data/before-12/table4.json")).unwrap();
     let loaded = LoadedRecipe::load(Path::new("experiments/table4.toml")).expect("loads");
     let exec = equifinal::core::Executor::new();
-    let Ok(StudyResults::Other(output)) = loaded.run_study(2, None, &exec, &()) else {
+    let Ok(StudyResults::Other(output)) = loaded.run_study(2, None, &exec, &(), None) else {
         panic!("the grid study runs and is not made of cases");
     };
     let dir = std::env::temp_dir().join(format!("equifinal-t4-numbers-{}", std::process::id()));

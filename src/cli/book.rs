@@ -1,6 +1,7 @@
 //! `equifinal book`: run the book's recipes, regenerate every figure and
 //! table of the guide from their results, and build it with mdBook.
 
+use super::out::outln;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -40,6 +41,20 @@ pub fn run(
     threads: usize,
     skip_build: bool,
 ) -> anyhow::Result<ExitCode> {
+    if !skip_build {
+        // Before minutes of experiments, not after them.
+        let found = Command::new("mdbook")
+            .arg("--version")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status();
+        anyhow::ensure!(
+            found.is_ok_and(|s| s.success()),
+            "`equifinal book` builds the guide with mdbook, which is not on PATH: install it with \
+             `cargo install mdbook --locked --version 0.5.4`, or pass --skip-build to regenerate \
+             and stage the chapters only"
+        );
+    }
     let experiments = book.join("../experiments");
     let generated = book.join("src/generated");
     std::fs::create_dir_all(&generated)
@@ -119,7 +134,7 @@ pub fn run(
     write(&generated.join("provenance.md"), &provenance(&all, threads))?;
     let stage = stage(book)?;
     if skip_build {
-        println!("staged {} (mdbook build skipped)", stage.display());
+        outln!("staged {} (mdbook build skipped)", stage.display());
         return Ok(ExitCode::SUCCESS);
     }
     let out = book.join("build");
@@ -131,7 +146,7 @@ pub fn run(
         .status()
         .context("running mdbook (install it with `cargo install mdbook --locked`)")?;
     anyhow::ensure!(status.success(), "mdbook build failed: {status}");
-    println!("book: {}", out.join("index.html").display());
+    outln!("book: {}", out.join("index.html").display());
     Ok(ExitCode::SUCCESS)
 }
 

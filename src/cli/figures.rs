@@ -1,5 +1,6 @@
 //! `equifinal plot` and the book's figures.
 
+use super::out::outln;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -12,14 +13,14 @@ pub fn plot(results: &Path, out: &Path, formats: &[Format]) -> anyhow::Result<Ex
     if let Some(t4) = table4_results(results) {
         let base = results.parent().unwrap_or(Path::new("."));
         for f in equifinal_rig::grid::figures(&t4, base, out, formats)? {
-            println!("figure: {}", f.display());
+            outln!("figure: {}", f.display());
         }
         return Ok(ExitCode::SUCCESS);
     }
     let r = super::open_results(results)?;
     let files = draw(&r, out, formats)?;
     if files.is_empty() {
-        println!("{}: no figure applies to these results", results.display());
+        outln!("{}: no figure applies to these results", results.display());
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -38,7 +39,7 @@ pub fn draw(results: &Results, out: &Path, formats: &[Format]) -> anyhow::Result
     let files = draw_all(results, out, formats)
         .with_context(|| format!("drawing the figures of {}", results.recipe_name))?;
     for f in &files {
-        println!("figure: {}", f.display());
+        outln!("figure: {}", f.display());
     }
     Ok(files)
 }
@@ -56,7 +57,7 @@ pub fn book_figures(all: &[(&str, Results)], dir: &Path) -> anyhow::Result<()> {
     for (recipe, name) in [("table2-voltage", "fig9"), ("multi-friction", "fig-multi")] {
         for format in Format::ALL {
             let file = fig4(get(recipe), &dir.join(name), format)?;
-            println!("figure: {}", file.display());
+            outln!("figure: {}", file.display());
         }
     }
     // The new plants: their E bars, and Fig. 5 (a block per joint) for the
@@ -70,7 +71,7 @@ pub fn book_figures(all: &[(&str, Results)], dir: &Path) -> anyhow::Result<()> {
                 &dir.join(format!("{recipe}-fig5")),
                 format,
             )?;
-            println!("figure: {}\nfigure: {}", bars.display(), file.display());
+            outln!("figure: {}\nfigure: {}", bars.display(), file.display());
         }
     }
     let sweeps: Vec<&Results> = ["segments", "distance", "time", "current"]
@@ -79,7 +80,7 @@ pub fn book_figures(all: &[(&str, Results)], dir: &Path) -> anyhow::Result<()> {
         .collect();
     for format in Format::ALL {
         let file = equifinal_plot::fig8(&sweeps, &dir.join("fig8"), format)?;
-        println!("figure: {}", file.display());
+        outln!("figure: {}", file.display());
     }
     Ok(())
 }

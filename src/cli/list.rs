@@ -1,6 +1,7 @@
 //! `equifinal list`: what plugins are linked in; and the checks that a
 //! binary's plugins fit together and can open a results file.
 
+use super::out::outln;
 use std::path::Path;
 
 use anyhow::bail;
@@ -13,7 +14,7 @@ use crate::recipe::{Results, Study};
 /// Prints every registered `type` name, by trait.
 pub fn print() {
     for kind in registry::KINDS {
-        println!("{kind:<18} {}", registry::names(kind).join(", "));
+        outln!("{kind:<18} {}", registry::names(kind).join(", "));
     }
 }
 

@@ -21,6 +21,7 @@ mod figures;
 mod interrupt;
 mod list;
 mod math;
+mod out;
 mod progress;
 mod rig;
 mod run;
@@ -28,6 +29,8 @@ mod simulate;
 mod table;
 
 use std::path::PathBuf;
+
+use out::outln;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -166,11 +169,30 @@ pub fn main() -> ExitCode {
     }
     match run(Cli::parse()) {
         Ok(code) => code,
+        // A reader that closed our stdout (`| head`) wants no more output.
+        Err(err) if out::is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", message(&err));
             ExitCode::from(2)
         }
     }
+}
+
+/// The error and its causes, each cause said once: a cause whose text
+/// the message already holds (an I/O error its wrapper quotes) is left out.
+fn message(err: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in err.chain() {
+        let c = cause.to_string();
+        if text.contains(&c) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&c);
+    }
+    text
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -210,14 +232,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Merge { parts, out } => run::merge(&parts, &out),
         Command::Check { recipe } => {
             let loaded = crate::recipe::LoadedRecipe::load(&recipe)?;
-            println!(
+            outln!(
                 "{}: ok ({})",
                 recipe.display(),
                 loaded.recipe.study.summary(&loaded)?
             );
             let r = &loaded.recipe;
             let joints: Vec<String> = r.plant.joints().into_iter().map(|j| j.name).collect();
-            println!(
+            outln!(
                 "holding {} after the stroke: {:?} {} ({})",
                 r.actuator.command_name(),
                 loaded.holding_command()?.as_slice(),

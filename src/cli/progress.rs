@@ -1,4 +1,6 @@
-//! A progress bar over cases and starts; hidden when stderr is not a terminal.
+//! Progress on stderr: a bar over cases and starts on a terminal; one plain
+//! line per finished case otherwise (a log file, a batch job), so a long run
+//! shows how far it got as it goes.
 
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -7,14 +9,24 @@ use crate::core::{Observer, SolveReport};
 use crate::recipe::{Case, CaseResult, Progress};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-/// Draws one bar whose length is cases × starts.
-pub struct Bar(ProgressBar, AtomicUsize);
+/// A bar whose length is cases × starts, or plain lines.
+pub struct Bar {
+    bar: ProgressBar,
+    /// Whether stderr is a terminal (else plain lines).
+    terminal: bool,
+    /// Starts per case (`usize::MAX` before `begin`).
+    starts: AtomicUsize,
+    /// Cases of the run, and cases done (run or restored).
+    cases: AtomicUsize,
+    done: AtomicUsize,
+}
 
 impl Bar {
-    /// A bar on stderr, or a hidden one when stderr is not a terminal.
+    /// A bar on stderr when it is a terminal, plain lines otherwise.
     pub fn new() -> Self {
+        let terminal = std::io::stderr().is_terminal();
         let bar = ProgressBar::hidden();
-        if std::io::stderr().is_terminal() {
+        if terminal {
             bar.set_draw_target(ProgressDrawTarget::stderr());
         }
         bar.set_style(
@@ -22,36 +34,72 @@ impl Bar {
                 .expect("valid template")
                 .progress_chars("=> "),
         );
-        Bar(bar, AtomicUsize::new(usize::MAX))
+        Bar {
+            bar,
+            terminal,
+            starts: AtomicUsize::new(usize::MAX),
+            cases: AtomicUsize::new(0),
+            done: AtomicUsize::new(0),
+        }
     }
 
     /// Removes the bar from the terminal.
     pub fn finish(&self) {
-        self.0.finish_and_clear();
+        self.bar.finish_and_clear();
+    }
+
+    /// One plain line for a case, when stderr is not a terminal.
+    fn line(&self, result: &CaseResult, how: &str) {
+        let done = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        if self.terminal {
+            return;
+        }
+        eprintln!(
+            "[{done}/{}] {} {how}: E = {:.6}{}, {:.3} s",
+            self.cases.load(Ordering::Relaxed),
+            result.name,
+            result.objective,
+            if result.feasible { "" } else { " (infeasible)" },
+            result.wall_time_s
+        );
     }
 }
 
 impl Progress for Bar {
     fn begin(&self, cases: usize, starts: usize) {
-        self.0.set_length((cases * starts) as u64);
-        self.1.store(starts, Ordering::Relaxed);
+        self.bar.set_length((cases * starts) as u64);
+        self.starts.store(starts, Ordering::Relaxed);
+        self.cases.store(cases, Ordering::Relaxed);
     }
     fn case_started(&self, case: &Case) {
-        self.0.set_message(case.name.clone());
+        self.bar.set_message(case.name.clone());
     }
-    fn case_finished(&self, _result: &CaseResult) {}
+    fn case_finished(&self, result: &CaseResult) {
+        self.line(result, "done");
+    }
+    fn case_restored(&self, result: &CaseResult) {
+        let starts = self.starts.load(Ordering::Relaxed);
+        if starts != usize::MAX {
+            self.bar.inc(starts as u64);
+        }
+        self.line(result, "restored from the checkpoint");
+    }
     fn step(&self, done: usize, total: usize, what: &str) {
-        self.0.set_length(total as u64);
-        self.0.set_position(done as u64);
-        self.0.set_message(what.to_string());
+        self.bar.set_length(total as u64);
+        self.bar.set_position(done as u64);
+        self.bar.set_message(what.to_string());
+        // Plain lines: about twenty over the study, and the last.
+        if !self.terminal && (done == total || done % total.div_ceil(20).max(1) == 0) {
+            eprintln!("[{done}/{total}] {what}");
+        }
     }
 }
 
 impl Observer for Bar {
     fn start_finished(&self, _case: &str, start: usize, _report: &SolveReport) {
         // Refinements (numbered after the planned starts) are not on the bar.
-        if start < self.1.load(Ordering::Relaxed) {
-            self.0.inc(1);
+        if start < self.starts.load(Ordering::Relaxed) {
+            self.bar.inc(1);
         }
     }
 }

@@ -1,6 +1,7 @@
 //! `equifinal replay`, `equifinal rig emulate` and `equifinal rig table4`:
 //! the hardware side, through the rig plugin.
 
+use super::out::outln;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -159,7 +160,7 @@ pub fn replay(
         cmd.driver.gear_ratio = n.nominal;
     }
     cmd.options.interrupt = Interrupt::new(install_interrupt()?);
-    println!(
+    outln!(
         "case {case}: {} set points over {stroke_time} s, |I| ≤ {} A{}",
         stored.z.len(),
         cmd.options.limits.max_current,
@@ -178,7 +179,7 @@ pub fn replay(
             .iter()
             .filter_map(|m| m.final_position)
             .collect();
-        println!(
+        outln!(
             "{} replays: final positions {}",
             ends.len(),
             ends.iter()

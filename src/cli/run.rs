@@ -1,11 +1,13 @@
 //! `equifinal run` and `equifinal merge`.
 
+use super::out::{out, outln};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use crate::core::{Budget, Executor, Status};
 use crate::recipe::{
-    IterationLog, LoadedRecipe, RecipeError, Results, Shard, StudyResults, merge as merge_parts,
+    Checkpoint, IterationLog, LoadedRecipe, Opened, RecipeError, Results, Shard, StudyResults,
+    merge as merge_parts,
 };
 use anyhow::Context;
 
@@ -45,6 +47,29 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
         ))),
         None => None,
     };
+    check_out_dir(out)?;
+    let stem = match shard {
+        Some(s) => format!("{}.shard-{}-of-{}", loaded.recipe.name, s.index, s.count),
+        None => loaded.recipe.name.clone(),
+    };
+    let checkpoint = if loaded.recipe.study.min_max().is_some() {
+        let dir = out.join(format!("{stem}.checkpoint"));
+        let (c, opened) = Checkpoint::open(&dir, &loaded, shard, &format!("{budget:?}"))?;
+        match opened {
+            Opened::Fresh => {}
+            Opened::Resumed => eprintln!(
+                "resuming from {}: its finished cases are reused",
+                dir.display()
+            ),
+            Opened::Replaced(why) => eprintln!(
+                "starting afresh: the checkpoint in {} was removed, {why}",
+                dir.display()
+            ),
+        }
+        Some(c)
+    } else {
+        None
+    };
     let bar = Bar::new();
     let mut exec = Executor::new()
         .with_budget(budget)
@@ -53,7 +78,7 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
     if let Some(log) = &log {
         exec = exec.with_observer(log);
     }
-    let results = loaded.run_study(threads, shard, &exec, &bar);
+    let results = loaded.run_study(threads, shard, &exec, &bar, checkpoint.as_ref());
     bar.finish();
     drop(exec);
     if let (Some(log), Some(path)) = (log, &opts.log) {
@@ -63,16 +88,22 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
     let results = match results {
         Err(e @ RecipeError::Interrupted { .. }) => {
             eprintln!("{e}");
+            if let Some(c) = &checkpoint {
+                eprintln!(
+                    "the finished cases are kept in {}: run the same command again to resume",
+                    c.dir().display()
+                );
+            }
             return Ok(ExitCode::from(interrupt::EXIT_INTERRUPTED));
         }
         Ok(StudyResults::Other(output)) => {
-            print!("{}", output.render());
+            out!("{}", output.render());
             let path = output.write(out)?;
-            println!("results: {}", path.display());
+            outln!("results: {}", path.display());
             if opts.plots {
                 let dir = out.join(format!("{}-figures", loaded.recipe.name));
                 for file in output.figures(out, &dir)? {
-                    println!("figure: {}", file.display());
+                    outln!("figure: {}", file.display());
                 }
             }
             return Ok(ExitCode::SUCCESS);
@@ -80,16 +111,22 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
         Ok(StudyResults::Cases(results)) => *results,
         Err(e) => return Err(e.into()),
     };
-    print!("{}", table::render(&results));
-    print!("{}", table::timing(&results));
-    let name = match shard {
-        Some(s) => format!(
-            "{}.shard-{}-of-{}.json",
-            loaded.recipe.name, s.index, s.count
+    match shard {
+        // A shard's table would be mostly empty: it holds every N-th case.
+        Some(sh) => outln!(
+            "shard {}/{}: {} of the recipe's cases; the tables need every shard: run all {} and merge them with `equifinal merge`",
+            sh.index,
+            sh.count,
+            results.cases.len(),
+            sh.count
         ),
-        None => format!("{}.json", loaded.recipe.name),
-    };
-    write(&results, &out.join(name))?;
+        None => out!("{}", table::render(&results)),
+    }
+    out!("{}", table::timing(&results));
+    write(&results, &out.join(format!("{stem}.json")))?;
+    if let Some(c) = checkpoint {
+        c.remove()?;
+    }
     if budget != Budget::default() {
         let stopped = results
             .cases
@@ -97,13 +134,25 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
             .flat_map(|c| &c.solver.starts)
             .filter(|s| s.status == Status::BudgetExhausted)
             .count();
-        println!("budget: {stopped} solver runs stopped by the budget");
+        outln!("budget: {stopped} solver runs stopped by the budget");
     }
     if opts.plots {
         let dir = out.join(format!("{}-figures", loaded.recipe.name));
         super::figures::draw(&results, &dir, &equifinal_plot::Format::ALL)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Refuses an output path that exists and is not a directory, and creates
+/// the directory, before any work.
+fn check_out_dir(out: &Path) -> anyhow::Result<()> {
+    if out.exists() && !out.is_dir() {
+        anyhow::bail!(
+            "--out {}: is not a directory (results go into a directory, as DIR/NAME.json)",
+            out.display()
+        );
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating --out {}", out.display()))
 }
 
 /// The budget the options ask for.
@@ -137,7 +186,7 @@ fn write(results: &Results, path: &Path) -> anyhow::Result<ExitCode> {
     results
         .write_atomic(path)
         .with_context(|| format!("writing {}", path.display()))?;
-    println!("results: {}", path.display());
+    outln!("results: {}", path.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -148,6 +197,6 @@ pub fn merge(parts: &[PathBuf], out: &Path) -> anyhow::Result<ExitCode> {
         .map(|p| super::open_results(p).map(|r| (p.clone(), r)))
         .collect::<Result<Vec<_>, _>>()?;
     let merged = merge_parts(&read)?;
-    print!("{}", table::render(&merged));
+    out!("{}", table::render(&merged));
     write(&merged, out)
 }

@@ -1,5 +1,6 @@
 //! `equifinal simulate`: re-simulate a stored case from its recipe.
 
+use super::out::outln;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -14,9 +15,10 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
     let problem = plan.recipes[planned.recipe].problem(&planned.case.group)?;
     let eval = problem.evaluate(&stored.z)?;
     let params = problem.parameters();
-    println!(
+    outln!(
         "case {case}: objective {:.9} (stored {:.9})",
-        eval.value, stored.objective
+        eval.value,
+        stored.objective
     );
     let joints = problem.joints();
     let n = joints.len();
@@ -27,7 +29,7 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
         } else {
             format!(" {}", joint.name)
         };
-        println!(
+        outln!(
             "nominal{name}: θ(t_f) − goal = {:.3e} {u}, ω(t_f) = {:.3e} {u}/s, rests at {:.9} {u} (t = {:.4} s) under the holding command {} {}",
             r[j],
             r[n + j],
@@ -38,9 +40,12 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
             u = joint.unit,
         );
     }
-    println!(
+    outln!(
         "{:<40}  {:>14}  {:>14}  {:>10}",
-        "variant", "θ_final", "stored", "diff"
+        "variant",
+        "θ_final",
+        "stored",
+        "diff"
     );
     let mut worst: f64 = (eval.value - stored.objective).abs();
     for ((i, v), s) in problem.variants().iter().enumerate().zip(&stored.variants) {
@@ -58,7 +63,7 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
             } else {
                 format!("{} ({})", label.join(", "), joint.name)
             };
-            println!(
+            outln!(
                 "{:<40}  {:>14.9}  {:>14.9}  {:>10.1e}",
                 label,
                 now,

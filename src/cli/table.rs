@@ -130,10 +130,36 @@ pub fn timing(results: &Results) -> String {
             c.nominal.max_residual
         );
     }
+    let sum = |f: fn(&crate::recipe::CaseResult) -> u64| results.cases.iter().map(f).sum::<u64>();
     let _ = writeln!(
         s,
-        "total {:.3} s on {} threads",
-        results.timing.total_wall_s, results.timing.threads
+        "{:<w$}  {:>9.3}  {:>11}  {:>14}  {:>11}",
+        "all cases",
+        results.cases.iter().map(|c| c.wall_time_s).sum::<f64>(),
+        sum(|c| c.solver.value_evaluations as u64),
+        sum(|c| c.solver.gradient_evaluations as u64),
+        sum(|c| c.solver.simulations.unwrap_or(0)),
+    );
+    let infeasible: Vec<&str> = results
+        .cases
+        .iter()
+        .filter(|c| !c.feasible)
+        .map(|c| c.name.as_str())
+        .collect();
+    let _ = writeln!(
+        s,
+        "total {:.3} s on {} threads{}",
+        results.timing.total_wall_s,
+        results.timing.threads,
+        if infeasible.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; {} infeasible (no command met the nominal constraints): {}",
+                infeasible.len(),
+                infeasible.join(", ")
+            )
+        }
     );
     s
 }

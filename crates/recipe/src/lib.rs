@@ -8,6 +8,7 @@
 //! and a recipe names them with `type = "..."`.
 #![warn(missing_docs)]
 
+mod checkpoint;
 mod error;
 mod log;
 mod recipe;
@@ -16,6 +17,7 @@ mod run;
 mod study;
 mod sweep;
 
+pub use checkpoint::{Checkpoint, Opened};
 pub use error::RecipeError;
 pub use log::IterationLog;
 pub use recipe::{LoadedRecipe, Recipe, Reference};

@@ -12,7 +12,7 @@ use crate::results::{
 };
 use crate::study::{Case, MinMax, ParameterGroup};
 use crate::sweep::SweepPoint;
-use crate::{LoadedRecipe, RecipeError, Reference};
+use crate::{Checkpoint, LoadedRecipe, RecipeError, Reference};
 
 /// Hooks a caller (the CLI's progress bar) is told about case by case as a
 /// run proceeds; what happens inside a case (iterations, finished starts)
@@ -31,6 +31,10 @@ pub trait Progress: Sync {
     /// (a replay, say), described by `what`.
     fn step(&self, done: usize, total: usize, what: &str) {
         let _ = (done, total, what);
+    }
+    /// A case was taken from a checkpoint instead of being run.
+    fn case_restored(&self, result: &CaseResult) {
+        let _ = result;
     }
     /// A case ended.
     fn case_finished(&self, result: &CaseResult) {
@@ -273,6 +277,23 @@ impl LoadedRecipe {
         exec: &Executor<'_>,
         progress: &dyn Progress,
     ) -> Result<Results, RecipeError> {
+        self.execute_resumable(threads, shard, exec, progress, None)
+    }
+
+    /// [`LoadedRecipe::execute`] with a checkpoint: cases it holds are taken
+    /// from it (and told to [`Progress::case_restored`]), every case run is
+    /// saved to it as soon as it finishes.
+    ///
+    /// # Errors
+    /// As [`LoadedRecipe::execute`], or if a case cannot be saved.
+    pub fn execute_resumable(
+        &self,
+        threads: usize,
+        shard: Option<Shard>,
+        exec: &Executor<'_>,
+        progress: &dyn Progress,
+        checkpoint: Option<&Checkpoint>,
+    ) -> Result<Results, RecipeError> {
         let started = Instant::now();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -294,6 +315,11 @@ impl LoadedRecipe {
         let results = pool.install(|| {
             let mut results = Vec::with_capacity(mine.len());
             for (done, pc) in mine.iter().enumerate() {
+                if let Some(r) = checkpoint.and_then(|c| c.load(done, &pc.case.name)) {
+                    progress.case_restored(&r);
+                    results.push(r);
+                    continue;
+                }
                 progress.case_started(&pc.case);
                 let value = pc.point.as_ref().map(|p| p.value);
                 let r = plan.recipes[pc.recipe]
@@ -309,6 +335,9 @@ impl LoadedRecipe {
                         }
                         other => other,
                     })?;
+                if let Some(c) = checkpoint {
+                    c.save(done, &r)?;
+                }
                 progress.case_finished(&r);
                 results.push(r);
             }

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use equifinal_core::{Direction, Executor};
 use serde::{Deserialize, Serialize};
 
-use crate::{LoadedRecipe, Progress, RecipeError, Results, Shard};
+use crate::{Checkpoint, LoadedRecipe, Progress, RecipeError, Results, Shard};
 
 /// A kind of study.
 ///
@@ -103,7 +103,8 @@ pub enum StudyResults {
 
 impl LoadedRecipe {
     /// Runs the recipe's study: a [`MinMax`] study case by case (this shard's
-    /// share of its cases), any other kind whole.
+    /// share of its cases, resuming from and saving to `checkpoint`), any
+    /// other kind whole (without checkpoints).
     ///
     /// # Errors
     /// As [`LoadedRecipe::execute`] or [`Study::run`]; a shard of a study
@@ -114,10 +115,11 @@ impl LoadedRecipe {
         shard: Option<Shard>,
         exec: &Executor<'_>,
         progress: &dyn Progress,
+        checkpoint: Option<&Checkpoint>,
     ) -> Result<StudyResults, RecipeError> {
         if self.recipe.study.min_max().is_some() {
             return self
-                .execute(threads, shard, exec, progress)
+                .execute_resumable(threads, shard, exec, progress, checkpoint)
                 .map(|r| StudyResults::Cases(Box::new(r)));
         }
         if shard.is_some() {
