@@ -1,6 +1,6 @@
 //! The executor seen from the command line: Ctrl-C ends a run within a
 //! second with exit code 130, a message saying how far it got and no
-//! results file; a per-run evaluation budget stops every solver run and is
+//! results file (the checkpoint stays, to resume); a per-run evaluation budget stops every solver run and is
 //! reported; `--log` writes every iteration as JSON lines.
 
 use std::path::PathBuf;
@@ -63,8 +63,20 @@ fn sigint_ends_a_run_within_a_second_with_exit_code_130_and_no_results() {
         "{stderr}"
     );
     assert!(stderr.contains("no results written"), "{stderr}");
-    let left: Vec<_> = std::fs::read_dir(&out.0).unwrap().collect();
-    assert!(left.is_empty(), "files left: {left:?}");
+    assert!(
+        stderr.contains("run the same command again to resume"),
+        "{stderr}"
+    );
+    // No results file: only the checkpoint of the cases that finished.
+    let left: Vec<String> = std::fs::read_dir(&out.0)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        left,
+        ["table2-spline-fine.checkpoint"],
+        "files left: {left:?}"
+    );
 }
 
 #[test]

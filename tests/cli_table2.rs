@@ -33,6 +33,7 @@ fn table2_from_the_cli_meets_the_targets_and_prints_the_file_s_f() {
     );
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("table2.json")).unwrap()).unwrap();
+    std::fs::remove_dir_all(&out).unwrap();
     for case in results["cases"].as_array().unwrap() {
         let r = case["nominal"]["max_residual"].as_f64().unwrap();
         assert!(r <= 1e-9, "{}: nominal residual {r:e}", case["name"]);

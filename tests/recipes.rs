@@ -10,11 +10,27 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_equifinal"))
 }
 
-fn scratch(name: &str) -> PathBuf {
+fn scratch(name: &str) -> Scratch {
     let dir = std::env::temp_dir().join(format!("equifinal-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    dir
+    Scratch(dir)
+}
+
+/// A temporary directory, removed when dropped (tests leave nothing behind).
+struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 fn run(recipe: &Path, out: &Path, threads: usize) -> Output {
@@ -54,6 +70,26 @@ fn bad_recipes() -> Vec<(&'static str, String, &'static str)> {
                 "type = \"arm1dof\"\ncolomb_friction = 0.2",
             ),
             "unknown field `colomb_friction`, expected one of `coulomb_friction`",
+        ),
+        (
+            "a wrong type inside a component: the field and its line are named",
+            with("segments = 6", "segments = \"ten\""),
+            "line 17: parameterisation.segments: invalid type: string \"ten\", expected usize",
+        ),
+        (
+            "a typo'd key inside a component: its line is named",
+            with("segments = 6", "segmnts = 6"),
+            "line 17: parameterisation.segmnts: unknown field `segmnts`",
+        ),
+        (
+            "a size that cannot fit in memory",
+            with("segments = 6", "segments = 1000000000000"),
+            "at most 4096 variables (128 MiB per start) are allowed",
+        ),
+        (
+            "a goal beyond what the actuator reaches in the stroke time",
+            with("stroke_time = 1.0", "stroke_time = 1.0\ngoal = 1e6"),
+            "the nominal model moves at most 8.4812 rad within actuator.max_current = ±2",
         ),
         (
             "unknown type",

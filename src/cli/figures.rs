@@ -18,6 +18,15 @@ pub fn plot(results: &Path, out: &Path, formats: &[Format]) -> anyhow::Result<Ex
         return Ok(ExitCode::SUCCESS);
     }
     let r = super::open_results(results)?;
+    if let Some(sh) = r.shard {
+        anyhow::bail!(
+            "{}: shard {}/{} of a run holds only every {}-th case; merge all the shards with `equifinal merge` first, then plot the merged file",
+            results.display(),
+            sh.index,
+            sh.count,
+            sh.count
+        );
+    }
     let files = draw(&r, out, formats)?;
     if files.is_empty() {
         outln!("{}: no figure applies to these results", results.display());

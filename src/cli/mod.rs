@@ -157,7 +157,14 @@ enum Command {
 
 /// Parses the process's arguments, refuses a binary whose plugins register
 /// one `type` name twice, runs the subcommand, and turns an error into a
-/// message on stderr and exit code 2.
+/// message on stderr.
+///
+/// Exit codes: 0 done (infeasible cases are named in the summary line and
+/// do not change it: a sweep expects some); 1 ([`EXIT_FAILED`]) a study
+/// failed while it ran; 2 ([`EXIT_BAD_INPUT`]) bad input or usage, refused
+/// before any work; 130 interrupted by Ctrl-C or SIGTERM (the checkpoint is
+/// kept: the same command resumes). A closed stdout (`| head`) is not an
+/// error.
 pub fn main() -> ExitCode {
     crate::link_plugins();
     let duplicates = duplicate_types();
@@ -173,10 +180,19 @@ pub fn main() -> ExitCode {
         Err(err) if out::is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", message(&err));
-            ExitCode::from(2)
+            let failed = err
+                .downcast_ref::<crate::recipe::RecipeError>()
+                .is_some_and(|e| matches!(e, crate::recipe::RecipeError::Study { .. }));
+            ExitCode::from(if failed { EXIT_FAILED } else { EXIT_BAD_INPUT })
         }
     }
 }
+
+/// Exit code of a run that failed while it ran (a replay aborted, say).
+pub const EXIT_FAILED: u8 = 1;
+/// Exit code of bad input: a recipe, results file, option or path that is
+/// refused before any work (the message names the file and the field).
+pub const EXIT_BAD_INPUT: u8 = 2;
 
 /// The error and its causes, each cause said once: a cause whose text
 /// the message already holds (an I/O error its wrapper quotes) is left out.

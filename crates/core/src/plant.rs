@@ -272,6 +272,17 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
         Ok(Joints::zeros(task.goal.len()))
     }
 
+    /// A cheap physical upper bound, per joint, on how far a stroke of
+    /// `task.stroke_time` can move the model with these parameter `values`
+    /// from rest within the actuator's limit (`None`: no bound known, the
+    /// default). A recipe whose goal lies beyond it is refused when it
+    /// loads, naming the bound, instead of running every case to
+    /// "infeasible".
+    fn travel_bound(&self, values: &[f64], actuator: &dyn Actuator, task: &Task) -> Option<Joints> {
+        let _ = (values, actuator, task);
+        None
+    }
+
     /// Simulates the stroke from rest at `task.start` and the run-out after
     /// it, under [`Signal::hold`], until every joint rests.
     fn simulate(

@@ -145,8 +145,9 @@ pub fn fig4_size(rows: usize) -> (u32, u32) {
 /// Fig. 3 needs the case [`DEFAULT_FIG3_CASE`], Fig. 4 a non-empty summary
 /// table, Fig. 5 both cases of [`DEFAULT_PARAMETER`]; a figure whose data is
 /// absent is skipped (a results file without a Coulomb friction case draws
-/// Fig. 4 only, a sweep's results draw nothing). Files are named `fig3`,
-/// `fig4` and `fig5` with the format's extension.
+/// Fig. 4 only). A whole sweep's results draw Fig. 8's panel of that sweep
+/// (`fig8`; the book's Fig. 8 puts four sweeps side by side). Files are
+/// named `fig3`, `fig4`, `fig5` and `fig8` with the format's extension.
 ///
 /// # Errors
 /// If the directory cannot be created, a present case cannot be
@@ -177,6 +178,12 @@ pub fn draw_all(
         let fig = fig5::Fig5::compute(results, DEFAULT_PARAMETER)?;
         for &format in formats {
             written.push(render::render(&fig, &out_dir.join("fig5"), format)?);
+        }
+    }
+    if results.sweep.is_some() && results.shard.is_none() {
+        // One sweep: Fig. 8's panel of that sweep.
+        for &format in formats {
+            written.push(fig8::fig8(&[results], &out_dir.join("fig8"), format)?);
         }
     }
     Ok(written)

@@ -3,13 +3,36 @@
 
 use std::path::{Path, PathBuf};
 
-/// A fresh directory under the system's temporary directory.
-pub(crate) fn temp_dir(name: &str) -> PathBuf {
+/// A fresh directory under the system's temporary directory, removed when
+/// dropped.
+pub(crate) fn temp_dir(name: &str) -> Scratch {
     let dir =
         std::env::temp_dir().join(format!("equifinal-plot-unit-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    dir
+    Scratch(dir)
+}
+
+/// A temporary directory, removed when dropped (tests leave nothing behind).
+pub(crate) struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 /// Decodes the PNG at `path` and checks its size.

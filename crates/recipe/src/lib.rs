@@ -10,6 +10,7 @@
 
 mod checkpoint;
 mod error;
+mod locate;
 mod log;
 mod recipe;
 mod results;

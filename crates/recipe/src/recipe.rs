@@ -148,7 +148,7 @@ impl LoadedRecipe {
     /// As [`LoadedRecipe::load`], without the I/O.
     pub fn from_text(path: &Path, text: String) -> Result<Self, RecipeError> {
         let recipe: Recipe = toml::from_str(&text).map_err(|e| {
-            let mut message = e.to_string().trim_end().to_string();
+            let mut message = crate::locate::describe::<Recipe>(&text, &e);
             if message.contains("unknown variant") {
                 message.push_str(
                     "\n(this `type` is not registered in this binary: the plugin crate that provides it is not linked. \
@@ -210,6 +210,7 @@ impl LoadedRecipe {
         r.solver
             .validate()
             .map_err(|m| self.component("solver", m))?;
+        self.validate_sizes()?;
         self.validate_joints()?;
         self.validate_search()?;
         r.study.validate(self)?;
@@ -221,6 +222,46 @@ impl LoadedRecipe {
             ));
         }
         self.validate_sweep()
+    }
+
+    /// Sizes that cannot fit in memory (or in any reasonable time), refused
+    /// with the limit and the reason before anything is allocated.
+    fn validate_sizes(&self) -> Result<(), RecipeError> {
+        let r = &self.recipe;
+        let per_joint = r.parameterisation.dim();
+        let n = per_joint.saturating_mul(r.task.joints());
+        if n > MAX_VARIABLES {
+            let bytes = 8.0 * (n as f64).powi(2);
+            return Err(self.invalid(
+                "parameterisation",
+                format!(
+                    "{n} decision variables ({per_joint} per joint × {} joint(s)): SQP keeps a dense n × n quasi-Newton matrix per start, 8·n² = {bytes:.2e} bytes; at most {MAX_VARIABLES} variables ({} MiB per start) are allowed",
+                    r.task.joints(),
+                    8 * MAX_VARIABLES * MAX_VARIABLES / (1 << 20)
+                ),
+            ));
+        }
+        let starts = r.search.planned_starts();
+        if starts > MAX_STARTS {
+            return Err(self.invalid(
+                "search.starts",
+                format!(
+                    "{starts}: every start's report is kept for the results; at most {MAX_STARTS} starts per case are allowed"
+                ),
+            ));
+        }
+        if let Some(s) = &r.sweep
+            && s.values.len() > MAX_SWEEP_POINTS
+        {
+            return Err(self.invalid(
+                "sweep.values",
+                format!(
+                    "{} values: each is a whole study; at most {MAX_SWEEP_POINTS} are allowed",
+                    s.values.len()
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The objective, which a min_max study needs.
@@ -285,6 +326,27 @@ impl LoadedRecipe {
                         names.join(", ")
                     ),
                 ));
+            }
+        }
+        let nominal: Vec<f64> = r.plant.parameters().iter().map(|p| p.nominal).collect();
+        if let Some(bound) = r.plant.travel_bound(&nominal, r.actuator.as_ref(), &r.task) {
+            for (j, &b) in bound.iter().enumerate() {
+                let travel = r.task.travel(j).abs();
+                if travel > b {
+                    return Err(self.invalid(
+                        "task.goal",
+                        format!(
+                            "{:?} is {travel} {} from the start on joint `{}`, but in task.stroke_time = {} s the nominal model moves at most {b:.4} {} within actuator.{} = ±{} (the plant's bound: full command the whole stroke, no friction); no command reaches it",
+                            r.task.goal.as_slice(),
+                            joints[j].unit,
+                            names[j],
+                            r.task.stroke_time,
+                            joints[j].unit,
+                            limit_field(r.actuator.command_name()),
+                            r.actuator.limit(),
+                        ),
+                    ));
+                }
             }
         }
         let hold = self.holding_command()?;
@@ -451,6 +513,14 @@ impl LoadedRecipe {
         })
     }
 }
+
+/// Most decision variables a recipe may have: SQP's dense quasi-Newton
+/// matrix is then 128 MiB per start.
+pub const MAX_VARIABLES: usize = 4096;
+/// Most starts per case.
+pub const MAX_STARTS: usize = 1_000_000;
+/// Most values of a sweep.
+pub const MAX_SWEEP_POINTS: usize = 10_000;
 
 /// The recipe field of an actuator's limit, by its command's name.
 fn limit_field(command: &str) -> String {

@@ -27,8 +27,8 @@ mod simulate;
 pub use equifinal_core::{AfterStroke, Current, Voltage};
 
 use equifinal_core::{
-    Actuator, Joint, MotorConstants, OneJointOutcome, Outcome, OutcomeGradient, Parameter, Plant,
-    Signal, SimError, State, Task, TorqueLaw, ValidationError,
+    Actuator, Joint, Joints, MotorConstants, OneJointOutcome, Outcome, OutcomeGradient, Parameter,
+    Plant, Signal, SimError, State, Task, TorqueLaw, ValidationError,
 };
 use serde::{Deserialize, Serialize};
 
@@ -182,6 +182,20 @@ equifinal_core::register!(plant "arm1dof");
 impl Plant for Arm1Dof {
     fn joints(&self) -> Vec<Joint> {
         vec![Joint::new("joint", "rad")]
+    }
+
+    /// Full torque the whole stroke and no friction: the speed is at most
+    /// `(gain·limit/J)·t` (back-EMF and friction only slow the arm), so the
+    /// travel is at most `½·(gain·limit/J)·t_f²`.
+    fn travel_bound(&self, values: &[f64], actuator: &dyn Actuator, task: &Task) -> Option<Joints> {
+        use index::*;
+        let motor = MotorConstants {
+            torque_constant: *values.get(KT)?,
+            gear_ratio: *values.get(N)?,
+        };
+        let accel = actuator.torque_law(&motor).gain * actuator.limit() / values.get(J)?;
+        let t = task.stroke_time;
+        (accel.is_finite() && accel > 0.0).then(|| Joints::one(0.5 * accel * t * t))
     }
 
     fn parameters(&self) -> Vec<Parameter> {

@@ -402,6 +402,17 @@ impl Table4<'_> {
         if g.points < 2 {
             return Err(self.invalid("study.points", format!("{} must be at least 2", g.points)));
         }
+        // Each grid value is up to 26 Newton solves and its replays take
+        // about a second of emulated time each: 10 000 values is hours.
+        if g.points > 10_000 {
+            return Err(self.invalid(
+                "study.points",
+                format!(
+                    "{}: every value is solved and replayed on the rig (about a second each); at most 10000 are allowed",
+                    g.points
+                ),
+            ));
+        }
         let v = g.feasibility_tolerance;
         if !(v.is_finite() && v > 0.0) {
             return Err(self.invalid(
