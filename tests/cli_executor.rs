@@ -59,7 +59,9 @@ fn sigint_ends_a_run_within_a_second_with_exit_code_130_and_no_results() {
     assert_eq!(output.status.code(), Some(130), "{stderr}");
     assert!(took < Duration::from_secs(1), "took {took:?} to stop");
     assert!(
-        stderr.contains("interrupted during case coulomb_friction/minimise after 0 of 10 cases"),
+        stderr.contains(
+            "interrupted during case coulomb_friction/minimise, after 0 of 10 cases had finished"
+        ),
         "{stderr}"
     );
     assert!(stderr.contains("no results written"), "{stderr}");

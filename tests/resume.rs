@@ -202,3 +202,90 @@ fn a_corrupted_checkpoint_is_rerun_and_a_changed_recipe_starts_afresh() {
         "{stderr}"
     );
 }
+
+/// Table IV's grid study keeps each replayed profile in the checkpoint: a
+/// run cancelled after 30 of its 192 replays resumes, replays only the rest,
+/// and its model side equals an uninterrupted run's bit for bit (the rig's
+/// side is timed by real serial I/O; see tests/study_engine_numbers.rs).
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "a minute unoptimised: cargo test --release --test resume"
+)]
+fn a_grid_study_resumes_from_its_checkpoint() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+    use equifinal::core::Executor;
+    use equifinal::recipe::{
+        Checkpoint, LoadedRecipe, Opened, Progress, RecipeError, StudyResults,
+    };
+    use equifinal_rig::grid::Table4Results;
+
+    /// Raises the cancel flag after `after` replays; counts restored profiles.
+    struct CancelAfter {
+        after: usize,
+        flag: Arc<AtomicBool>,
+        restored: AtomicUsize,
+        replayed: AtomicUsize,
+    }
+    impl Progress for CancelAfter {
+        fn step(&self, done: usize, _total: usize, what: &str) {
+            if what.contains("restored") {
+                self.restored.fetch_add(1, Ordering::Relaxed);
+            } else {
+                self.replayed.fetch_add(1, Ordering::Relaxed);
+            }
+            if done >= self.after {
+                self.flag.store(true, Ordering::Relaxed);
+            }
+        }
+    }
+
+    let dir = TempDir::new("resume-grid");
+    let loaded = LoadedRecipe::load(Path::new("experiments/table4.toml")).unwrap();
+    let (checkpoint, opened) =
+        Checkpoint::open(&dir.0.join("table4.checkpoint"), &loaded, None, "").unwrap();
+    assert_eq!(opened, Opened::Fresh);
+    let flag = Arc::new(AtomicBool::new(false));
+    let first = CancelAfter {
+        after: 30,
+        flag: flag.clone(),
+        restored: AtomicUsize::new(0),
+        replayed: AtomicUsize::new(0),
+    };
+    let exec = Executor::new().with_cancel(flag);
+    match loaded.run_study(2, None, &exec, &first, Some(&checkpoint)) {
+        Err(RecipeError::Interrupted { unit, .. }) => assert_eq!(unit, "replays"),
+        _ => panic!("the study was not interrupted"),
+    }
+    let (checkpoint, opened) =
+        Checkpoint::open(&dir.0.join("table4.checkpoint"), &loaded, None, "").unwrap();
+    assert_eq!(opened, Opened::Resumed);
+    let second = CancelAfter {
+        after: usize::MAX,
+        flag: Arc::new(AtomicBool::new(false)),
+        restored: AtomicUsize::new(0),
+        replayed: AtomicUsize::new(0),
+    };
+    let Ok(StudyResults::Other(output)) =
+        loaded.run_study(2, None, &Executor::new(), &second, Some(&checkpoint))
+    else {
+        panic!("the resumed study runs");
+    };
+    // 30 replays are 5 whole profiles of 6 replays.
+    assert_eq!(second.restored.load(Ordering::Relaxed), 5);
+    assert_eq!(second.replayed.load(Ordering::Relaxed), 192 - 30);
+    let new = Table4Results::read(&output.write(&dir.0).unwrap()).unwrap();
+    let old = Table4Results::read(Path::new("tests/data/before-12/table4.json")).unwrap();
+    assert_eq!(new.grid, old.grid);
+    assert_eq!(new.model_curve, old.model_curve);
+    for (n, o) in new.profiles.iter().zip(&old.profiles) {
+        for (pn, po) in n.parameters.iter().zip(&o.parameters) {
+            assert_eq!(pn.e_model, po.e_model, "profile {}", n.index);
+        }
+    }
+    for (n, o) in new.table.iter().zip(&old.table) {
+        assert_eq!(n.model, o.model);
+    }
+}

@@ -52,7 +52,7 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
         Some(s) => format!("{}.shard-{}-of-{}", loaded.recipe.name, s.index, s.count),
         None => loaded.recipe.name.clone(),
     };
-    let checkpoint = if loaded.recipe.study.min_max().is_some() {
+    let checkpoint = {
         let dir = out.join(format!("{stem}.checkpoint"));
         let (c, opened) = Checkpoint::open(&dir, &loaded, shard, &format!("{budget:?}"))?;
         match opened {
@@ -67,8 +67,6 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
             ),
         }
         Some(c)
-    } else {
-        None
     };
     let bar = Bar::new();
     let mut exec = Executor::new()
@@ -90,7 +88,7 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
             eprintln!("{e}");
             if let Some(c) = &checkpoint {
                 eprintln!(
-                    "the finished cases are kept in {}: run the same command again to resume",
+                    "what had finished is kept in {}: run the same command again to resume",
                     c.dir().display()
                 );
             }
@@ -100,6 +98,9 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
             out!("{}", output.render());
             let path = output.write(out)?;
             outln!("results: {}", path.display());
+            if let Some(c) = checkpoint {
+                c.remove()?;
+            }
             if opts.plots {
                 let dir = out.join(format!("{}-figures", loaded.recipe.name));
                 for file in output.figures(out, &dir)? {

@@ -68,7 +68,7 @@ pub(crate) fn recipe_for(results: &Results, case: &CaseResult) -> Result<LoadedR
     let wrap = |source| PlotError::Recipe {
         file: results.recipe_file.clone(),
         case: case.name.clone(),
-        source,
+        source: Box::new(source),
     };
     let loaded =
         LoadedRecipe::from_text(Path::new(&results.recipe_file), results.recipe_text.clone())
@@ -98,7 +98,7 @@ impl<'a> CaseModel<'a> {
         let problem = loaded.problem(&group).map_err(|source| PlotError::Recipe {
             file: results.recipe_file.clone(),
             case: case.name.clone(),
-            source,
+            source: Box::new(source),
         })?;
         if case.z.len() != problem.dim() {
             return Err(PlotError::NoData {

@@ -30,7 +30,7 @@ pub enum PlotError {
         /// The case that needed it.
         case: String,
         /// What the recipe crate reported.
-        source: RecipeError,
+        source: Box<RecipeError>,
     },
     /// Occurs when a case's best command cannot be re-simulated.
     #[error("case `{case}`, {model}: {source}")]

@@ -12,6 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::{CaseResult, LoadedRecipe, RecipeError, Shard};
@@ -37,7 +38,7 @@ struct Record {
     name: String,
     /// FNV-1a (hex) of `result`.
     checksum: String,
-    /// The case's result, as JSON text.
+    /// The stored value (a case's result), as JSON text.
     result: String,
 }
 
@@ -130,6 +131,22 @@ impl Checkpoint {
     /// The stored result of case `index` named `name`, if a sound record of
     /// this run holds it (anything else is ignored, and the case rerun).
     pub fn load(&self, index: usize, name: &str) -> Option<CaseResult> {
+        self.load_value::<CaseResult>(index, name)
+            .filter(|c| c.name == name)
+    }
+
+    /// Writes the result of case `index`, atomically.
+    ///
+    /// # Errors
+    /// If the file cannot be written.
+    pub fn save(&self, index: usize, result: &CaseResult) -> Result<(), RecipeError> {
+        self.save_value(index, &result.name, result)
+    }
+
+    /// The value stored for unit of work `index` named `name` (a study's
+    /// own kind of record: a grid profile and its replays, say), if a sound
+    /// record of this run holds it.
+    pub fn load_value<T: DeserializeOwned>(&self, index: usize, name: &str) -> Option<T> {
         let text = std::fs::read_to_string(self.file(index)).ok()?;
         let r: Record = serde_json::from_str(&text).ok()?;
         let sound = r.key == self.key
@@ -139,21 +156,24 @@ impl Checkpoint {
         if !sound {
             return None;
         }
-        serde_json::from_str::<CaseResult>(&r.result)
-            .ok()
-            .filter(|c| c.name == name)
+        serde_json::from_str(&r.result).ok()
     }
 
-    /// Writes the result of case `index`, atomically.
+    /// Writes `value` for unit of work `index` named `name`, atomically.
     ///
     /// # Errors
     /// If the file cannot be written.
-    pub fn save(&self, index: usize, result: &CaseResult) -> Result<(), RecipeError> {
-        let text = serde_json::to_string(result).expect("a case result serialises");
+    pub fn save_value<T: Serialize>(
+        &self,
+        index: usize,
+        name: &str,
+        value: &T,
+    ) -> Result<(), RecipeError> {
+        let text = serde_json::to_string(value).expect("a checkpoint record serialises");
         let record = Record {
             key: self.key.clone(),
             index,
-            name: result.name.clone(),
+            name: name.to_string(),
             checksum: format!("{:016x}", fnv1a(text.as_bytes())),
             result: text,
         };

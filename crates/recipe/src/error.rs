@@ -51,16 +51,18 @@ pub enum RecipeError {
     },
     /// Occurs when a run is cancelled (Ctrl-C): no results are written.
     #[error(
-        "{path}: interrupted during case {current} after {done} of {total} cases had finished; no results written"
+        "{path}: interrupted during {current}, after {done} of {total} {unit} had finished; no results written"
     )]
     Interrupted {
         /// The recipe.
         path: PathBuf,
-        /// Cases finished before the interruption.
+        /// Units of work finished before the interruption.
         done: usize,
-        /// Cases the run had.
+        /// Units of work the run had.
         total: usize,
-        /// The case that was running.
+        /// What they are: `cases`, `replays`.
+        unit: &'static str,
+        /// What was running, e.g. `case inertia/minimise`.
         current: String,
     },
 }

@@ -160,7 +160,8 @@ impl LoadedRecipe {
                 path: self.path.clone(),
                 done: 0,
                 total: 0,
-                current: case.name.clone(),
+                unit: "cases",
+                current: format!("case {}", case.name),
             });
         }
         let simulations = problem.simulations();
@@ -325,14 +326,18 @@ impl LoadedRecipe {
                 let r = plan.recipes[pc.recipe]
                     .run_case(&pc.case, value, exec)
                     .map_err(|e| match e {
-                        RecipeError::Interrupted { path, current, .. } => {
-                            RecipeError::Interrupted {
-                                path,
-                                done,
-                                total: mine.len(),
-                                current,
-                            }
-                        }
+                        RecipeError::Interrupted {
+                            path,
+                            current,
+                            unit,
+                            ..
+                        } => RecipeError::Interrupted {
+                            path,
+                            done,
+                            total: mine.len(),
+                            unit,
+                            current,
+                        },
                         other => other,
                     })?;
                 if let Some(c) = checkpoint {

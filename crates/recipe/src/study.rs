@@ -52,7 +52,9 @@ pub trait Study: Debug + Send + Sync {
 
     /// Runs a study that is not a [`MinMax`] (those run through
     /// [`LoadedRecipe::execute`]): with `exec`'s cancellation and the
-    /// recipe's solver, reporting steps to `progress`.
+    /// recipe's solver, reporting steps to `progress`, keeping each finished
+    /// unit of work in `checkpoint` ([`Checkpoint::save_value`]) and taking
+    /// the ones it holds from it.
     ///
     /// # Errors
     /// If the study fails, or [`RecipeError::Interrupted`].
@@ -62,8 +64,9 @@ pub trait Study: Debug + Send + Sync {
         exec: &Executor<'_>,
         threads: usize,
         progress: &dyn Progress,
+        checkpoint: Option<&Checkpoint>,
     ) -> Result<Box<dyn StudyOutput>, RecipeError> {
-        let _ = (exec, threads, progress);
+        let _ = (exec, threads, progress, checkpoint);
         Err(RecipeError::Invalid {
             path: recipe.path.clone(),
             field: "study.type".into(),
@@ -103,8 +106,8 @@ pub enum StudyResults {
 
 impl LoadedRecipe {
     /// Runs the recipe's study: a [`MinMax`] study case by case (this shard's
-    /// share of its cases, resuming from and saving to `checkpoint`), any
-    /// other kind whole (without checkpoints).
+    /// share of its cases), any other kind whole; both resume from and save
+    /// to `checkpoint`.
     ///
     /// # Errors
     /// As [`LoadedRecipe::execute`] or [`Study::run`]; a shard of a study
@@ -131,7 +134,7 @@ impl LoadedRecipe {
         }
         self.recipe
             .study
-            .run(self, exec, threads, progress)
+            .run(self, exec, threads, progress, checkpoint)
             .map(StudyResults::Other)
     }
 }

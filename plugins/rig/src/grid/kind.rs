@@ -4,11 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use equifinal_core::Executor;
-use equifinal_recipe::{LoadedRecipe, Progress, RecipeError, Study, StudyOutput};
+use equifinal_recipe::{Checkpoint, LoadedRecipe, Progress, RecipeError, Study, StudyOutput};
 
 use crate::grid::{
-    Grid, GridStudy, Table4, Table4Error, Table4Run, figures, profiles_with, render_table,
-    run_study_with,
+    Grid, GridStudy, KeptProfile, ProfileStore, Table4, Table4Error, Table4Run, figures,
+    profiles_with, render_table, run_study_with,
 };
 use crate::{Interrupt, RigError};
 
@@ -67,6 +67,7 @@ impl Study for GridStudy {
         exec: &Executor<'_>,
         _threads: usize,
         progress: &dyn Progress,
+        checkpoint: Option<&Checkpoint>,
     ) -> Result<Box<dyn StudyOutput>, RecipeError> {
         let t = Table4 {
             loaded: recipe,
@@ -77,13 +78,14 @@ impl Study for GridStudy {
             path: recipe.path.clone(),
             done,
             total,
+            unit: "replays",
             current: current.to_string(),
         };
         let case = exec.case("grid");
         let control = case.control(0);
         let grid = profiles_with(t, &control).map_err(err)?;
         if exec.cancelled() {
-            return Err(interrupted(0, self.points, "the grid's nominal solves"));
+            return Err(interrupted(0, 0, "the grid's nominal solves"));
         }
         let mut last = (0, 0, String::new());
         let interrupt = Interrupt(exec.cancel_flag());
@@ -96,9 +98,12 @@ impl Study for GridStudy {
                 last = (done, total, what.to_string());
                 progress.step(done, total, what);
             },
+            checkpoint.map(|c| c as &dyn ProfileStore),
         );
         let run = match run {
-            Err(Table4Error::Rig { error, context }) if matches!(*error, RigError::Interrupted) => {
+            Err(Table4Error::Rig { error, context })
+                if matches!(error.cause(), RigError::Interrupted) =>
+            {
                 return Err(interrupted(last.0, last.1, &context));
             }
             other => other.map_err(err)?,
@@ -110,6 +115,22 @@ impl Study for GridStudy {
             summary: grid_summary(&grid, t.limit()),
             run,
         }))
+    }
+}
+
+/// A checkpoint keeps a grid study's finished profiles, one record each.
+impl ProfileStore for Checkpoint {
+    fn load(&self, index: usize) -> Option<KeptProfile> {
+        self.load_value(index, &format!("profile {index}"))
+    }
+
+    fn save(&self, kept: &KeptProfile) -> Result<(), Table4Error> {
+        let index = kept.run.index;
+        self.save_value(index, &format!("profile {index}"), kept)
+            .map_err(|e| Table4Error::Io {
+                path: self.dir().to_path_buf(),
+                error: std::io::Error::other(e.to_string()),
+            })
     }
 }
 

@@ -34,8 +34,8 @@ pub use recipe::{
 };
 pub use solve::{Grid, GridProfile, profiles, profiles_with, solve_at};
 pub use study::{
-    CurvePoint, Extremes, ParameterRun, ProfileRun, Replay, StudyProgress, TABLE4_FORMAT,
-    Table4Results, Table4Row, Table4Run, run_study, run_study_with,
+    CurvePoint, Extremes, KeptProfile, ParameterRun, ProfileRun, ProfileStore, Replay,
+    StudyProgress, TABLE4_FORMAT, Table4Results, Table4Row, Table4Run, run_study, run_study_with,
 };
 
 use crate::RigError;

@@ -274,6 +274,28 @@ impl Table4Run {
     }
 }
 
+/// A finished grid profile as a checkpoint keeps it: its runs and the
+/// measurements of its replays by `(parameter, value)` index.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct KeptProfile {
+    /// The profile's runs.
+    pub run: ProfileRun,
+    /// Its replays' measurements: `(parameter index, value index, measurement)`.
+    pub measurements: Vec<(usize, usize, Measurement)>,
+}
+
+/// Where a study keeps its finished profiles, so that an interrupted study
+/// resumes where it stopped.
+pub trait ProfileStore {
+    /// The kept profile of grid index `index`, if a sound one is there.
+    fn load(&self, index: usize) -> Option<KeptProfile>;
+    /// Keeps a finished profile.
+    ///
+    /// # Errors
+    /// If it cannot be written.
+    fn save(&self, kept: &KeptProfile) -> Result<(), Table4Error>;
+}
+
 /// Progress of a study: `done` of `total` replays.
 pub trait StudyProgress {
     /// One replay finished.
@@ -522,12 +544,14 @@ pub fn run_study(
         &crate::Interrupt::default(),
         &equifinal_core::Unlimited,
         progress,
+        None,
     )
 }
 
 /// [`run_study`] that stops when `interrupt` is raised (checked by every
-/// replay, every sample period) and whose model-curve solves report to
-/// `control`.
+/// replay, every sample period), whose model-curve solves report to
+/// `control`, and that takes finished profiles from `store` and saves each
+/// profile it replays there.
 ///
 /// # Errors
 /// As [`run_study`]; an interrupted replay is [`Table4Error::Rig`] with
@@ -538,6 +562,7 @@ pub fn run_study_with(
     interrupt: &crate::Interrupt,
     control: &dyn Control,
     progress: &mut dyn StudyProgress,
+    store: Option<&dyn ProfileStore>,
 ) -> Result<Table4Run, Table4Error> {
     let started = std::time::Instant::now();
     let r = &recipe.loaded.recipe;
@@ -557,7 +582,27 @@ pub fn run_study_with(
     let mut done = 0;
     let mut measurements = BTreeMap::new();
     let mut profiles = Vec::new();
+    let per_profile: usize = study.parameters.iter().map(|p| p.values.len()).sum();
     for (g, profile) in grid.feasible() {
+        if let Some(kept) = store
+            .and_then(|s| s.load(g.index))
+            .filter(|k| k.run.profile == profile && k.measurements.len() == per_profile)
+        {
+            // Replay k's noise seed is `seed + k`: the replays skipped
+            // still count, so later replays keep their seeds.
+            runner.counter += per_profile as u64;
+            for (pi, vi, m) in kept.measurements {
+                measurements.insert((g.index, pi, vi), m);
+            }
+            done += per_profile;
+            progress.replayed(
+                done,
+                total,
+                &format!("profile {} restored from the checkpoint", g.index),
+            );
+            profiles.push(kept.run);
+            continue;
+        }
         let mut runs = Vec::new();
         for (pi, p) in study.parameters.iter().enumerate() {
             let nominal = recipe.nominal(&p.name).unwrap_or(f64::NAN);
@@ -588,12 +633,23 @@ pub fn run_study_with(
                 replays,
             });
         }
-        profiles.push(ProfileRun {
+        let run = ProfileRun {
             index: g.index,
             first: g.first,
             profile: profile.to_vec(),
             parameters: runs,
-        });
+        };
+        if let Some(s) = store {
+            let mine = measurements
+                .range((g.index, 0, 0)..(g.index + 1, 0, 0))
+                .map(|(&(_, pi, vi), m)| (pi, vi, m.clone()))
+                .collect();
+            s.save(&KeptProfile {
+                run: run.clone(),
+                measurements: mine,
+            })?;
+        }
+        profiles.push(run);
     }
     let mut table = Vec::new();
     for (pi, p) in study.parameters.iter().enumerate() {
