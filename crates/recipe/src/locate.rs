@@ -56,10 +56,46 @@ pub(crate) fn describe<T: DeserializeOwned>(text: &str, err: &toml::de::Error) -
     let Some(key) = key else {
         return fallback;
     };
-    match key_line(text, header, &key) {
-        Some(line) => format!("line {line}: {path}.{key}: {message}"),
-        None => format!("line {}: {path}.{key}: {message}", header + 1),
+    if let Some(line) = key_line(text, header, &key) {
+        return format!("line {line}: {path}.{key}: {message}");
     }
+    // The key may sit in a sub-table of this one (`[[study.parameters]]`
+    // under `[study]`): the first such line below the header, with its
+    // table's path (and element, for an array of tables).
+    if let Some((line, sub)) = sub_table_key(text, header, &path, &key) {
+        return format!("line {line}: {sub}.{key}: {message}");
+    }
+    format!("line {}: {path}.{key}: {message}", header + 1)
+}
+
+/// The 1-based line of `key = …` in a sub-table of `path` below line
+/// `header`, and that sub-table's path (`study.parameters[1]`).
+fn sub_table_key(text: &str, header: usize, path: &str, key: &str) -> Option<(usize, String)> {
+    let mut current: Option<String> = None;
+    let mut seen: std::collections::HashMap<String, usize> = Default::default();
+    for (i, line) in text.lines().enumerate().skip(header + 1) {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            let p = header_path(t)?;
+            if !(p.starts_with(path) && p[path.len()..].starts_with('.')) {
+                return None;
+            }
+            current = Some(if t.starts_with("[[") {
+                let n = seen.entry(p.clone()).or_insert(0);
+                *n += 1;
+                format!("{p}[{}]", *n - 1)
+            } else {
+                p
+            });
+            continue;
+        }
+        if let (Some(sub), Some(rest)) = (&current, t.strip_prefix(key))
+            && rest.trim_start().starts_with('=')
+        {
+            return Some((i + 1, sub.clone()));
+        }
+    }
+    None
 }
 
 /// The key of table `path` whose removal changes the error `message`.
@@ -102,6 +138,16 @@ mod tests {
             Some("study.parameters")
         );
         assert_eq!(header_path("segments = 3"), None);
+    }
+
+    #[test]
+    fn keys_in_arrays_of_sub_tables_name_their_element() {
+        let text = "[study]\ntype = \"grid\"\n[[study.parameters]]\nname = \"a\"\n[[study.parameters]]\nvalus = 1\n[other]\nvalus = 2\n";
+        assert_eq!(
+            sub_table_key(text, 0, "study", "valus"),
+            Some((6, "study.parameters[1]".to_string()))
+        );
+        assert_eq!(sub_table_key(text, 0, "study", "nothing"), None);
     }
 
     #[test]

@@ -336,7 +336,7 @@ impl LoadedRecipe {
                     return Err(self.invalid(
                         "task.goal",
                         format!(
-                            "{:?} is {travel} {} from the start on joint `{}`, but in task.stroke_time = {} s the nominal model moves at most {b:.4} {} within actuator.{} = ±{} (the plant's bound: full command the whole stroke, no friction); no command reaches it",
+                            "{:?} is {travel} {} from the start on joint `{}`, but in task.stroke_time = {} s the nominal model moves at most {b:.4} {} within actuator.{} = ±{} (the plant's physical bound, e.g. full command the whole stroke and no friction for the arm); no command reaches it",
                             r.task.goal.as_slice(),
                             joints[j].unit,
                             names[j],

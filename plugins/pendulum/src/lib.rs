@@ -234,6 +234,19 @@ impl Plant for Pendulum {
     /// # Errors
     /// [`SimError::InvalidParameter`] if the values are not physical or the
     /// gain is zero.
+    /// Full torque the whole stroke, gravity at its strongest and no
+    /// friction: `J·θ̈ ≤ gain·limit + m·g·l_c`, so the travel is at most
+    /// `½·(gain·limit + m·g·l_c)/J·t_f²`.
+    fn travel_bound(&self, values: &[f64], actuator: &dyn Actuator, task: &Task) -> Option<Joints> {
+        use index::*;
+        let motor = Self::motor(values).ok()?;
+        let torque = actuator.torque_law(&motor).gain * actuator.limit()
+            + (values[M] * values[G] * values[LC]).abs();
+        let accel = torque / values[J];
+        let t = task.stroke_time;
+        (accel.is_finite() && accel > 0.0).then(|| Joints::one(0.5 * accel * t * t))
+    }
+
     fn holding_command(
         &self,
         values: &[f64],
