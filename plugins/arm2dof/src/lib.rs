@@ -35,8 +35,8 @@ pub use model::{Forces, Friction, JointMode, Model};
 pub use simulate::{MAX_EVENTS, RUNAWAY_FACTOR, TOLERANCE};
 
 use equifinal_core::{
-    Actuator, Joint, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal, SimError,
-    State, Task, ValidationError,
+    Actuator, Joint, Joints, MotorConstants, Outcome, OutcomeGradient, Parameter, Plant, Signal,
+    SimError, State, Task, ValidationError,
 };
 use serde::{Deserialize, Serialize};
 
@@ -267,6 +267,22 @@ impl Plant for Arm2Dof {
         vec![Joint::new("shoulder", "rad"), Joint::new("elbow", "rad")]
     }
 
+    /// By energy: friction and back-EMF only take energy, the Coriolis
+    /// forces do no work, so `dK/dt ≤ G·|q̇|` with `G = limit·|gain|` and
+    /// `K = ½ q̇ᵀM q̇ ≥ ½ λ|q̇|²`, which gives `|q̇| ≤ G t/λ` and a travel of
+    /// at most `G t_f²/(2λ)` on either joint; `λ ≥ det M/tr M` at the worst
+    /// `cos q2 = ±1` bounds M's smallest eigenvalue from below.
+    fn travel_bound(&self, values: &[f64], actuator: &dyn Actuator, task: &Task) -> Option<Joints> {
+        let m = Self::model(values, actuator).ok()?;
+        let g = actuator.limit() * m.stroke[0].gain.hypot(m.stroke[1].gain);
+        let det = |c: f64| (m.a + 2.0 * m.b * c) * m.e - (m.d + m.b * c).powi(2);
+        let tr = |c: f64| m.a + 2.0 * m.b * c + m.e;
+        let lambda = det(-1.0).min(det(1.0)) / tr(-1.0).max(tr(1.0));
+        let t = task.stroke_time;
+        let bound = g * t * t / (2.0 * lambda);
+        (bound.is_finite() && bound > 0.0).then(|| Joints::from_slice(&[bound, bound]))
+    }
+
     fn parameters(&self) -> Vec<Parameter> {
         PARAMETERS
             .iter()
@@ -316,5 +332,24 @@ impl Plant for Arm2Dof {
 
     fn validate(&self) -> Result<(), ValidationError> {
         check_values(&self.values())
+    }
+}
+
+#[cfg(test)]
+mod travel_bound_tests {
+    use super::*;
+
+    #[test]
+    fn the_travel_bound_is_finite_and_above_what_the_recipes_ask() {
+        let arm = Arm2Dof::default();
+        let values: Vec<f64> = arm.parameters().iter().map(|p| p.nominal).collect();
+        let b = arm
+            .travel_bound(
+                &values,
+                &equifinal_core::Current::default(),
+                &Task::default(),
+            )
+            .expect("a bound");
+        assert!(b[0].is_finite() && b[0] > 1.0 && b[0] < 1e3, "{b:?}");
     }
 }
