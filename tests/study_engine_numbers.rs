@@ -25,7 +25,12 @@ fn comparable(r: &Results) -> Value {
     v
 }
 
+/// The tests here run one at a time: Table IV's emulated rig is timed by
+/// the host, and two busy neighbours make it stall.
+static ALONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn rerun_and_compare(name: &str) {
+    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
     let stored = format!("tests/data/before-12/{name}.json");
     let old = Results::read(Path::new(&stored)).expect("the stored file reads");
     let loaded =
@@ -82,14 +87,16 @@ fn the_fig8_sweeps_are_unchanged() {
 /// times jitter with the host's load), so a run's rig side is not
 /// reproducible bit for bit, before this change or after; it is held to
 /// the claim the rig tests make (plugins/rig/tests/table4.rs): in both the
-/// stored and the new run, E on the rig is within 5e-3 rad of the model's E
-/// for every profile and for Table IV's extremes.
+/// stored and the new run, E on the rig is within 5e-3 rad of E of the model
+/// fed the set points as applied, for every profile and for Table IV's
+/// extremes. It runs alone (the other tests here wait), as the rig's tests do.
 #[test]
 #[cfg_attr(
     debug_assertions,
     ignore = "a minute unoptimised: cargo test --release --test study_engine_numbers"
 )]
 fn table4_is_unchanged() {
+    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
     use equifinal::recipe::StudyResults;
     use equifinal_rig::grid::Table4Results;
     let old = Table4Results::read(Path::new("tests/data/before-12/table4.json")).unwrap();
@@ -118,17 +125,23 @@ fn table4_is_unchanged() {
     assert_eq!(new.model_curve, old.model_curve, "the dense model curve");
     assert_eq!(new.profiles.len(), old.profiles.len());
     // The rig's side, in the new run as in the stored one: E on the rig
-    // within the rig tests' tolerance of the (identical) model's E.
+    // within the rig tests' bound of E of the model fed the set points as
+    // the drive applied them (backlash, quantisation and current lag: at
+    // most 2.2e-3 rad over the grid; plugins/rig/tests/table4.rs). The
+    // applied times move with the host's load, so E of the model at the
+    // nominal times is no reference for the rig.
     const RIG: f64 = 5e-3;
     for (n, o) in new.profiles.iter().zip(&old.profiles) {
         assert_eq!((n.index, &n.profile), (o.index, &o.profile));
         for (pn, po) in n.parameters.iter().zip(&o.parameters) {
             let at = format!("profile {} {}", n.index, pn.parameter);
             assert_eq!(pn.e_model, po.e_model, "{at}: E of the model");
-            for e_rig in [pn.e_rig, po.e_rig] {
+            for run in [pn, po] {
                 assert!(
-                    (e_rig - pn.e_model).abs() <= RIG,
-                    "{at}: E on the rig {e_rig}"
+                    (run.e_rig - run.e_model_applied).abs() <= RIG,
+                    "{at}: E on the rig {} against the applied model's {}",
+                    run.e_rig,
+                    run.e_model_applied
                 );
             }
             for (rn, ro) in pn.replays.iter().zip(&po.replays) {
@@ -148,9 +161,15 @@ fn table4_is_unchanged() {
             n.parameter
         );
         assert_eq!(n.reference, o.reference);
-        for rig in [&n.rig, &o.rig] {
-            assert!((rig.e_min - n.model.e_min).abs() <= RIG, "{n:?}");
-            assert!((rig.e_max - n.model.e_max).abs() <= RIG, "{n:?}");
+        for row in [n, o] {
+            assert!(
+                (row.rig.e_min - row.model_applied.e_min).abs() <= RIG,
+                "{row:?}"
+            );
+            assert!(
+                (row.rig.e_max - row.model_applied.e_max).abs() <= RIG,
+                "{row:?}"
+            );
         }
     }
 }
