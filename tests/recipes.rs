@@ -1,36 +1,17 @@
 //! Recipes through the `equifinal` binary: bad input is refused with a
 //! specific message and no results file; good input gives reproducible files.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
+
+mod common;
+
+use common::TempDir;
 
 const SMALL: &str = include_str!("data/small.toml");
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_equifinal"))
-}
-
-fn scratch(name: &str) -> Scratch {
-    let dir = std::env::temp_dir().join(format!("equifinal-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    Scratch(dir)
-}
-
-/// A temporary directory, removed when dropped (tests leave nothing behind).
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 fn run(recipe: &Path, out: &Path, threads: usize) -> Output {
@@ -221,7 +202,7 @@ fn bad_recipes() -> Vec<(&'static str, String, &'static str)> {
 
 #[test]
 fn every_bad_recipe_class_is_refused_with_its_message_and_no_results() {
-    let dir = scratch("bad");
+    let dir = TempDir::new("bad");
     let cases = bad_recipes();
     assert!(cases.len() >= 15);
     for (class, text, want) in cases {
@@ -271,7 +252,7 @@ fn without_timing(path: &Path) -> String {
 
 #[test]
 fn reruns_are_byte_identical_apart_from_timing_on_one_and_two_threads() {
-    let dir = scratch("repeat");
+    let dir = TempDir::new("repeat");
     let recipe = dir.join("small.toml");
     std::fs::write(&recipe, SMALL).unwrap();
     let mut files = vec![];
@@ -287,7 +268,7 @@ fn reruns_are_byte_identical_apart_from_timing_on_one_and_two_threads() {
 
 #[test]
 fn simulate_reproduces_a_stored_case() {
-    let dir = scratch("simulate");
+    let dir = TempDir::new("simulate");
     let recipe = dir.join("small.toml");
     std::fs::write(&recipe, SMALL).unwrap();
     let o = run(&recipe, &dir, 2);

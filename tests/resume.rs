@@ -14,23 +14,9 @@ use serde_json::Value;
 const BIN: &str = env!("CARGO_BIN_EXE_equifinal");
 const RECIPE: &str = "tests/data/resume.toml";
 
-/// A fresh temporary directory, removed when dropped.
-struct TempDir(PathBuf);
+mod common;
 
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("equifinal-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use common::TempDir;
 
 fn run(out: &Path, recipe: &str) -> std::process::Output {
     Command::new(BIN)

@@ -40,7 +40,7 @@ fn table4_results(path: &Path) -> Option<equifinal_rig::grid::Table4Results> {
     let text = std::fs::read_to_string(path).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     v.get("rig_version")?;
-    equifinal_rig::grid::Table4Results::read(path).ok()
+    serde_json::from_value(v).ok()
 }
 
 /// Draws and lists the figures of `results` in `out`.

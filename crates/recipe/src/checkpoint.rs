@@ -17,8 +17,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::{CaseResult, LoadedRecipe, RecipeError, Shard};
 
-/// 64-bit FNV-1a of `bytes`.
-fn fnv1a(bytes: &[u8]) -> u64 {
+/// 64-bit FNV-1a of `bytes` (also the case name's hash in [`case_seed`](crate::case_seed)).
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes {
         h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);

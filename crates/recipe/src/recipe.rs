@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use equifinal_core::{
     Actuator, Objective, Parameterisation, Plant, Problem, Search, Solver, Task, ValidationError,
 };
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::RecipeError;
@@ -23,7 +24,6 @@ fn deserialize_search<'de, D>(d: D) -> Result<Box<dyn Search>, D::Error>
 where
     D: serde::Deserializer<'de>,
 {
-    use serde::de::Error as _;
     let mut table = toml::Table::deserialize(d)?;
     if !table.contains_key("type") {
         let kind = match table.remove("refine") {
@@ -35,9 +35,15 @@ where
         };
         table.insert("type".into(), kind.into());
     }
+    typed(table)
+}
+
+/// A typetag object from its table (with its `type`), the error as the
+/// deserializer's.
+fn typed<T: DeserializeOwned, E: serde::de::Error>(table: toml::Table) -> Result<T, E> {
     toml::Value::Table(table)
         .try_into()
-        .map_err(|e: toml::de::Error| D::Error::custom(e.message()))
+        .map_err(|e: toml::de::Error| E::custom(e.message()))
 }
 
 /// Published values to print beside a study's results (e.g. the paper's Table II).
@@ -107,14 +113,11 @@ fn deserialize_study<'de, D>(d: D) -> Result<Box<dyn Study>, D::Error>
 where
     D: serde::Deserializer<'de>,
 {
-    use serde::de::Error as _;
     let mut table = toml::Table::deserialize(d)?;
     if !table.contains_key("type") {
         table.insert("type".into(), "min_max".into());
     }
-    toml::Value::Table(table)
-        .try_into()
-        .map_err(|e: toml::de::Error| D::Error::custom(e.message()))
+    typed(table)
 }
 
 /// A recipe with where it came from: the file and its exact text.

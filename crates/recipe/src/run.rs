@@ -48,11 +48,7 @@ impl Progress for () {}
 /// case's result does not depend on which other cases run with it.
 pub fn case_seed(seed: u64, case_name: &str) -> u64 {
     // FNV-1a over the name, then SplitMix64 of the mix.
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in case_name.bytes() {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    let mut z = seed ^ h;
+    let mut z = seed ^ crate::checkpoint::fnv1a(case_name.as_bytes());
     z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
