@@ -324,6 +324,27 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
             .map(|found| found.map(|(o, g)| (OneJointOutcome::of(&o), g)))
     }
 
+    /// [`Plant::simulate_one_joint_with_gradient`] with the derivatives
+    /// written into `gradient`, whose vectors the caller keeps from call to
+    /// call: a plant that fills them in place (resizing them) allocates
+    /// nothing per evaluation. `Ok(None)`, as there, means no derivatives.
+    /// The default moves the allocating method's vectors in.
+    fn simulate_one_joint_with_gradient_into(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+        gradient: &mut OutcomeGradient,
+    ) -> Result<Option<OneJointOutcome>, SimError> {
+        Ok(self
+            .simulate_one_joint_with_gradient(values, actuator, signal, task)?
+            .map(|(o, g)| {
+                *gradient = g;
+                o
+            }))
+    }
+
     /// Like [`Plant::simulate`], plus exact derivatives with respect to the
     /// signal coefficients. `Ok(None)` means the plant has no derivatives and
     /// callers fall back to finite differences.

@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::objective::{Ensemble, EnsembleGradient};
 use crate::{
-    Actuator, Joint, Joints, Nlp, NlpError, Objective, OneJointOutcome, Outcome, Parameter,
-    Parameterisation, Plant, Signal, SimError, Task, ValidationError, Variant,
+    Actuator, Joint, Joints, Nlp, NlpError, Objective, OneJointOutcome, Outcome, OutcomeGradient,
+    Parameter, Parameterisation, Plant, Signal, SimError, Task, ValidationError, Variant,
 };
 
 /// Why a [`Problem`] could not be assembled.
@@ -521,56 +521,87 @@ impl Problem {
     /// The first simulation that fails (a runaway run-out, say).
     pub fn evaluate(&self, z: &[f64]) -> Result<Evaluation, EvalError> {
         Scratch::with(|scratch| {
-            let Scratch {
-                signal,
-                values,
-                weights,
-                direct,
-                ..
-            } = scratch;
-            self.signal_into(z, signal);
-            values.clear();
-            values.extend_from_slice(&self.nominal);
+            let exact = self.values_into(z, scratch)?;
+            Ok(Evaluation {
+                value: exact.value,
+                surrogate: exact.surrogate,
+                residuals: self.residuals(&exact.nominal),
+                errors: scratch.errors.clone(),
+                nominal: exact.nominal,
+                rests: scratch.rests.clone(),
+            })
+        })
+    }
+
+    /// Simulates the nominal model and every variant into `scratch` (the
+    /// variants' rests and errors), values only.
+    fn values_into(&self, z: &[f64], scratch: &mut Scratch) -> Result<Scored, EvalError> {
+        let Scratch {
+            signal,
+            values,
+            weights,
+            direct,
+            rests,
+            errors,
+            ..
+        } = scratch;
+        self.signal_into(z, signal);
+        values.clear();
+        values.extend_from_slice(&self.nominal);
+        let run = |i: usize, values: &[f64]| {
+            self.plant
+                .simulate(values, self.actuator.as_ref(), signal, &self.task)
+                .map_err(|source| {
+                    self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
+                    EvalError { variant: i, source }
+                })
+        };
+        let n = self.joints.len();
+        rests.clear();
+        let nominal = if n == 1 {
+            // The fast path: plain numbers, no per-joint vectors per variant.
             let run = |i: usize, values: &[f64]| {
                 self.plant
-                    .simulate(values, self.actuator.as_ref(), signal, &self.task)
+                    .simulate_one_joint(values, self.actuator.as_ref(), signal, &self.task)
                     .map_err(|source| {
                         self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
                         EvalError { variant: i, source }
                     })
             };
-            let n = self.joints.len();
-            let mut rests = Vec::with_capacity(self.variants.len() * (n + 1));
-            let nominal = if n == 1 {
-                // The fast path: plain numbers, no per-joint vectors per variant.
-                let run = |i: usize, values: &[f64]| {
-                    self.plant
-                        .simulate_one_joint(values, self.actuator.as_ref(), signal, &self.task)
-                        .map_err(|source| {
-                            self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
-                            EvalError { variant: i, source }
-                        })
-                };
-                let nominal = run(0, values)?;
-                for (i, v) in self.variants.iter().enumerate() {
-                    v.apply(&self.nominal, values);
-                    let o = run(i + 1, values)?;
-                    rests.extend_from_slice(&[o.rest_position, o.rest_time]);
-                }
-                Outcome::from(nominal)
-            } else {
-                let nominal = run(0, values)?;
-                for (i, v) in self.variants.iter().enumerate() {
-                    v.apply(&self.nominal, values);
-                    let o = run(i + 1, values)?;
-                    rests.extend_from_slice(&o.rest_position);
-                    rests.push(o.rest_time);
-                }
-                nominal
-            };
-            self.simulations
-                .fetch_add(1 + self.variants.len() as u64, Ordering::Relaxed);
-            Ok(self.score(z, signal, nominal, rests, weights, direct))
+            let nominal = run(0, values)?;
+            for (i, v) in self.variants.iter().enumerate() {
+                v.apply(&self.nominal, values);
+                let o = run(i + 1, values)?;
+                rests.extend_from_slice(&[o.rest_position, o.rest_time]);
+            }
+            Outcome::from(nominal)
+        } else {
+            let nominal = run(0, values)?;
+            for (i, v) in self.variants.iter().enumerate() {
+                v.apply(&self.nominal, values);
+                let o = run(i + 1, values)?;
+                rests.extend_from_slice(&o.rest_position);
+                rests.push(o.rest_time);
+            }
+            nominal
+        };
+        self.simulations
+            .fetch_add(1 + self.variants.len() as u64, Ordering::Relaxed);
+        let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct);
+        Ok(Scored {
+            value,
+            surrogate,
+            nominal,
+        })
+    }
+
+    /// [`ProblemNlp::eval`]: the surrogate times `sign`, the residuals
+    /// written into `c`, nothing allocated.
+    fn evaluate_value_into(&self, z: &[f64], sign: f64, c: &mut [f64]) -> Result<f64, EvalError> {
+        Scratch::with(|scratch| {
+            let exact = self.values_into(z, scratch)?;
+            self.residuals(&exact.nominal).copy_to(c);
+            Ok(sign * exact.surrogate)
         })
     }
 
@@ -583,97 +614,12 @@ impl Problem {
     pub fn evaluate_with_gradient(&self, z: &[f64]) -> Result<(Evaluation, Gradients), EvalError> {
         let n = self.joints.len();
         let found = Scratch::with(|scratch| {
-            let Scratch {
-                signal,
-                values,
-                weights,
-                coeff,
-                direct,
-            } = scratch;
-            self.signal_into(z, signal);
-            values.clear();
-            values.extend_from_slice(&self.nominal);
-            let count = |runs: usize| {
-                self.simulations.fetch_add(runs as u64, Ordering::Relaxed);
-            };
-            // A plant's derivatives that do not fit: an error, not a panic.
-            let expected = n * signal.coefficients.len();
-            let bad = |variant: usize, message: String| {
-                count(variant + 1);
-                EvalError {
-                    variant,
-                    source: SimError::BadGradient {
-                        plant: self.plant_name(),
-                        message,
-                    },
-                }
-            };
-            let fits = |variant: usize, what: &str, got: &[f64]| {
-                if got.len() == expected {
-                    return Ok(());
-                }
-                Err(bad(
-                    variant,
-                    format!(
-                        "∂{what} has {} values; expected {expected} ({n} joint(s) × {} signal coefficients)",
-                        got.len(),
-                        expected / n.max(1)
-                    ),
-                ))
-            };
-            let run = |i: usize, values: &[f64]| {
-                let (plant, actuator, task) = (&self.plant, self.actuator.as_ref(), &self.task);
-                if n == 1 {
-                    plant
-                        .simulate_one_joint_with_gradient(values, actuator, signal, task)
-                        .map(|found| found.map(|(o, g)| (Simulated::One(o), g)))
-                } else {
-                    plant
-                        .simulate_with_gradient(values, actuator, signal, task)
-                        .map(|found| found.map(|(o, g)| (Simulated::Many(o), g)))
-                }
-                .map_err(|source| {
-                    count(i + 1);
-                    EvalError { variant: i, source }
-                })
-            };
-            let Some((nominal, nominal_grad)) = run(0, values)? else {
-                count(1);
+            let Some(exact) = self.exact_into(z, scratch)? else {
                 return Ok(None);
             };
-            fits(0, "constraint_position", &nominal_grad.constraint_position)?;
-            fits(0, "constraint_speed", &nominal_grad.constraint_speed)?;
-            let mut rests = Vec::with_capacity(self.variants.len() * (n + 1));
-            let mut rest_grads = Vec::with_capacity(self.variants.len());
-            for (i, v) in self.variants.iter().enumerate() {
-                v.apply(&self.nominal, values);
-                let Some((o, g)) = run(i + 1, values)? else {
-                    return Err(bad(
-                        i + 1,
-                        "exact derivatives for the nominal model but none for this variant".into(),
-                    ));
-                };
-                fits(i + 1, "rest_position", &g.rest_position)?;
-                o.push_rest(&mut rests);
-                rest_grads.push(g.rest_position);
-            }
-            count(1 + self.variants.len());
-            let nominal = nominal.into_outcome();
-            let eval = self.score(z, signal, nominal, rests, weights, direct);
-            // ∂surrogate/∂coefficients: the objective's own part, then each
-            // variant's rest positions weighted by ∂surrogate/∂errors.
-            let c = signal.coefficients.len();
-            coeff.clear();
-            coeff.extend_from_slice(direct);
-            for (v, g) in rest_grads.iter().enumerate() {
-                for j in 0..n {
-                    let w = weights[v * n + j];
-                    for (c, x) in coeff.iter_mut().zip(&g[j * c..(j + 1) * c]) {
-                        *c += w * x;
-                    }
-                }
-            }
             let dim = self.dim();
+            let c = scratch.signal.coefficients.len();
+            let nominal_grad = &scratch.grads[0];
             let rows = [
                 &nominal_grad.constraint_position,
                 &nominal_grad.constraint_speed,
@@ -687,7 +633,15 @@ impl Problem {
                 })
                 .collect();
             let mut surrogate = vec![0.0; dim];
-            self.pull_back_into(coeff, &mut surrogate);
+            self.pull_back_into(&scratch.coeff, &mut surrogate);
+            let eval = Evaluation {
+                value: exact.value,
+                surrogate: exact.surrogate,
+                residuals: self.residuals(&exact.nominal),
+                errors: scratch.errors.clone(),
+                nominal: exact.nominal,
+                rests: scratch.rests.clone(),
+            };
             let grads = Gradients {
                 surrogate,
                 residuals,
@@ -699,6 +653,164 @@ impl Problem {
             Some(found) => Ok(found),
             None => self.finite_differences(z),
         }
+    }
+
+    /// [`ProblemNlp::eval_with_gradient`]: [`Problem::evaluate_with_gradient`]
+    /// written straight into the solver's slices, the surrogate and its
+    /// gradient times `sign`, with nothing allocated on the exact path.
+    fn evaluate_into(
+        &self,
+        z: &[f64],
+        sign: f64,
+        c: &mut [f64],
+        grad: &mut [f64],
+        jacobian: &mut [f64],
+    ) -> Result<f64, EvalError> {
+        let found = Scratch::with(|scratch| {
+            let Some(exact) = self.exact_into(z, scratch)? else {
+                return Ok(None);
+            };
+            let n = self.joints.len();
+            let dim = z.len();
+            let k = scratch.signal.coefficients.len();
+            self.residuals(&exact.nominal).copy_to(c);
+            self.pull_back_into(&scratch.coeff, grad);
+            for g in grad.iter_mut() {
+                *g *= sign;
+            }
+            let nominal_grad = &scratch.grads[0];
+            let rows = [
+                &nominal_grad.constraint_position,
+                &nominal_grad.constraint_speed,
+            ];
+            for (r, out) in jacobian.chunks_mut(dim).enumerate().take(2 * n) {
+                let (row, j) = (rows[r / n], r % n);
+                self.pull_back_into(&row[j * k..(j + 1) * k], out);
+            }
+            Ok(Some(sign * exact.surrogate))
+        })?;
+        if let Some(f) = found {
+            return Ok(f);
+        }
+        let (e, g) = self.finite_differences(z)?;
+        e.residuals.copy_to(c);
+        for (gi, x) in grad.iter_mut().zip(&g.surrogate) {
+            *gi = sign * x;
+        }
+        for (row, r) in jacobian.chunks_mut(z.len()).zip(&g.residuals) {
+            row.copy_from_slice(r);
+        }
+        Ok(sign * e.surrogate)
+    }
+
+    /// Simulates every model with exact derivatives into `scratch`: the
+    /// variants' rests and errors, `coeff` = ∂surrogate/∂coefficients, and
+    /// `grads[0]` the nominal model's derivatives. `Ok(None)` if the plant
+    /// has none.
+    fn exact_into(&self, z: &[f64], scratch: &mut Scratch) -> Result<Option<Scored>, EvalError> {
+        let n = self.joints.len();
+        let Scratch {
+            signal,
+            values,
+            weights,
+            coeff,
+            direct,
+            grads,
+            rests,
+            errors,
+        } = scratch;
+        self.signal_into(z, signal);
+        values.clear();
+        values.extend_from_slice(&self.nominal);
+        grads.resize_with(self.variants.len() + 1, OutcomeGradient::default);
+        let count = |runs: usize| {
+            self.simulations.fetch_add(runs as u64, Ordering::Relaxed);
+        };
+        // A plant's derivatives that do not fit: an error, not a panic.
+        let expected = n * signal.coefficients.len();
+        let bad = |variant: usize, message: String| {
+            count(variant + 1);
+            EvalError {
+                variant,
+                source: SimError::BadGradient {
+                    plant: self.plant_name(),
+                    message,
+                },
+            }
+        };
+        let fits = |variant: usize, what: &str, got: &[f64]| {
+            if got.len() == expected {
+                return Ok(());
+            }
+            Err(bad(
+                variant,
+                format!(
+                    "∂{what} has {} values; expected {expected} ({n} joint(s) × {} signal coefficients)",
+                    got.len(),
+                    expected / n.max(1)
+                ),
+            ))
+        };
+        let run = |i: usize, values: &[f64], gradient: &mut OutcomeGradient| {
+            let (plant, actuator, task) = (&self.plant, self.actuator.as_ref(), &self.task);
+            if n == 1 {
+                plant
+                    .simulate_one_joint_with_gradient_into(values, actuator, signal, task, gradient)
+                    .map(|found| found.map(Simulated::One))
+            } else {
+                plant
+                    .simulate_with_gradient(values, actuator, signal, task)
+                    .map(|found| {
+                        found.map(|(o, g)| {
+                            *gradient = g;
+                            Simulated::Many(o)
+                        })
+                    })
+            }
+            .map_err(|source| {
+                count(i + 1);
+                EvalError { variant: i, source }
+            })
+        };
+        let Some(nominal) = run(0, values, &mut grads[0])? else {
+            count(1);
+            return Ok(None);
+        };
+        fits(0, "constraint_position", &grads[0].constraint_position)?;
+        fits(0, "constraint_speed", &grads[0].constraint_speed)?;
+        rests.clear();
+        for (i, v) in self.variants.iter().enumerate() {
+            v.apply(&self.nominal, values);
+            let Some(o) = run(i + 1, values, &mut grads[i + 1])? else {
+                return Err(bad(
+                    i + 1,
+                    "exact derivatives for the nominal model but none for this variant".into(),
+                ));
+            };
+            fits(i + 1, "rest_position", &grads[i + 1].rest_position)?;
+            o.push_rest(rests);
+        }
+        count(1 + self.variants.len());
+        let nominal = nominal.into_outcome();
+        let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct);
+        // ∂surrogate/∂coefficients: the objective's own part, then each
+        // variant's rest positions weighted by ∂surrogate/∂errors.
+        let c = signal.coefficients.len();
+        coeff.clear();
+        coeff.extend_from_slice(direct);
+        for (v, g) in grads[1..].iter().enumerate() {
+            for j in 0..n {
+                let w = weights[v * n + j];
+                for (c, x) in coeff.iter_mut().zip(&g.rest_position[j * c..(j + 1) * c]) {
+                    *c += w * x;
+                }
+            }
+        }
+        Ok(Some(Scored {
+            value,
+            surrogate,
+            nominal,
+        }))
     }
 
     /// The plant's `type` name, for messages.
@@ -716,18 +828,21 @@ impl Problem {
             })
     }
 
-    fn score(
+    /// The objective's value and surrogate from the variants' `rests`, with
+    /// their errors written into `errors`, ∂surrogate/∂errors into `de` and
+    /// the objective's own ∂surrogate/∂coefficients into `direct`.
+    fn score_into(
         &self,
         z: &[f64],
         signal: &Signal,
-        nominal: Outcome,
-        rests: Vec<f64>,
+        rests: &[f64],
+        errors: &mut Vec<f64>,
         de: &mut Vec<f64>,
         direct: &mut Vec<f64>,
-    ) -> Evaluation {
+    ) -> (f64, f64) {
         let goal = &self.task.goal;
         let n = goal.len();
-        let mut errors = Vec::with_capacity(rests.len() / (n + 1) * n);
+        errors.clear();
         if let [g] = goal.as_slice() {
             errors.extend(rests.chunks_exact(2).map(|r| r[0] - g));
         } else {
@@ -740,7 +855,7 @@ impl Problem {
         direct.clear();
         direct.resize(signal.coefficients.len(), 0.0);
         let ensemble = Ensemble {
-            errors: &errors,
+            errors,
             joints: n,
             z,
             signal,
@@ -753,8 +868,14 @@ impl Problem {
             },
         );
         let value = self.objective.value(&ensemble);
+        (value, surrogate)
+    }
+
+    /// The nominal constraint residuals of `nominal`.
+    fn residuals(&self, nominal: &Outcome) -> Residuals {
+        let goal = &self.task.goal;
         let c = &nominal.constraint_state;
-        let residuals = Residuals {
+        Residuals {
             position: if let [g] = goal.as_slice() {
                 Joints::one(c.position[0] - g)
             } else {
@@ -765,14 +886,6 @@ impl Problem {
                     .collect()
             },
             speed: c.speed.clone(),
-        };
-        Evaluation {
-            value,
-            surrogate,
-            residuals,
-            errors,
-            nominal,
-            rests,
         }
     }
 
@@ -838,6 +951,18 @@ struct Scratch {
     weights: Vec<f64>,
     coeff: Vec<f64>,
     direct: Vec<f64>,
+    /// Each model's derivatives, the nominal first.
+    grads: Vec<OutcomeGradient>,
+    rests: Vec<f64>,
+    errors: Vec<f64>,
+}
+
+/// What [`Problem::exact_into`] and [`Problem::values_into`] return beside
+/// the buffers they fill.
+struct Scored {
+    value: f64,
+    surrogate: f64,
+    nominal: Outcome,
 }
 
 impl Scratch {
@@ -848,6 +973,9 @@ impl Scratch {
             weights: Vec::new(),
             coeff: Vec::new(),
             direct: Vec::new(),
+            grads: Vec::new(),
+            rests: Vec::new(),
+            errors: Vec::new(),
         }
     }
 
@@ -916,12 +1044,9 @@ impl Nlp for ProblemNlp<'_> {
     }
 
     fn eval(&self, z: &[f64], c: &mut [f64]) -> Result<f64, NlpError> {
-        let e = self
-            .problem
-            .evaluate(z)
-            .map_err(|e| NlpError(e.to_string()))?;
-        e.residuals.copy_to(c);
-        Ok(self.direction.sign() * e.surrogate)
+        self.problem
+            .evaluate_value_into(z, self.direction.sign(), c)
+            .map_err(|e| NlpError(e.to_string()))
     }
 
     fn eval_with_gradient(
@@ -931,20 +1056,9 @@ impl Nlp for ProblemNlp<'_> {
         grad: &mut [f64],
         jacobian: &mut [f64],
     ) -> Result<f64, NlpError> {
-        let (e, g) = self
-            .problem
-            .evaluate_with_gradient(z)
-            .map_err(|e| NlpError(e.to_string()))?;
-        let n = z.len();
-        let s = self.direction.sign();
-        e.residuals.copy_to(c);
-        for (gi, x) in grad.iter_mut().zip(&g.surrogate) {
-            *gi = s * x;
-        }
-        for (row, r) in jacobian.chunks_mut(n).zip(&g.residuals) {
-            row.copy_from_slice(r);
-        }
-        Ok(s * e.surrogate)
+        self.problem
+            .evaluate_into(z, self.direction.sign(), c, grad, jacobian)
+            .map_err(|e| NlpError(e.to_string()))
     }
 }
 

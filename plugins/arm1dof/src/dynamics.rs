@@ -137,6 +137,20 @@ pub(crate) enum StepEnd {
     },
 }
 
+/// The Jacobian `∂(θ', ω')/∂(ω, u)` of one event-free step (see
+/// [`Model::whole_piece_undamped`]); `∂θ'/∂θ = 1` and `∂ω'/∂θ = 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PieceJacobian {
+    /// ∂θ'/∂ω.
+    pub theta_omega: f64,
+    /// ∂θ'/∂u.
+    pub theta_u: f64,
+    /// ∂ω'/∂ω.
+    pub omega_omega: f64,
+    /// ∂ω'/∂u.
+    pub omega_u: f64,
+}
+
 /// Events allowed in one call of [`Model::advance`] before it reports chattering.
 pub(crate) const MAX_EVENTS: usize = 64;
 
@@ -373,6 +387,80 @@ impl Model {
             self.advance_undamped_cold(state, u, h).map_err(|_| k)?;
         }
         Ok(())
+    }
+
+    /// The common step of [`Model::advance_undamped`] with its Jacobian: a
+    /// whole piece `(u, h)` on which the arm, moving or breaking away at its
+    /// start, moves on without reaching zero speed. Returns `None`, with
+    /// `state` untouched, for any other step (sticking, a stop inside the
+    /// piece), which the caller takes through dual numbers.
+    ///
+    /// The values are the bits of [`Model::advance_undamped`]; the Jacobian
+    /// entries are the dual numbers' own, without their products by exact
+    /// zeros (which could only change the sign of a zero derivative).
+    #[inline(always)]
+    pub fn whole_piece_undamped(
+        &self,
+        state: &mut ArmState<f64>,
+        u: f64,
+        h: f64,
+    ) -> Option<PieceJacobian> {
+        debug_assert!(self.damping == 0.0);
+        let t0 = self.gain * u;
+        let sigma = sign(t0);
+        let (s, w0) = match state.mode {
+            Mode::Stuck => {
+                if self.sticks(t0) {
+                    return None;
+                }
+                (sigma, None)
+            }
+            Mode::Moving { s, .. } => (s, Some(state.omega)),
+        };
+        if h.is_nan() || h <= 0.0 || !h.is_finite() {
+            return None;
+        }
+        let (regime, a) = self.regime(u, s, sigma);
+        let b = regime.b;
+        let omega = w0.unwrap_or(0.0);
+        let accel0 = a + omega * b;
+        if w0.is_none() && sigma * accel0 <= 0.0 {
+            // Held after all (the regime does not accelerate it away).
+            return None;
+        }
+        if s * omega <= 0.0 && s * accel0 <= 0.0 {
+            return None;
+        }
+        let (p1, p2) = if (h - self.piece).abs() <= 1e-14 * self.piece {
+            regime.phi_piece
+        } else {
+            (phi1(h * b), phi2(h * b))
+        };
+        let (ah, bh, gh) = (accel0 * h, b * h, regime.ga * h);
+        let theta = state.theta + omega * h + ah * h * p2;
+        let omega1 = omega + ah * p1;
+        if omega != 0.0 && omega1 * omega <= 0.0 {
+            return None;
+        }
+        state.theta = theta;
+        state.omega = omega1;
+        state.mode = Mode::Moving { s, sigma: None };
+        Some(match w0 {
+            Some(_) => PieceJacobian {
+                theta_omega: h + bh * h * p2,
+                theta_u: gh * h * p2,
+                omega_omega: 1.0 + bh * p1,
+                omega_u: gh * p1,
+            },
+            // Broke away from rest: the speed it started with was the
+            // constant zero of the stuck state.
+            None => PieceJacobian {
+                theta_omega: 0.0,
+                theta_u: gh * h * p2,
+                omega_omega: 0.0,
+                omega_u: gh * p1,
+            },
+        })
     }
 
     /// [`Model::advance_undamped`], never inlined.

@@ -271,6 +271,28 @@ impl Plant for Arm1Dof {
         }
     }
 
+    fn simulate_one_joint_with_gradient_into(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+        gradient: &mut OutcomeGradient,
+    ) -> Result<Option<OneJointOutcome>, SimError> {
+        if signal.order != 1 {
+            return Ok(self
+                .simulate_one_joint_with_gradient(values, actuator, signal, task)?
+                .map(|(o, g)| {
+                    *gradient = g;
+                    o
+                }));
+        }
+        simulate::check_signal(signal)?;
+        let (model, runout) = Self::models(values, actuator, signal)?;
+        let runout = runout.as_ref().unwrap_or(&model);
+        simulate::outcome_with_gradient_into(&model, runout, signal, task, gradient).map(Some)
+    }
+
     fn sample(
         &self,
         values: &[f64],

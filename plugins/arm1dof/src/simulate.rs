@@ -4,7 +4,7 @@
 use equifinal_core::autodiff::{Dual, Real};
 use equifinal_core::{OneJointOutcome, OutcomeGradient, Signal, SimError, State, Task};
 
-use crate::dynamics::{ArmState, MAX_EVENTS, Mode, Model, StepEnd};
+use crate::dynamics::{ArmState, MAX_EVENTS, Mode, Model, PieceJacobian, StepEnd};
 use crate::polynomial::MAX_ORDER;
 
 mod poly;
@@ -237,35 +237,144 @@ pub(crate) fn outcome_with_gradient(
     signal: &Signal,
     task: &Task,
 ) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
+    let mut gradient = OutcomeGradient::default();
+    let outcome = outcome_with_gradient_into(model, runout, signal, task, &mut gradient)?;
+    Ok((outcome, gradient))
+}
+
+/// [`outcome_with_gradient`], the derivatives written into `gradient`'s
+/// vectors (resized; no allocation once they are long enough).
+///
+/// Under a drive without electrical damping, a piece on which the arm moves
+/// on without stopping (most of them) is stepped by
+/// [`Model::whole_piece_undamped`], which gives the dual numbers' bits at a
+/// fraction of their cost; any other piece goes through dual numbers. A
+/// piece's Jacobian only reaches the coefficients of that piece and the ones
+/// before it, so the chain stops there.
+pub(crate) fn outcome_with_gradient_into(
+    model: &Model,
+    runout: &Model,
+    signal: &Signal,
+    task: &Task,
+    gradient: &mut OutcomeGradient,
+) -> Result<OneJointOutcome, SimError> {
     let n = signal.pieces();
     let m = signal.coefficients.len();
     let mut st = at_rest(task.start[0]);
-    let mut tangent = Tangent {
-        theta: vec![0.0; m],
-        omega: vec![0.0; m],
+    let reset = |v: &mut Vec<f64>| {
+        v.clear();
+        v.resize(m, 0.0);
     };
+    let mut tangent = Tangent {
+        theta: std::mem::take(&mut gradient.rest_position),
+        omega: spare_buffer(),
+    };
+    reset(&mut tangent.theta);
+    reset(&mut tangent.omega);
+    let mut branch = Tangent {
+        theta: std::mem::take(&mut gradient.constraint_position),
+        omega: std::mem::take(&mut gradient.constraint_speed),
+    };
+    let undamped = model.damping == 0.0;
     let last = n.saturating_sub(1);
-    for k in 0..last {
-        let (u, h) = piece(signal, k);
-        let sd = dual_advance(model, &st, u, h, false, signal.breaks[k])?;
-        take(&mut st, &mut tangent, &sd, Some(k));
-    }
-    let mut branch = None;
-    if n > 0 {
-        let (u, h) = piece(signal, last);
-        let t = signal.breaks[last];
-        let sd = dual_advance(model, &st, u, h, false, t)?;
-        // The branch differs from the motion only if the last piece stopped.
-        if sd.stops != st.stops {
-            let bd = dual_advance(model, &st, u, h, true, t)?;
-            let (mut b, mut bt) = (st, tangent.clone());
-            take(&mut b, &mut bt, &bd, Some(last));
-            branch = Some((b, bt));
+    let result = (|| {
+        for k in 0..last {
+            let (u, h) = piece(signal, k);
+            if undamped {
+                if let Some(jac) = model.whole_piece_undamped(&mut st, u, h) {
+                    tangent.chain_piece_to(&jac, k);
+                    continue;
+                }
+            }
+            let sd = dual_advance(model, &st, u, h, false, signal.breaks[k])?;
+            take(&mut st, &mut tangent, &sd, Some(k));
         }
-        take(&mut st, &mut tangent, &sd, Some(last));
+        let mut branch_state = None;
+        if n > 0 {
+            let (u, h) = piece(signal, last);
+            let t = signal.breaks[last];
+            let fast = if undamped {
+                model.whole_piece_undamped(&mut st, u, h)
+            } else {
+                None
+            };
+            if let Some(jac) = fast {
+                tangent.chain_piece_to(&jac, last);
+            } else {
+                let sd = dual_advance(model, &st, u, h, false, t)?;
+                // The branch differs from the motion only if the last piece stopped.
+                if sd.stops != st.stops {
+                    let bd = dual_advance(model, &st, u, h, true, t)?;
+                    let mut b = st;
+                    branch.copy_from(&tangent);
+                    take(&mut b, &mut branch, &bd, Some(last));
+                    branch_state = Some(b);
+                }
+                take(&mut st, &mut tangent, &sd, Some(last));
+            }
+        }
+        let branch_state = match branch_state {
+            Some(b) => b,
+            None => {
+                branch.copy_from(&tangent);
+                st
+            }
+        };
+        let end_of_stroke = (st.theta, st.omega);
+        let mut sd = seeded(&st);
+        let rest_time = run_out(runout, &mut sd, signal.duration(), task)?;
+        tangent.chain(&sd.theta, &sd.omega, None);
+        Ok(OneJointOutcome {
+            end_of_stroke,
+            constraint_state: (branch_state.theta, branch_state.omega),
+            rest_position: sd.theta.v,
+            rest_time,
+        })
+    })();
+    gradient.rest_position = tangent.theta;
+    gradient.constraint_position = branch.theta;
+    gradient.constraint_speed = branch.omega;
+    return_spare_buffer(tangent.omega);
+    result
+}
+
+thread_local! {
+    /// The running tangent's ω part between calls: the one vector of an
+    /// exact evaluation that is not part of its result.
+    static SPARE: std::cell::Cell<Vec<f64>> = const { std::cell::Cell::new(Vec::new()) };
+}
+
+fn spare_buffer() -> Vec<f64> {
+    SPARE.with(std::cell::Cell::take)
+}
+
+fn return_spare_buffer(v: Vec<f64>) {
+    SPARE.with(|s| s.set(v));
+}
+
+impl Tangent {
+    /// Applies an event-free piece's Jacobian (see
+    /// [`Model::whole_piece_undamped`]) to the tangent, whose entries after
+    /// `k` are still zero: `θ ← θ + ∂θ'/∂ω · ω`, `ω ← ∂ω'/∂ω · ω`, then the
+    /// command of piece `k`.
+    #[inline]
+    fn chain_piece_to(&mut self, jac: &PieceJacobian, k: usize) {
+        for (t, w) in self.theta[..k].iter_mut().zip(&mut self.omega[..k]) {
+            *t += jac.theta_omega * *w;
+            *w *= jac.omega_omega;
+        }
+        // Entry k was zero: the chain leaves it zero.
+        self.theta[k] = jac.theta_u;
+        self.omega[k] = jac.omega_u;
     }
-    let branch = branch.unwrap_or_else(|| (st, tangent.clone()));
-    finish_with_gradient(runout, st, tangent, branch, signal.duration(), task)
+
+    /// Makes `self` a copy of `other`, reusing its vectors.
+    fn copy_from(&mut self, other: &Tangent) {
+        self.theta.clear();
+        self.theta.extend_from_slice(&other.theta);
+        self.omega.clear();
+        self.omega.extend_from_slice(&other.omega);
+    }
 }
 
 /// The state `st` seeded as dual numbers on (θ, ω).
@@ -476,6 +585,112 @@ mod tests {
             }] += 1;
         }
         assert!(kinds.iter().all(|&k| k > 1000), "{kinds:?}");
+    }
+
+    /// The stroke with exact derivatives through dual numbers at every
+    /// piece: what [`outcome_with_gradient`] computed before its event-free
+    /// pieces took [`Model::whole_piece_undamped`].
+    fn outcome_with_gradient_dual(
+        model: &Model,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
+        let n = signal.pieces();
+        let m = signal.coefficients.len();
+        let mut st = at_rest(task.start[0]);
+        let mut tangent = Tangent {
+            theta: vec![0.0; m],
+            omega: vec![0.0; m],
+        };
+        let last = n.saturating_sub(1);
+        for k in 0..last {
+            let (u, h) = piece(signal, k);
+            let sd = dual_advance(model, &st, u, h, false, signal.breaks[k])?;
+            take(&mut st, &mut tangent, &sd, Some(k));
+        }
+        let mut branch = None;
+        if n > 0 {
+            let (u, h) = piece(signal, last);
+            let t = signal.breaks[last];
+            let sd = dual_advance(model, &st, u, h, false, t)?;
+            if sd.stops != st.stops {
+                let bd = dual_advance(model, &st, u, h, true, t)?;
+                let (mut b, mut bt) = (st, tangent.clone());
+                take(&mut b, &mut bt, &bd, Some(last));
+                branch = Some((b, bt));
+            }
+            take(&mut st, &mut tangent, &sd, Some(last));
+        }
+        let branch = branch.unwrap_or_else(|| (st, tangent.clone()));
+        finish_with_gradient(model, st, tangent, branch, signal.duration(), task)
+    }
+
+    /// Event-free pieces stepped by their closed-form Jacobian give the dual
+    /// numbers' values and derivatives bit for bit (a zero derivative's sign
+    /// aside), on random profiles with stops, reversals, breakaway ties and
+    /// exact zeros, over random friction, inertia and gain, and on buffers
+    /// reused from call to call.
+    #[test]
+    fn whole_pieces_match_dual_numbers_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let task = Task::default();
+        let mut gradient = OutcomeGradient::default();
+        let (mut fast, mut stops) = (0, 0);
+        for case in 0..4000 {
+            let mu_c = 0.19 * rng.random_range(0.5..1.5);
+            let mu_v = -0.05 * rng.random_range(-1.0..2.0);
+            let mu_t = 0.22 * rng.random_range(0.0..1.5);
+            let inertia = 0.17 * rng.random_range(0.5..1.5);
+            let gain = 54.0 * 0.0267 * rng.random_range(0.5..1.5);
+            let segments = rng.random_range(1..=12);
+            let breakaway = mu_c / ((1.0 - mu_t) * gain);
+            let levels: Vec<f64> = (0..segments)
+                .map(|_| match rng.random_range(0..6) {
+                    0 => 0.0,
+                    1 => breakaway * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
+                    2 => breakaway * rng.random_range(-1.2..1.2),
+                    _ => rng.random_range(-2.0..2.0),
+                })
+                .collect();
+            let stroke = if case % 3 == 0 { 0.37 } else { 1.0 };
+            let signal = Signal::piecewise_constant(stroke, &levels);
+            let piece = stroke / segments as f64;
+            let model = Model::new(mu_c, mu_v, mu_t, inertia, gain, 0.0, piece);
+            let new = outcome_with_gradient_into(&model, &model, &signal, &task, &mut gradient);
+            let old = outcome_with_gradient_dual(&model, &signal, &task);
+            // +0.0 folds −0 into 0: only a zero's sign may differ.
+            let bits = |v: &[f64]| v.iter().map(|x| (x + 0.0).to_bits()).collect::<Vec<_>>();
+            match (&new, &old) {
+                (Ok(n), Ok((o, g))) => {
+                    assert_eq!(n, o, "case {case}: {levels:?}");
+                    assert_eq!(
+                        bits(&gradient.rest_position),
+                        bits(&g.rest_position),
+                        "case {case}: {levels:?}"
+                    );
+                    assert_eq!(
+                        bits(&gradient.constraint_position),
+                        bits(&g.constraint_position)
+                    );
+                    assert_eq!(bits(&gradient.constraint_speed), bits(&g.constraint_speed));
+                    stops += usize::from(n.end_of_stroke.1 == 0.0);
+                }
+                _ => assert_eq!(new.err(), old.err(), "case {case}: {levels:?}"),
+            }
+            let mut st = at_rest(0.0);
+            fast += (0..segments)
+                .filter(|&k| {
+                    let (u, h) = (levels[k], piece);
+                    let hit = model.whole_piece_undamped(&mut st, u, h).is_some();
+                    if !hit {
+                        let _ = model.advance_undamped(&mut st, u, h);
+                    }
+                    hit
+                })
+                .count();
+        }
+        // Both kinds of piece, and ends at rest, are covered.
+        assert!(fast > 10_000 && stops > 200, "fast {fast}, stops {stops}");
     }
 
     /// The undamped fast path (current drive) gives the generic loop's bits
