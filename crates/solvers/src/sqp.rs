@@ -319,11 +319,11 @@ impl<'s, 'a> Run<'s, 'a> {
         };
         self.offer(&at.point);
         for iteration in 0..self.s.max_iterations {
-            // Termination test at the current point.
+            // Termination test at the current point (the multipliers'
+            // least-squares fit only where the point is feasible enough).
             let scale = max_abs(&at.g).max(1.0);
-            let kkt = stationarity(self.cn, &at);
             if at.point.residual() <= self.s.feasibility_tolerance
-                && kkt <= self.s.optimality_tolerance * scale
+                && stationarity(self.cn, &at) <= self.s.optimality_tolerance * scale
             {
                 return (Status::Converged, iteration, Some(at.point));
             }
