@@ -389,11 +389,11 @@ impl Model {
         Ok(())
     }
 
-    /// The common step of [`Model::advance_undamped`] with its Jacobian: a
-    /// whole piece `(u, h)` on which the arm, moving or breaking away at its
-    /// start, moves on without reaching zero speed. Returns `None`, with
-    /// `state` untouched, for any other step (sticking, a stop inside the
-    /// piece), which the caller takes through dual numbers.
+    /// The common steps of [`Model::advance_undamped`] with their Jacobian:
+    /// a whole piece `(u, h)` on which the arm, moving or breaking away at
+    /// its start, moves on without reaching zero speed, or on which it stays
+    /// stuck. Returns `None`, with `state` untouched, for any other step (a
+    /// stop inside the piece), which the caller takes through dual numbers.
     ///
     /// The values are the bits of [`Model::advance_undamped`]; the Jacobian
     /// entries are the dual numbers' own, without their products by exact
@@ -408,24 +408,33 @@ impl Model {
         debug_assert!(self.damping == 0.0);
         let t0 = self.gain * u;
         let sigma = sign(t0);
+        // Stuck and held: nothing moves, and the speed is the constant zero.
+        let held = PieceJacobian {
+            theta_omega: 0.0,
+            theta_u: 0.0,
+            omega_omega: 0.0,
+            omega_u: 0.0,
+        };
         let (s, w0) = match state.mode {
             Mode::Stuck => {
                 if self.sticks(t0) {
-                    return None;
+                    state.omega = 0.0;
+                    return Some(held);
                 }
                 (sigma, None)
             }
             Mode::Moving { s, .. } => (s, Some(state.omega)),
         };
-        if h.is_nan() || h <= 0.0 || !h.is_finite() {
-            return None;
-        }
         let (regime, a) = self.regime(u, s, sigma);
         let b = regime.b;
         let omega = w0.unwrap_or(0.0);
         let accel0 = a + omega * b;
         if w0.is_none() && sigma * accel0 <= 0.0 {
-            // Held after all (the regime does not accelerate it away).
+            // Held after all: the regime does not accelerate it away.
+            state.omega = 0.0;
+            return Some(held);
+        }
+        if h.is_nan() || h <= 0.0 || !h.is_finite() {
             return None;
         }
         if s * omega <= 0.0 && s * accel0 <= 0.0 {
