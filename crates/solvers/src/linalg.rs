@@ -39,18 +39,163 @@ pub(crate) fn least_squares_multipliers(a: &DMatrix<f64>, g: &[f64]) -> Option<V
 /// Solves the square system `K x = r` by LU with partial pivoting; `None`
 /// if `K` is singular or the solution is not finite.
 pub(crate) fn solve_square(k: DMatrix<f64>, r: &[f64]) -> Option<Vec<f64>> {
-    if k.nrows() == 0 {
-        return Some(Vec::new());
+    let n = k.nrows();
+    let mut a = k.as_slice().to_vec();
+    let mut x = r.to_vec();
+    lu_solve(&mut a, n, &mut x).then_some(x)
+}
+
+/// Solves `A x = b` in place by LU with partial pivoting, `a` being the
+/// `n × n` matrix column after column (overwritten by its factors) and `b`
+/// becoming `x`; false if `A` is singular or `x` is not finite.
+///
+/// The arithmetic is nalgebra's `LU::new` and `LU::solve` operation for
+/// operation (the first largest pivot, the column scaled by the pivot's
+/// inverse, rank-one updates `a_rj ← −a_ij·a_ri + a_rj`, then forward and
+/// back substitution), so the bits are the same; without its generic
+/// views and the allocations around them it is several times cheaper for
+/// the SQP's small systems. The tests hold it to nalgebra bit for bit.
+pub(crate) fn lu_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
+    debug_assert!(a.len() == n * n && b.len() == n);
+    if n == 0 {
+        return true;
     }
-    let x = k.lu().solve(&DVector::from_column_slice(r))?;
-    x.iter()
-        .all(|v| v.is_finite())
-        .then(|| x.as_slice().to_vec())
+    let at = |r: usize, c: usize| r + c * n;
+    // The row swaps, in the order made (nalgebra's permutation sequence).
+    let mut swaps = [(0usize, 0usize); 64];
+    let mut swaps_heap = Vec::new();
+    let mut record = |i: usize, piv: usize, count: usize| {
+        if count < swaps.len() {
+            swaps[count] = (i, piv);
+        } else {
+            swaps_heap.push((i, piv));
+        }
+    };
+    let mut count = 0;
+    for i in 0..n {
+        let mut piv = i;
+        let mut max = a[at(i, i)].abs();
+        for r in i + 1..n {
+            let v = a[at(r, i)].abs();
+            if v > max {
+                max = v;
+                piv = r;
+            }
+        }
+        let diag = a[at(piv, i)];
+        if diag == 0.0 {
+            continue;
+        }
+        if piv != i {
+            record(i, piv, count);
+            count += 1;
+            for c in 0..=i {
+                a.swap(at(i, c), at(piv, c));
+            }
+        }
+        let inv = 1.0 / diag;
+        for r in i + 1..n {
+            a[at(r, i)] *= inv;
+        }
+        for c in i + 1..n {
+            if piv != i {
+                a.swap(at(i, c), at(piv, c));
+            }
+            let p = -a[at(i, c)];
+            for r in i + 1..n {
+                a[at(r, c)] = p * a[at(r, i)] + a[at(r, c)];
+            }
+        }
+    }
+    for k in 0..count {
+        let (i, piv) = if k < swaps.len() {
+            swaps[k]
+        } else {
+            swaps_heap[k - swaps.len()]
+        };
+        b.swap(i, piv);
+    }
+    for i in 0..n - 1 {
+        let coeff = -b[i];
+        for r in i + 1..n {
+            b[r] += coeff * a[at(r, i)];
+        }
+    }
+    for i in (0..n).rev() {
+        let diag = a[at(i, i)];
+        if diag == 0.0 {
+            return false;
+        }
+        let coeff = b[i] / diag;
+        b[i] = coeff;
+        for r in 0..i {
+            b[r] += -coeff * a[at(r, i)];
+        }
+    }
+    b.iter().all(|v| v.is_finite())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// nalgebra's LU solve, as `solve_square` was.
+    fn nalgebra_solve(k: DMatrix<f64>, r: &[f64]) -> Option<Vec<f64>> {
+        if k.nrows() == 0 {
+            return Some(Vec::new());
+        }
+        let x = k.lu().solve(&DVector::from_column_slice(r))?;
+        x.iter()
+            .all(|v| v.is_finite())
+            .then(|| x.as_slice().to_vec())
+    }
+
+    /// The hand-written LU gives nalgebra's bits, on random systems with
+    /// pivot ties, exact zeros, singular and saddle-point (KKT) matrices.
+    #[test]
+    fn lu_solve_matches_nalgebra_bit_for_bit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut singular = 0;
+        for case in 0..20000 {
+            let n = rng.random_range(0..=14);
+            let mut k = DMatrix::from_fn(n, n, |_, _| match rng.random_range(0..8) {
+                0 => 0.0,
+                1 => 1.0,
+                2 => -1.0,
+                _ => rng.random_range(-3.0..3.0),
+            });
+            if case % 3 == 0 && n > 2 {
+                // A KKT matrix: symmetric, zero lower-right block.
+                let m = rng.random_range(1..n);
+                for i in 0..n {
+                    for j in 0..i {
+                        k[(i, j)] = k[(j, i)];
+                    }
+                }
+                for i in n - m..n {
+                    for j in n - m..n {
+                        k[(i, j)] = 0.0;
+                    }
+                }
+            }
+            if case % 7 == 0 && n > 1 {
+                let (i, j) = (rng.random_range(0..n), rng.random_range(0..n));
+                let row = k.row(i).into_owned();
+                k.set_row(j, &row);
+            }
+            let r: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let want = nalgebra_solve(k.clone(), &r);
+            let got = solve_square(k.clone(), &r);
+            singular += usize::from(want.is_none());
+            let bits = |x: &Option<Vec<f64>>| {
+                x.as_ref()
+                    .map(|x| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+            };
+            assert_eq!(bits(&got), bits(&want), "case {case}: {k}");
+        }
+        assert!(singular > 500, "singular systems covered: {singular}");
+    }
 
     #[test]
     fn least_norm_solves_an_underdetermined_system() {

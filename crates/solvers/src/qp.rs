@@ -16,7 +16,7 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 use nalgebra::DMatrix;
 
 use crate::counted::max_abs;
-use crate::linalg::solve_square;
+use crate::linalg::{lu_solve, solve_square};
 
 /// The data of one QP; every matrix is row-major.
 pub(crate) struct Subproblem<'a> {
@@ -287,15 +287,17 @@ impl Subproblem<'_> {
         if nf < mr {
             return None;
         }
-        let mut k = DMatrix::zeros(nf + mr, nf + mr);
-        let mut rhs = vec![0.0; nf + mr];
+        // The KKT matrix, column after column.
+        let size = nf + mr;
+        let mut k = vec![0.0; size * size];
+        let mut rhs = vec![0.0; size];
         for (a, &i) in free.iter().enumerate() {
             for (b, &j) in free.iter().enumerate() {
-                k[(a, b)] = self.hessian[i * n + j];
+                k[a + b * size] = self.hessian[i * n + j];
             }
             for (q, &r) in rows.iter().enumerate() {
-                k[(a, nf + q)] = self.jac[r * n + i];
-                k[(nf + q, a)] = self.jac[r * n + i];
+                k[a + (nf + q) * size] = self.jac[r * n + i];
+                k[nf + q + a * size] = self.jac[r * n + i];
             }
             rhs[a] = -self.g[i]
                 - (0..n)
@@ -306,7 +308,10 @@ impl Subproblem<'_> {
         for (q, &r) in rows.iter().enumerate() {
             rhs[nf + q] = target[r];
         }
-        let x = solve_square(k, &rhs)?;
+        if !lu_solve(&mut k, size, &mut rhs) {
+            return None;
+        }
+        let x = rhs;
         for (a, &i) in free.iter().enumerate() {
             d[i] = x[a];
         }
