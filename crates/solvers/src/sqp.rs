@@ -262,6 +262,8 @@ struct Run<'s, 'a> {
     /// The accepted iterates.
     history: Vec<Point>,
     best: Best,
+    /// A buffer the BFGS update writes the next Hessian into.
+    spare: Vec<f64>,
 }
 
 impl<'s, 'a> Run<'s, 'a> {
@@ -274,6 +276,7 @@ impl<'s, 'a> Run<'s, 'a> {
             mu: vec![0.0; cn.m],
             side: Vec::new(),
             history: Vec::new(),
+            spare: Vec::new(),
             best: Best::new(s.feasibility_tolerance),
         }
     }

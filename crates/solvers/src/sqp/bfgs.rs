@@ -49,14 +49,19 @@ impl Run<'_, '_> {
         if !(sr > 0.0 && sr.is_finite()) {
             return;
         }
-        let updated: Vec<f64> = (0..n * n)
-            .map(|k| {
-                let (i, j) = (k / n, k % n);
-                b[k] - bs[i] * bs[j] / sbs + r[i] * r[j] / sr
-            })
-            .collect();
+        // B − (Bs)(Bs)ᵀ/sᵀBs + r rᵀ/sᵀr, row after row into the spare buffer.
+        let updated = &mut self.spare;
+        updated.clear();
+        for (i, row) in b.chunks_exact(n).enumerate() {
+            let (bsi, ri) = (bs[i], r[i]);
+            updated.extend(
+                row.iter()
+                    .zip(bs.iter().zip(&r))
+                    .map(|(bk, (bsj, rj))| bk - bsi * bsj / sbs + ri * rj / sr),
+            );
+        }
         if updated.iter().all(|v| v.is_finite()) {
-            *b = updated;
+            std::mem::swap(b, updated);
         }
     }
 }
