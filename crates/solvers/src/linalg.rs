@@ -60,76 +60,63 @@ pub(crate) fn lu_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
     if n == 0 {
         return true;
     }
-    let at = |r: usize, c: usize| r + c * n;
     // The row swaps, in the order made (nalgebra's permutation sequence).
-    let mut swaps = [(0usize, 0usize); 64];
-    let mut swaps_heap = Vec::new();
-    let mut record = |i: usize, piv: usize, count: usize| {
-        if count < swaps.len() {
-            swaps[count] = (i, piv);
-        } else {
-            swaps_heap.push((i, piv));
-        }
-    };
-    let mut count = 0;
+    let mut swaps = Vec::new();
     for i in 0..n {
+        let column = &a[i * n..(i + 1) * n];
         let mut piv = i;
-        let mut max = a[at(i, i)].abs();
-        for r in i + 1..n {
-            let v = a[at(r, i)].abs();
-            if v > max {
-                max = v;
+        let mut max = column[i].abs();
+        for (r, v) in column.iter().enumerate().skip(i + 1) {
+            if v.abs() > max {
+                max = v.abs();
                 piv = r;
             }
         }
-        let diag = a[at(piv, i)];
+        let diag = column[piv];
         if diag == 0.0 {
             continue;
         }
         if piv != i {
-            record(i, piv, count);
-            count += 1;
-            for c in 0..=i {
-                a.swap(at(i, c), at(piv, c));
+            swaps.push((i, piv));
+            for col in a.chunks_exact_mut(n).take(i + 1) {
+                col.swap(i, piv);
             }
         }
         let inv = 1.0 / diag;
-        for r in i + 1..n {
-            a[at(r, i)] *= inv;
+        let (left, right) = a.split_at_mut((i + 1) * n);
+        let pivot_column = &mut left[i * n..];
+        for v in &mut pivot_column[i + 1..] {
+            *v *= inv;
         }
-        for c in i + 1..n {
+        let pivot_column = &pivot_column[i + 1..];
+        for col in right.chunks_exact_mut(n) {
             if piv != i {
-                a.swap(at(i, c), at(piv, c));
+                col.swap(i, piv);
             }
-            let p = -a[at(i, c)];
-            for r in i + 1..n {
-                a[at(r, c)] = p * a[at(r, i)] + a[at(r, c)];
+            let p = -col[i];
+            for (v, l) in col[i + 1..].iter_mut().zip(pivot_column) {
+                *v += p * l;
             }
         }
     }
-    for k in 0..count {
-        let (i, piv) = if k < swaps.len() {
-            swaps[k]
-        } else {
-            swaps_heap[k - swaps.len()]
-        };
+    for &(i, piv) in &swaps {
         b.swap(i, piv);
     }
-    for i in 0..n - 1 {
+    for (i, col) in a.chunks_exact(n).enumerate().take(n - 1) {
         let coeff = -b[i];
-        for r in i + 1..n {
-            b[r] += coeff * a[at(r, i)];
+        for (v, l) in b[i + 1..].iter_mut().zip(&col[i + 1..]) {
+            *v += coeff * l;
         }
     }
-    for i in (0..n).rev() {
-        let diag = a[at(i, i)];
+    for (i, col) in a.chunks_exact(n).enumerate().rev() {
+        let diag = col[i];
         if diag == 0.0 {
             return false;
         }
         let coeff = b[i] / diag;
         b[i] = coeff;
-        for r in 0..i {
-            b[r] += -coeff * a[at(r, i)];
+        for (v, u) in b[..i].iter_mut().zip(&col[..i]) {
+            *v += -coeff * u;
         }
     }
     b.iter().all(|v| v.is_finite())
