@@ -51,6 +51,29 @@ pub(crate) struct Step {
     pub side: Vec<i8>,
 }
 
+impl Step {
+    /// A step with no entries, to be filled.
+    fn empty() -> Self {
+        Step {
+            d: Vec::new(),
+            lambda: Vec::new(),
+            nu: Vec::new(),
+            side: Vec::new(),
+        }
+    }
+}
+
+/// Buffers an active-set iteration reuses from solve to solve.
+#[derive(Default)]
+struct Workspace {
+    free: Vec<usize>,
+    held: Vec<usize>,
+    target: Vec<f64>,
+    rows: Vec<usize>,
+    k: Vec<f64>,
+    rhs: Vec<f64>,
+}
+
 /// Settings handed down from [`Sqp`](crate::Sqp).
 pub(crate) struct QpOptions {
     /// clarabel's gap and feasibility tolerances.
@@ -244,8 +267,18 @@ impl Subproblem<'_> {
     /// bounds), `λ`, and `ν = −(Bd + g + Jᵀλ)` (zero on the free
     /// variables); `None` if the system is singular.
     fn equality_qp(&self, side: &[i8]) -> Option<Step> {
+        let mut step = Step::empty();
+        self.equality_qp_into(side, &mut step, &mut Workspace::default())
+            .then_some(step)
+    }
+
+    /// [`Self::equality_qp`] into `step`, with the buffers of `ws`; false
+    /// if the system is singular (then `step` holds no solution).
+    fn equality_qp_into(&self, side: &[i8], step: &mut Step, ws: &mut Workspace) -> bool {
         let (n, m) = (self.n, self.m);
-        let mut d = vec![0.0; n];
+        let d = &mut step.d;
+        d.clear();
+        d.resize(n, 0.0);
         for (i, di) in d.iter_mut().enumerate() {
             match side[i] {
                 1 => *di = self.upper[i],
@@ -254,25 +287,34 @@ impl Subproblem<'_> {
             }
         }
         if d.iter().any(|v| !v.is_finite()) {
-            return None;
+            return false;
         }
-        let free: Vec<usize> = (0..n).filter(|&i| side[i] == 0).collect();
+        let Workspace {
+            free,
+            held,
+            target,
+            rows,
+            k,
+            rhs,
+        } = ws;
+        free.clear();
+        free.extend((0..n).filter(|&i| side[i] == 0));
+        held.clear();
+        held.extend((0..n).filter(|&i| side[i] != 0));
         let nf = free.len();
-        let held = |i: usize| side[i] != 0;
         // Right-hand sides of J_F d_F = −c − J_H d_H; a row that no free
         // variable reaches (a stuck arm's speed, say) is dropped when it
         // already holds and makes the system inconsistent otherwise.
-        let target: Vec<f64> = (0..m)
-            .map(|r| {
-                -self.c[r]
-                    - (0..n)
-                        .filter(|&j| held(j))
-                        .map(|j| self.jac[r * n + j] * d[j])
-                        .sum::<f64>()
-            })
-            .collect();
+        target.clear();
+        target.extend((0..m).map(|r| {
+            -self.c[r]
+                - held
+                    .iter()
+                    .map(|&j| self.jac[r * n + j] * d[j])
+                    .sum::<f64>()
+        }));
         let scale = max_abs(self.jac);
-        let mut rows = Vec::with_capacity(m);
+        rows.clear();
         for (r, t) in target.iter().enumerate() {
             let reach = free
                 .iter()
@@ -280,17 +322,19 @@ impl Subproblem<'_> {
             if reach > 1e-13 * scale {
                 rows.push(r);
             } else if t.abs() > 1e-14 {
-                return None;
+                return false;
             }
         }
         let mr = rows.len();
         if nf < mr {
-            return None;
+            return false;
         }
         // The KKT matrix, column after column.
         let size = nf + mr;
-        let mut k = vec![0.0; size * size];
-        let mut rhs = vec![0.0; size];
+        k.clear();
+        k.resize(size * size, 0.0);
+        rhs.clear();
+        rhs.resize(size, 0.0);
         for (a, &i) in free.iter().enumerate() {
             for (b, &j) in free.iter().enumerate() {
                 k[a + b * size] = self.hessian[i * n + j];
@@ -300,37 +344,37 @@ impl Subproblem<'_> {
                 k[nf + q + a * size] = self.jac[r * n + i];
             }
             rhs[a] = -self.g[i]
-                - (0..n)
-                    .filter(|&j| held(j))
-                    .map(|j| self.hessian[i * n + j] * d[j])
+                - held
+                    .iter()
+                    .map(|&j| self.hessian[i * n + j] * d[j])
                     .sum::<f64>();
         }
         for (q, &r) in rows.iter().enumerate() {
             rhs[nf + q] = target[r];
         }
-        if !lu_solve(&mut k, size, &mut rhs) {
-            return None;
+        if !lu_solve(k, size, rhs) {
+            return false;
         }
-        let x = rhs;
         for (a, &i) in free.iter().enumerate() {
-            d[i] = x[a];
+            d[i] = rhs[a];
         }
-        let mut lambda = vec![0.0; m];
+        let lambda = &mut step.lambda;
+        lambda.clear();
+        lambda.resize(m, 0.0);
         for (q, &r) in rows.iter().enumerate() {
-            lambda[r] = x[nf + q];
+            lambda[r] = rhs[nf + q];
         }
-        let mut nu = vec![0.0; n];
-        for i in (0..n).filter(|&i| held(i)) {
+        let nu = &mut step.nu;
+        nu.clear();
+        nu.resize(n, 0.0);
+        for &i in held.iter() {
             let bd: f64 = (0..n).map(|j| self.hessian[i * n + j] * d[j]).sum();
             let jl: f64 = (0..m).map(|r| self.jac[r * n + i] * lambda[r]).sum();
             nu[i] = -(bd + self.g[i] + jl);
         }
-        Some(Step {
-            d,
-            lambda,
-            nu,
-            side: side.to_vec(),
-        })
+        step.side.clear();
+        step.side.extend_from_slice(side);
+        true
     }
 
     /// The equality-constrained QP of `side`, if it is the QP's solution:
@@ -369,32 +413,34 @@ impl Subproblem<'_> {
     /// is singular.
     fn active_set(&self, guess: &[i8], max_iterations: usize) -> Option<Step> {
         let mut side = guess.to_vec();
+        let mut next = Vec::with_capacity(self.n);
+        let mut step = Step::empty();
+        let mut ws = Workspace::default();
         for k in 0..max_iterations {
-            let solved = match self.equality_qp(&side) {
+            let mut solved = self.equality_qp_into(&side, &mut step, &mut ws);
+            if !solved && k == 0 && side.iter().any(|&s| s != 0) {
                 // A guess whose system is singular: start from no bounds held.
-                None if k == 0 && side.iter().any(|&s| s != 0) => {
-                    side.fill(0);
-                    self.equality_qp(&side)
-                }
-                s => s,
-            };
-            let mut step = solved?;
+                side.fill(0);
+                solved = self.equality_qp_into(&side, &mut step, &mut ws);
+            }
+            if !solved {
+                return None;
+            }
             if self.verified(&mut step) {
                 return Some(step);
             }
-            let next: Vec<i8> = (0..self.n)
-                .map(|i| match side[i] {
-                    0 if step.d[i] > self.upper[i] => 1,
-                    0 if step.d[i] < self.lower[i] => -1,
-                    0 => 0,
-                    s if f64::from(s) * step.nu[i] < 0.0 => 0,
-                    s => s,
-                })
-                .collect();
+            next.clear();
+            next.extend((0..self.n).map(|i| match side[i] {
+                0 if step.d[i] > self.upper[i] => 1,
+                0 if step.d[i] < self.lower[i] => -1,
+                0 => 0,
+                s if f64::from(s) * step.nu[i] < 0.0 => 0,
+                s => s,
+            }));
             if next == side {
                 return None;
             }
-            side = next;
+            std::mem::swap(&mut side, &mut next);
         }
         None
     }
