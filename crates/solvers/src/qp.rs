@@ -11,6 +11,8 @@
 
 #![allow(non_snake_case)]
 
+use std::cell::RefCell;
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::DMatrix;
@@ -63,7 +65,7 @@ impl Step {
     }
 }
 
-/// Buffers an active-set iteration reuses from solve to solve.
+/// Buffers the active-set iterations of a thread reuse from solve to solve.
 #[derive(Default)]
 struct Workspace {
     free: Vec<usize>,
@@ -412,16 +414,31 @@ impl Subproblem<'_> {
     /// `None` if that takes more than `max_iterations` solves, or a system
     /// is singular.
     fn active_set(&self, guess: &[i8], max_iterations: usize) -> Option<Step> {
+        thread_local! {
+            static WORKSPACE: RefCell<Workspace> = RefCell::default();
+        }
+        WORKSPACE.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut ws) => self.active_set_with(guess, max_iterations, &mut ws),
+            Err(_) => self.active_set_with(guess, max_iterations, &mut Workspace::default()),
+        })
+    }
+
+    /// [`Self::active_set`] with the buffers of `ws`.
+    fn active_set_with(
+        &self,
+        guess: &[i8],
+        max_iterations: usize,
+        ws: &mut Workspace,
+    ) -> Option<Step> {
         let mut side = guess.to_vec();
         let mut next = Vec::with_capacity(self.n);
         let mut step = Step::empty();
-        let mut ws = Workspace::default();
         for k in 0..max_iterations {
-            let mut solved = self.equality_qp_into(&side, &mut step, &mut ws);
+            let mut solved = self.equality_qp_into(&side, &mut step, ws);
             if !solved && k == 0 && side.iter().any(|&s| s != 0) {
                 // A guess whose system is singular: start from no bounds held.
                 side.fill(0);
-                solved = self.equality_qp_into(&side, &mut step, &mut ws);
+                solved = self.equality_qp_into(&side, &mut step, ws);
             }
             if !solved {
                 return None;
