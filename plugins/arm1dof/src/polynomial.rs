@@ -165,6 +165,83 @@ fn derivative(p: &[f64]) -> ([f64; MAX_ORDER], usize) {
     (d, p.len().saturating_sub(1).max(1))
 }
 
+/// Relative margin by which a bound must clear zero (or a threshold) before
+/// it settles a test without evaluating: far above the rounding of any
+/// evaluation it replaces (a few ulps of the evaluation's scale), so a
+/// test settled by a bound gives the answer the evaluations would.
+const BOUND_MARGIN: f64 = 1e-9;
+
+/// Bounds of `p(t)` (at most `MAX_ORDER + 2` coefficients) over
+/// `t ∈ [0, len]` (`len ≥ 0`) from its Bernstein
+/// coefficients, whose hull holds the polynomial there, and the scale
+/// `Σ |p_j| len^j` of its evaluations: `(min, max, scale)`.
+#[inline]
+fn bernstein_bounds(p: &[f64], len: f64) -> (f64, f64, f64) {
+    let n = p.len();
+    if n == 0 {
+        return (0.0, 0.0, 0.0);
+    }
+    // a_j = p_j len^j / C(n − 1, j), then the binomial transform
+    // b_k = Σ_j C(k, j) a_j gives the Bernstein coefficients.
+    let mut a = [0.0; MAX_ORDER + 2];
+    let mut scale = 0.0;
+    let mut lp = 1.0;
+    for j in 0..n {
+        let v = p[j] * lp;
+        scale += v.abs();
+        a[j] = v * INV_BINOM[n - 1][j];
+        lp *= len;
+    }
+    for pass in 0..n - 1 {
+        for k in (pass + 1..n).rev() {
+            a[k] += a[k - 1];
+        }
+    }
+    let (mut lo, mut hi) = (a[0], a[0]);
+    for &x in &a[1..n] {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    (lo, hi, scale)
+}
+
+/// `1/C(n, j)` for `n < MAX_ORDER + 2`.
+const INV_BINOM: [[f64; MAX_ORDER + 2]; MAX_ORDER + 2] = {
+    let mut t = [[0.0; MAX_ORDER + 2]; MAX_ORDER + 2];
+    let mut n = 0;
+    while n < MAX_ORDER + 2 {
+        let mut c = 1.0; // C(n, j)
+        let mut j = 0;
+        while j <= n {
+            t[n][j] = 1.0 / c;
+            c = c * (n - j) as f64 / (j + 1) as f64;
+            j += 1;
+        }
+        n += 1;
+    }
+    t
+};
+
+/// Whether `p` keeps one strict sign on `[lo, hi]` (`0 ≤ lo ≤ hi`) by its
+/// Bernstein bounds, with [`BOUND_MARGIN`] of the evaluations' scale to
+/// spare.
+#[inline]
+fn keeps_sign(p: &[f64], lo: f64, hi: f64) -> bool {
+    let (min, max, scale) = if lo == 0.0 {
+        bernstein_bounds(p, hi)
+    } else {
+        // Shifted to lo: the shift rounds on the scale of p at hi.
+        let (min, max, scale) = bernstein_bounds(&shift(p, lo)[..p.len()], hi - lo);
+        (
+            min,
+            max,
+            scale + bernstein_bounds(p, hi.abs().max(lo.abs())).2,
+        )
+    };
+    let margin = BOUND_MARGIN * scale;
+    min > margin || max < -margin
+}
+
 /// Sorted points of `(lo, hi)`, at most one per polynomial degree.
 #[derive(Debug, Clone, Copy)]
 struct Points {
@@ -247,6 +324,11 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
         }
         return out;
     }
+    // No sign change where the Bernstein hull keeps clear of zero (then
+    // every evaluation below would show the same sign).
+    if n > 2 && lo >= 0.0 && keeps_sign(p, lo, hi) {
+        return out;
+    }
     let (d, m) = derivative(p);
     let critical = sign_changes(&d[..m], lo, hi);
     let (mut a, mut positive) = (lo, horner(p, lo) > 0.0);
@@ -271,6 +353,10 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
 /// where `f' = b f + q` with the polynomial `q`: `e^{−bt} f` is monotone
 /// between the sign changes of `q`, so each such interval holds at most one
 /// fall. `f0 = f(0)`. A fall at `t = 0` is reported only if `at_start`.
+///
+/// Where `q > 0` throughout by its Bernstein bounds (with [`BOUND_MARGIN`]
+/// to spare), `e^{−bt} f` rises throughout, no interval is falling, and the
+/// answer (none) is given without isolating roots.
 fn first_fall(
     f: impl Fn(f64) -> f64,
     f0: f64,
@@ -280,6 +366,10 @@ fn first_fall(
     at_start: bool,
 ) -> Option<f64> {
     if end <= 0.0 {
+        return None;
+    }
+    let (q_min, _, q_scale) = bernstein_bounds(q, end);
+    if q_min > BOUND_MARGIN * q_scale {
         return None;
     }
     let parts = sign_changes(q, 0.0, end);
@@ -330,6 +420,54 @@ fn arc<S: Real>(theta0: S, omega0: S, c: &[S], b: f64, t: S) -> (S, S) {
     (theta, omega)
 }
 
+/// Whether the polynomial `p` plus any remainder bounded by `rem` stays
+/// positive on `(0, end]`, clear of zero by [`BOUND_MARGIN`] of its
+/// evaluations' scale (so that every evaluation there is positive too),
+/// by the Bernstein bounds of `p`; or, when `p(0) = p₀ ≥ 0` is too small
+/// for that, of `(p − p₀)/t` against `rem_over_t`, a bound on the remainder
+/// divided by `t`. The value at `t = 0` must be positive in the first case,
+/// and is only `≥ 0` in the second.
+#[inline]
+fn stays_positive(p: &[f64], rem: f64, rem_over_t: f64, end: f64) -> bool {
+    let (min, _, scale) = bernstein_bounds(p, end);
+    if p[0] > 0.0 && min - rem > BOUND_MARGIN * (scale + rem) {
+        return true;
+    }
+    if p[0] >= 0.0 && p.len() > 1 {
+        let (min, _, scale) = bernstein_bounds(&p[1..], end);
+        return min - rem_over_t > BOUND_MARGIN * (scale + rem_over_t);
+    }
+    false
+}
+
+/// Whether the speed in direction `s`, `s ω(t)` along the arc with
+/// `ω' = b ω + c(t)` from `ω₀` (see [`arc`]), provably stays positive on
+/// `(0, end]`: then [`first_fall`] finds no stop, and the test spares its
+/// root isolation. `s ω` is enclosed by the polynomial with `φ_k(x)`
+/// replaced by its first two terms `1/k! + x/(k+1)!`, whose remainder is at
+/// most `x² e^{|x|}/(k+2)!`.
+#[inline]
+fn speed_stays_positive(s: f64, omega0: f64, c: &[f64], b: f64, end: f64) -> bool {
+    let n = c.len();
+    let mut p = [0.0; MAX_ORDER + 2];
+    p[0] = s * omega0;
+    // Σ_j |γ_j| j! t^{j+1} (bt)² e^{|bt|}/(j+3)! at t = end, over t.
+    let mut rem_over_t = 0.0;
+    let x2 = (b * end) * (b * end) * (b.abs() * end).exp();
+    let mut tj = 1.0; // end^j
+    for j in 0..n {
+        let gamma = s * if j == 0 { c[0] + omega0 * b } else { c[j] };
+        // γ_j j! t^{j+1} (1/(j+1)! + b t/(j+2)!)
+        let k = (j + 1) as f64;
+        p[j + 1] += gamma / k;
+        p[j + 2] += gamma * b / (k * (k + 1.0));
+        rem_over_t += gamma.abs() * tj * FACT[j] * INV_FACT[j + 3];
+        tj *= end;
+    }
+    let rem_over_t = rem_over_t * x2;
+    stays_positive(&p[..n + 2], rem_over_t * end, rem_over_t, end)
+}
+
 /// Speed only, in `f64`.
 #[inline]
 fn arc_speed(omega0: f64, c: &[f64], b: f64, t: f64) -> f64 {
@@ -362,6 +500,9 @@ impl Model {
     /// away under `u`, its direction, and whether it is a root (a crossing of
     /// the breakaway torque after `from`) rather than `from` itself.
     fn breakaway(&self, u: &[f64], from: f64, to: f64) -> Option<(f64, f64, bool)> {
+        if self.holds_throughout(u, from, to) {
+            return None;
+        }
         if let Some(s0) = self.breaks_away(horner(u, from)) {
             return Some((from, s0, false));
         }
@@ -393,6 +534,24 @@ impl Model {
             a = r;
         }
         None
+    }
+
+    /// Whether the stick test holds for `u` throughout `[from, to]`
+    /// (`0 ≤ from ≤ to`) by the Bernstein bounds of `u`, with
+    /// [`BOUND_MARGIN`] to spare: then no evaluation in
+    /// [`Model::breakaway`] would break away.
+    #[inline]
+    fn holds_throughout(&self, u: &[f64], from: f64, to: f64) -> bool {
+        let (g, mu_t) = (self.gain, self.mu_t);
+        if !(g > 0.0 && mu_t < 1.0 && from >= 0.0 && from <= to) {
+            return false;
+        }
+        // |g u| ≤ μc + μt |g u|  ⟺  |u| ≤ μc / ((1 − μt) g).
+        let limit = self.mu_c / ((1.0 - mu_t) * g);
+        let n = u.len();
+        let (min, max, scale) = bernstein_bounds(&shift(u, from)[..n], to - from);
+        let scale = scale + bernstein_bounds(u, to).2 + limit;
+        min.abs().max(max.abs()) < limit - BOUND_MARGIN * scale
     }
 
     /// The torque sign to integrate with from an arc start: the sign of `T`
@@ -626,8 +785,11 @@ impl Model {
                 for j in 0..n {
                     q[j] = s * cf[j];
                 }
-                let f = |t: f64| s * arc_speed(w0, cf, b, t);
-                event = first_fall(f, s * w0, &q[..n], b, end_f, true).map(|t| (t, Event::Stop));
+                if !speed_stays_positive(s, w0, cf, b, end_f) {
+                    let f = |t: f64| s * arc_speed(w0, cf, b, t);
+                    event =
+                        first_fall(f, s * w0, &q[..n], b, end_f, true).map(|t| (t, Event::Stop));
+                }
             }
             {
                 let (mut q, m) = self.torque_q(utf, s, sigma);
@@ -644,7 +806,15 @@ impl Model {
                 };
                 let f0 = sigma * (g * utf[0] - d * w0);
                 let limit = event.map_or(end_f, |(t, _)| t);
-                let found = if stalled < 2 {
+                // With a current drive T = g u: no crossing where σ u
+                // provably stays positive.
+                let mut signed_u = [0.0; MAX_ORDER];
+                for (x, &v) in signed_u.iter_mut().zip(utf) {
+                    *x = sigma * v;
+                }
+                let found = if stalled < 2
+                    && !(d == 0.0 && g > 0.0 && stays_positive(&signed_u[..n], 0.0, 0.0, limit))
+                {
                     first_fall(f, f0, &q[..m], b, limit, true)
                 } else {
                     None
