@@ -77,12 +77,38 @@ const INV_FACT: [f64; 41] = {
 const FACT: [f64; MAX_ORDER] = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0];
 
 /// `φ_1(x) ..= φ_kmax(x)` in entries `1..=kmax` (entry 0 unused).
+///
+/// A dual `x` takes the values and derivatives `φ_k'` from
+/// [`phis_f64`]: `φ_k(x) = φ_k(x₀) + φ_k'(x₀) (x − x₀)`, exact to first
+/// order as dual numbers are, without carrying every derivative through
+/// the series.
 #[inline]
 fn phis<S: Real>(x: S, kmax: usize) -> [S; MAX_ORDER + 2] {
     let mut out = [S::cst(0.0); MAX_ORDER + 2];
-    let ax = x.re().abs();
+    let x0 = x.re();
+    let (v, dv) = phis_f64(x0, kmax);
+    if x.constant().is_some() {
+        for k in 1..=kmax {
+            out[k] = S::cst(v[k]);
+        }
+    } else {
+        let dx = x - S::cst(x0);
+        for k in 1..=kmax {
+            out[k] = dx * dv[k] + v[k];
+        }
+    }
+    out
+}
+
+/// `φ_k(x)` and `φ_k'(x)` for `k = 1..=kmax` (entry 0 unused).
+#[inline]
+fn phis_f64(x: f64, kmax: usize) -> ([f64; MAX_ORDER + 2], [f64; MAX_ORDER + 2]) {
+    let mut v = [0.0; MAX_ORDER + 2];
+    let mut d = [0.0; MAX_ORDER + 2];
+    let ax = x.abs();
     if ax <= 3.0 {
-        // φ_K by its series, then downward: φ_k = 1/k! + x φ_{k+1}.
+        // φ_K by its series, then downward: φ_k = 1/k! + x φ_{k+1}, whose
+        // derivative is φ_k' = φ_{k+1} + x φ_{k+1}'.
         let terms = if ax <= 0.1 {
             10
         } else if ax <= 0.5 {
@@ -93,23 +119,31 @@ fn phis<S: Real>(x: S, kmax: usize) -> [S; MAX_ORDER + 2] {
             30
         };
         let c = &INV_FACT[kmax..kmax + terms];
-        let mut acc = S::cst(c[terms - 1]);
+        let mut acc = c[terms - 1];
+        let mut dacc = 0.0;
         for &ci in c[..terms - 1].iter().rev() {
+            dacc = dacc * x + acc;
             acc = acc * x + ci;
         }
-        out[kmax] = acc;
+        v[kmax] = acc;
+        d[kmax] = dacc;
         for k in (1..kmax).rev() {
-            out[k] = out[k + 1] * x + INV_FACT[k];
+            d[k] = d[k + 1] * x + v[k + 1];
+            v[k] = v[k + 1] * x + INV_FACT[k];
         }
     } else {
         // Upward from φ₁ = (eˣ − 1)/x: φ_{k+1} = (φ_k − 1/k!)/x, which for
-        // |x| > 3 and k ≤ 7 amplifies rounding by at most 7!/3⁶ ≈ 7.
-        out[1] = x.exp_m1() / x;
+        // |x| > 3 and k ≤ 7 amplifies rounding by at most 7!/3⁶ ≈ 7; and
+        // φ₁' = (eˣ − φ₁)/x, φ_{k+1}' = (φ_k' − φ_{k+1})/x.
+        let em1 = x.exp_m1();
+        v[1] = em1 / x;
+        d[1] = (em1 + 1.0 - v[1]) / x;
         for k in 1..kmax {
-            out[k + 1] = (out[k] - INV_FACT[k]) / x;
+            v[k + 1] = (v[k] - INV_FACT[k]) / x;
+            d[k + 1] = (d[k] - v[k + 1]) / x;
         }
     }
-    out
+    (v, d)
 }
 
 /// The next float above `x ≥ 0`.
@@ -273,8 +307,22 @@ impl Points {
 /// every evaluation, and a bisection step replaces any Newton step that
 /// leaves it or fails to halve the previous step. Returns a point where `f`
 /// vanishes to machine precision.
-fn refine(f: impl Fn(f64) -> (f64, f64), mut a: f64, mut b: f64, a_positive: bool) -> f64 {
-    let mut x = 0.5 * (a + b);
+///
+/// The first point is `guess` if it lies strictly inside the bracket, else
+/// its midpoint.
+fn refine(
+    f: impl Fn(f64) -> (f64, f64),
+    mut a: f64,
+    mut b: f64,
+    a_positive: bool,
+    guess: f64,
+) -> f64 {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    let mut x = if guess > lo && guess < hi {
+        guess
+    } else {
+        0.5 * (a + b)
+    };
     let mut last_step = (b - a).abs();
     for _ in 0..200 {
         let (fx, dfx) = f(x);
@@ -288,6 +336,12 @@ fn refine(f: impl Fn(f64) -> (f64, f64), mut a: f64, mut b: f64, a_positive: boo
         }
         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
         let newton = x - fx / dfx;
+        if (newton - x).abs() <= 2.0 * f64::EPSILON * x.abs().max(f64::MIN_POSITIVE) {
+            // Newton no longer moves x: f vanishes there to machine
+            // precision (bisecting on would only walk back to it from the
+            // far end of the bracket).
+            return x;
+        }
         let next = if newton > lo && newton < hi && 2.0 * (newton - x).abs() <= last_step {
             newton
         } else {
@@ -304,6 +358,31 @@ fn refine(f: impl Fn(f64) -> (f64, f64), mut a: f64, mut b: f64, a_positive: boo
         x = next;
     }
     x
+}
+
+/// The secant point of `(a, fa)` and `(b, fb)` (values of opposite signs):
+/// a first guess for [`refine`].
+#[inline]
+fn secant(a: f64, fa: f64, b: f64, fb: f64) -> f64 {
+    a - fa * (b - a) / (fb - fa)
+}
+
+/// The real roots of `p₀ + p₁ x + p₂ x²` (`p₂ ≠ 0`), by the formula that
+/// avoids cancellation, unordered; `None` without real roots. Only first
+/// guesses for [`refine`]: near a double root they may be off by far more
+/// than an ulp.
+#[inline]
+fn quadratic_roots(p: &[f64]) -> Option<(f64, f64)> {
+    let (c, b, a) = (p[0], p[1], p[2]);
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let q = -0.5 * (b + disc.sqrt().copysign(b));
+    if q == 0.0 {
+        return Some((0.0, 0.0));
+    }
+    Some((q / a, c / q))
 }
 
 /// The real sign changes of polynomial `p` inside `(lo, hi)`, in order.
@@ -331,7 +410,10 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
     }
     let (d, m) = derivative(p);
     let critical = sign_changes(&d[..m], lo, hi);
-    let (mut a, mut positive) = (lo, horner(p, lo) > 0.0);
+    // A quadratic's roots by formula seed the refinement.
+    let guesses = if n == 3 { quadratic_roots(p) } else { None };
+    let (mut a, mut fa) = (lo, horner(p, lo));
+    let mut positive = fa > 0.0;
     for i in 0..=critical.n {
         let b = critical.get(i, hi);
         let fb = horner(p, b);
@@ -342,9 +424,15 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
             fb > 0.0
         };
         if positive != pb {
-            out.push(refine(|x| horner2(p, x), a, b, positive));
+            let inside = |r: f64| r > a && r < b;
+            let guess = match guesses {
+                Some((r1, _)) if inside(r1) => r1,
+                Some((_, r2)) if inside(r2) => r2,
+                _ => secant(a, fa, b, fb),
+            };
+            out.push(refine(|x| horner2(p, x), a, b, positive, guess));
         }
-        (a, positive) = (b, pb);
+        (a, fa, positive) = (b, fb, pb);
     }
     out
 }
@@ -392,6 +480,7 @@ fn first_fall(
                     a,
                     r,
                     true,
+                    secant(a, fa, r, fr),
                 );
                 return Some(root);
             }
@@ -835,31 +924,33 @@ impl Model {
                 };
                 return Ok(StepEnd::Moving);
             };
-            // The event time carries its derivatives (implicit-function theorem).
-            let td = if t > 0.0 {
+            // The event time carries its derivatives (implicit-function
+            // theorem), and the state there follows to first order, which
+            // dual numbers hold exactly: x(t* + δ) = x(t*) + ẋ(t*) δ for the
+            // derivative part δ = td − t*, so one arc serves both.
+            let (td, theta, omega) = if t > 0.0 {
                 let tc = S::cst(t);
+                let (theta_c, w) = arc(state.theta, state.omega, c, b, tc);
+                let wdot = b * w.re() + horner(cf, t);
                 let (fd, slope) = match kind {
-                    Event::Stop => {
-                        let w = arc(state.theta, state.omega, c, b, tc).1;
-                        (w * s, s * (b * w.re() + horner(cf, t)))
-                    }
+                    Event::Stop => (w * s, s * wdot),
                     Event::Torque => {
-                        let w = arc(state.theta, state.omega, c, b, tc).1;
                         let du = horner2(utf, t).1;
-                        let wdot = b * w.re() + horner(cf, t);
                         let fd = (horner(&ut[..n], tc) * self.gain - w * self.damping) * sigma;
                         (fd, sigma * (self.gain * du - self.damping * wdot))
                     }
                 };
                 if slope != 0.0 && slope.is_finite() {
-                    tc - (fd - S::cst(fd.re())) / slope
+                    let delta = (S::cst(fd.re()) - fd) / slope;
+                    (tc + delta, theta_c + delta * w.re(), w + delta * wdot)
                 } else {
-                    tc
+                    (tc, theta_c, w)
                 }
             } else {
-                S::cst(0.0)
+                let td = S::cst(0.0);
+                let (theta, omega) = arc(state.theta, state.omega, c, b, td);
+                (td, theta, omega)
             };
-            let (theta, omega) = arc(state.theta, state.omega, c, b, td);
             state.theta = theta;
             let before = tau.re();
             tau = tau + td;
@@ -923,6 +1014,26 @@ mod tests {
                 assert!(
                     (got - want).abs() <= tol * want.abs(),
                     "φ{k}({x}): {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn phi_derivatives_match_differences() {
+        for &x in &[
+            0.0, 1e-9, 0.05, -0.05, 0.3, -0.3, 1.0, -1.0, 2.99, -2.99, 3.01, -3.01, -7.5, 6.0,
+        ] {
+            let (_, d) = phis_f64(x, 7);
+            let h = 1e-6;
+            let (vp, _) = phis_f64(x + h, 7);
+            let (vm, _) = phis_f64(x - h, 7);
+            for k in 1..=7 {
+                let want = (vp[k] - vm[k]) / (2.0 * h);
+                assert!(
+                    (d[k] - want).abs() <= 1e-8 * (1.0 + want.abs()),
+                    "φ{k}'({x}): {} vs {want}",
+                    d[k]
                 );
             }
         }
