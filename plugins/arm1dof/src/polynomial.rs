@@ -76,30 +76,6 @@ const INV_FACT: [f64; 41] = {
 /// `k!` for `k = 0..MAX_ORDER`.
 const FACT: [f64; MAX_ORDER] = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0];
 
-/// `φ_1(x) ..= φ_kmax(x)` in entries `1..=kmax` (entry 0 unused).
-///
-/// A dual `x` takes the values and derivatives `φ_k'` from
-/// [`phis_f64`]: `φ_k(x) = φ_k(x₀) + φ_k'(x₀) (x − x₀)`, exact to first
-/// order as dual numbers are, without carrying every derivative through
-/// the series.
-#[inline]
-fn phis<S: Real>(x: S, kmax: usize) -> [S; MAX_ORDER + 2] {
-    let mut out = [S::cst(0.0); MAX_ORDER + 2];
-    let x0 = x.re();
-    let (v, dv) = phis_f64(x0, kmax);
-    if x.constant().is_some() {
-        for k in 1..=kmax {
-            out[k] = S::cst(v[k]);
-        }
-    } else {
-        let dx = x - S::cst(x0);
-        for k in 1..=kmax {
-            out[k] = dx * dv[k] + v[k];
-        }
-    }
-    out
-}
-
 /// `φ_k(x)` and `φ_k'(x)` for `k = 1..=kmax` (entry 0 unused).
 #[inline]
 fn phis_f64(x: f64, kmax: usize) -> ([f64; MAX_ORDER + 2], [f64; MAX_ORDER + 2]) {
@@ -226,13 +202,14 @@ fn bernstein_bounds(p: &[f64], len: f64) -> (f64, f64, f64) {
         a[j] = v * INV_BINOM[n - 1][j];
         lp *= len;
     }
-    for pass in 0..n - 1 {
-        for k in (pass + 1..n).rev() {
+    let a = &mut a[..n];
+    for pass in 1..n {
+        for k in (pass..n).rev() {
             a[k] += a[k - 1];
         }
     }
     let (mut lo, mut hi) = (a[0], a[0]);
-    for &x in &a[1..n] {
+    for &x in &a[1..] {
         lo = lo.min(x);
         hi = hi.max(x);
     }
@@ -492,19 +469,40 @@ fn first_fall(
 
 /// Speed and position after time `t` along an arc with `ω' = b ω + c(t)`
 /// from `(θ₀, ω₀)` (see the module docs).
+///
+/// Both are linear in `(θ₀, ω₀, γ)` with coefficients that depend on `t`
+/// only: `θ = θ₀ + ω₀ t + Σ_j γ_j K_j(t)`, `ω = ω₀ + Σ_j γ_j L_j(t)` with
+/// `L_j = j! t^{j+1} φ_{j+1}(bt)`, `K_j = j! t^{j+2} φ_{j+2}(bt)`. These are
+/// computed in `f64` at the value of `t`; a dual `t = t₀ + δ` then adds the
+/// time derivatives to first order, `θ̇(t₀) δ` and `ω̇(t₀) δ` with
+/// `K_j' = L_j`, `L_j' = M_j = j! t^j φ_j(bt)` (`φ₀ = eˣ`), which dual
+/// numbers hold exactly. So no derivative is carried through the series.
 #[inline]
 fn arc<S: Real>(theta0: S, omega0: S, c: &[S], b: f64, t: S) -> (S, S) {
     let n = c.len();
-    let phi = phis(t * b, n + 1);
+    let tc = t.re();
+    let x = tc * b;
+    let phi = phis_f64(x, n + 1).0;
+    let mut theta = theta0 + omega0 * tc;
     let mut omega = omega0;
-    let mut theta = theta0 + omega0 * t;
-    let mut tp = t; // t^{j+1}
+    let (mut theta_dot, mut omega_dot) = (omega0.re(), 0.0);
+    let mut tp = 1.0; // t^j
     for j in 0..n {
         let gamma = if j == 0 { c[0] + omega0 * b } else { c[j] };
-        let term = gamma * tp * FACT[j];
-        omega = omega + term * phi[j + 1];
-        theta = theta + term * t * phi[j + 2];
-        tp = tp * t;
+        let m = FACT[j] * tp;
+        let l = m * tc * phi[j + 1];
+        let k = m * tc * tc * phi[j + 2];
+        theta = theta + gamma * k;
+        omega = omega + gamma * l;
+        let phi_j = if j == 0 { 1.0 + x * phi[1] } else { phi[j] };
+        theta_dot += gamma.re() * l;
+        omega_dot += gamma.re() * m * phi_j;
+        tp *= tc;
+    }
+    if t.constant().is_none() {
+        let dt = t - S::cst(tc);
+        theta = theta + dt * theta_dot;
+        omega = omega + dt * omega_dot;
     }
     (theta, omega)
 }
@@ -518,6 +516,16 @@ fn arc<S: Real>(theta0: S, omega0: S, c: &[S], b: f64, t: S) -> (S, S) {
 /// and is only `≥ 0` in the second.
 #[inline]
 fn stays_positive(p: &[f64], rem: f64, rem_over_t: f64, end: f64) -> bool {
+    // First the crude bound p(t) ≥ p₀ − Σ_{j≥1} |p_j| end^j.
+    let mut spread = 0.0;
+    let mut tj = 1.0;
+    for &pj in &p[1..] {
+        tj *= end;
+        spread += pj.abs() * tj;
+    }
+    if p[0] - spread - rem > BOUND_MARGIN * (p[0].abs() + spread + rem) {
+        return true;
+    }
     let (min, _, scale) = bernstein_bounds(p, end);
     if p[0] > 0.0 && min - rem > BOUND_MARGIN * (scale + rem) {
         return true;
@@ -542,7 +550,9 @@ fn speed_stays_positive(s: f64, omega0: f64, c: &[f64], b: f64, end: f64) -> boo
     p[0] = s * omega0;
     // Σ_j |γ_j| j! t^{j+1} (bt)² e^{|bt|}/(j+3)! at t = end, over t.
     let mut rem_over_t = 0.0;
-    let x2 = (b * end) * (b * end) * (b.abs() * end).exp();
+    // e^y ≤ 1/(1 − y) for 0 ≤ y < 1.
+    let y = b.abs() * end;
+    let x2 = (b * end) * (b * end) * if y < 0.5 { 1.0 / (1.0 - y) } else { y.exp() };
     let mut tj = 1.0; // end^j
     for j in 0..n {
         let gamma = s * if j == 0 { c[0] + omega0 * b } else { c[j] };
@@ -557,10 +567,20 @@ fn speed_stays_positive(s: f64, omega0: f64, c: &[f64], b: f64, end: f64) -> boo
     stays_positive(&p[..n + 2], rem_over_t * end, rem_over_t, end)
 }
 
-/// Speed only, in `f64`.
+/// Speed only, in `f64`: the speed part of [`arc`], the same arithmetic.
 #[inline]
 fn arc_speed(omega0: f64, c: &[f64], b: f64, t: f64) -> f64 {
-    arc(0.0, omega0, c, b, t).1
+    let n = c.len();
+    let phi = phis_f64(t * b, n + 1).0;
+    let mut omega = omega0;
+    let mut tp = 1.0; // t^j
+    for j in 0..n {
+        let gamma = if j == 0 { c[0] + omega0 * b } else { c[j] };
+        let m = FACT[j] * tp;
+        omega += gamma * (m * t * phi[j + 1]);
+        tp *= t;
+    }
+    omega
 }
 
 /// What ended a moving arc early.
@@ -996,7 +1016,7 @@ mod tests {
             0.0, 1e-9, -1e-9, 0.05, -0.05, 0.3, -0.3, 1.0, -1.0, 1.99, -1.99, 2.01, -2.01, 2.99,
             -2.99, 3.01, -3.01, -7.5, 6.0,
         ] {
-            let p = phis(x, 7);
+            let p = phis_f64(x, 7).0;
             // φ₁ against expm1; all against the full series (|x| ≤ 3.5) or the
             // direct form (eˣ − Σ_{j<k} x^j/j!)/x^k (large |x|).
             if x != 0.0 {

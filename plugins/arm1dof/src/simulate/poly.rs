@@ -56,8 +56,18 @@ pub(crate) fn outcome_poly(
 impl Tangent {
     /// Applies one piece's Jacobian `∂(θ', ω')/∂(θ, ω, u_{first..first+N−2})`
     /// (the dual parts `theta`, `omega`) to the running tangent.
+    ///
+    /// Pieces are chained in order, so the entries from `first` on (this
+    /// piece's coefficients and later ones) are still zero and stay zero
+    /// under the state Jacobian: only those before `first` are multiplied.
     fn chain_piece(&mut self, theta: &[f64], omega: &[f64], first: usize) {
-        for i in 0..self.theta.len() {
+        debug_assert!(
+            self.theta[first..]
+                .iter()
+                .chain(&self.omega[first..])
+                .all(|&x| x == 0.0)
+        );
+        for i in 0..first {
             let (t, w) = (self.theta[i], self.omega[i]);
             self.theta[i] = theta[0] * t + theta[1] * w;
             self.omega[i] = omega[0] * t + omega[1] * w;
