@@ -798,6 +798,10 @@ impl Model {
             *x = v.abs();
         }
         let mu_c_j = self.mu_c_over_j();
+        let from_f = from.re();
+        // The sign changes of u in (from, to) and whether u > 0 at `from`,
+        // once needed (torque events under a current drive).
+        let mut u_roots: Option<(Points, bool)> = None;
         let mut tau = from;
         let mut rested_at = from.re();
         // Consecutive events that did not move the local time on (an event
@@ -915,18 +919,25 @@ impl Model {
                 };
                 let f0 = sigma * (g * utf[0] - d * w0);
                 let limit = event.map_or(end_f, |(t, _)| t);
-                // With a current drive T = g u: no crossing where σ u
-                // provably stays positive.
-                let mut signed_u = [0.0; MAX_ORDER];
-                for (x, &v) in signed_u.iter_mut().zip(utf) {
-                    *x = sigma * v;
-                }
-                let found = if stalled < 2
-                    && !(d == 0.0 && g > 0.0 && stays_positive(&signed_u[..n], 0.0, 0.0, limit))
-                {
-                    first_fall(f, f0, &q[..m], b, limit, true)
-                } else {
+                let found = if stalled >= 2 {
                     None
+                } else if d == 0.0 && g > 0.0 && f0 > 0.0 {
+                    // A current drive, T = g u: σ u falls at the next root of
+                    // u after τ where it goes from the sign of σ to the other.
+                    // The roots of the piece's u are isolated once per call.
+                    let (roots, positive_first) = *u_roots.get_or_insert_with(|| {
+                        (sign_changes(uf, from_f, to), horner(uf, from_f) > 0.0)
+                    });
+                    let tau_f = tau.re();
+                    (0..roots.n)
+                        .find(|&i| {
+                            let positive_before = positive_first != (i % 2 == 1);
+                            roots.x[i] > tau_f && positive_before == (sigma > 0.0)
+                        })
+                        .map(|i| roots.x[i] - tau_f)
+                        .filter(|&t| t < limit)
+                } else {
+                    first_fall(f, f0, &q[..m], b, limit, true)
                 };
                 if let Some(t) = found {
                     if event.is_none_or(|(te, _)| t < te) {
