@@ -76,13 +76,15 @@ const INV_FACT: [f64; 41] = {
 /// `k!` for `k = 0..MAX_ORDER`.
 const FACT: [f64; MAX_ORDER] = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0];
 
-/// `φ_1(x) ..= φ_kmax(x)` in entries `1..=kmax` (entry 0 unused).
+/// `φ_k(x)` and `φ_k'(x)` for `k = 1..=kmax` (entry 0 unused).
 #[inline]
-fn phis<S: Real>(x: S, kmax: usize) -> [S; MAX_ORDER + 2] {
-    let mut out = [S::cst(0.0); MAX_ORDER + 2];
-    let ax = x.re().abs();
+fn phis_f64(x: f64, kmax: usize) -> ([f64; MAX_ORDER + 2], [f64; MAX_ORDER + 2]) {
+    let mut v = [0.0; MAX_ORDER + 2];
+    let mut d = [0.0; MAX_ORDER + 2];
+    let ax = x.abs();
     if ax <= 3.0 {
-        // φ_K by its series, then downward: φ_k = 1/k! + x φ_{k+1}.
+        // φ_K by its series, then downward: φ_k = 1/k! + x φ_{k+1}, whose
+        // derivative is φ_k' = φ_{k+1} + x φ_{k+1}'.
         let terms = if ax <= 0.1 {
             10
         } else if ax <= 0.5 {
@@ -93,23 +95,31 @@ fn phis<S: Real>(x: S, kmax: usize) -> [S; MAX_ORDER + 2] {
             30
         };
         let c = &INV_FACT[kmax..kmax + terms];
-        let mut acc = S::cst(c[terms - 1]);
+        let mut acc = c[terms - 1];
+        let mut dacc = 0.0;
         for &ci in c[..terms - 1].iter().rev() {
+            dacc = dacc * x + acc;
             acc = acc * x + ci;
         }
-        out[kmax] = acc;
+        v[kmax] = acc;
+        d[kmax] = dacc;
         for k in (1..kmax).rev() {
-            out[k] = out[k + 1] * x + INV_FACT[k];
+            d[k] = d[k + 1] * x + v[k + 1];
+            v[k] = v[k + 1] * x + INV_FACT[k];
         }
     } else {
         // Upward from φ₁ = (eˣ − 1)/x: φ_{k+1} = (φ_k − 1/k!)/x, which for
-        // |x| > 3 and k ≤ 7 amplifies rounding by at most 7!/3⁶ ≈ 7.
-        out[1] = x.exp_m1() / x;
+        // |x| > 3 and k ≤ 7 amplifies rounding by at most 7!/3⁶ ≈ 7; and
+        // φ₁' = (eˣ − φ₁)/x, φ_{k+1}' = (φ_k' − φ_{k+1})/x.
+        let em1 = x.exp_m1();
+        v[1] = em1 / x;
+        d[1] = (em1 + 1.0 - v[1]) / x;
         for k in 1..kmax {
-            out[k + 1] = (out[k] - INV_FACT[k]) / x;
+            v[k + 1] = (v[k] - INV_FACT[k]) / x;
+            d[k + 1] = (d[k] - v[k + 1]) / x;
         }
     }
-    out
+    (v, d)
 }
 
 /// The next float above `x ≥ 0`.
@@ -165,6 +175,84 @@ fn derivative(p: &[f64]) -> ([f64; MAX_ORDER], usize) {
     (d, p.len().saturating_sub(1).max(1))
 }
 
+/// Relative margin by which a bound must clear zero (or a threshold) before
+/// it settles a test without evaluating: far above the rounding of any
+/// evaluation it replaces (a few ulps of the evaluation's scale), so a
+/// test settled by a bound gives the answer the evaluations would.
+const BOUND_MARGIN: f64 = 1e-9;
+
+/// Bounds of `p(t)` (at most `MAX_ORDER + 2` coefficients) over
+/// `t ∈ [0, len]` (`len ≥ 0`) from its Bernstein
+/// coefficients, whose hull holds the polynomial there, and the scale
+/// `Σ |p_j| len^j` of its evaluations: `(min, max, scale)`.
+#[inline]
+fn bernstein_bounds(p: &[f64], len: f64) -> (f64, f64, f64) {
+    let n = p.len();
+    if n == 0 {
+        return (0.0, 0.0, 0.0);
+    }
+    // a_j = p_j len^j / C(n − 1, j), then the binomial transform
+    // b_k = Σ_j C(k, j) a_j gives the Bernstein coefficients.
+    let mut a = [0.0; MAX_ORDER + 2];
+    let mut scale = 0.0;
+    let mut lp = 1.0;
+    for j in 0..n {
+        let v = p[j] * lp;
+        scale += v.abs();
+        a[j] = v * INV_BINOM[n - 1][j];
+        lp *= len;
+    }
+    let a = &mut a[..n];
+    for pass in 1..n {
+        for k in (pass..n).rev() {
+            a[k] += a[k - 1];
+        }
+    }
+    let (mut lo, mut hi) = (a[0], a[0]);
+    for &x in &a[1..] {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    (lo, hi, scale)
+}
+
+/// `1/C(n, j)` for `n < MAX_ORDER + 2`.
+const INV_BINOM: [[f64; MAX_ORDER + 2]; MAX_ORDER + 2] = {
+    let mut t = [[0.0; MAX_ORDER + 2]; MAX_ORDER + 2];
+    let mut n = 0;
+    while n < MAX_ORDER + 2 {
+        let mut c = 1.0; // C(n, j)
+        let mut j = 0;
+        while j <= n {
+            t[n][j] = 1.0 / c;
+            c = c * (n - j) as f64 / (j + 1) as f64;
+            j += 1;
+        }
+        n += 1;
+    }
+    t
+};
+
+/// Whether `p` keeps one strict sign on `[lo, hi]` (`0 ≤ lo ≤ hi`) by its
+/// Bernstein bounds, with [`BOUND_MARGIN`] of the evaluations' scale to
+/// spare.
+#[inline]
+fn keeps_sign(p: &[f64], lo: f64, hi: f64) -> bool {
+    let (min, max, scale) = if lo == 0.0 {
+        bernstein_bounds(p, hi)
+    } else {
+        // Shifted to lo: the shift rounds on the scale of p at hi.
+        let (min, max, scale) = bernstein_bounds(&shift(p, lo)[..p.len()], hi - lo);
+        (
+            min,
+            max,
+            scale + bernstein_bounds(p, hi.abs().max(lo.abs())).2,
+        )
+    };
+    let margin = BOUND_MARGIN * scale;
+    min > margin || max < -margin
+}
+
 /// Sorted points of `(lo, hi)`, at most one per polynomial degree.
 #[derive(Debug, Clone, Copy)]
 struct Points {
@@ -196,8 +284,22 @@ impl Points {
 /// every evaluation, and a bisection step replaces any Newton step that
 /// leaves it or fails to halve the previous step. Returns a point where `f`
 /// vanishes to machine precision.
-fn refine(f: impl Fn(f64) -> (f64, f64), mut a: f64, mut b: f64, a_positive: bool) -> f64 {
-    let mut x = 0.5 * (a + b);
+///
+/// The first point is `guess` if it lies strictly inside the bracket, else
+/// its midpoint.
+fn refine(
+    f: impl Fn(f64) -> (f64, f64),
+    mut a: f64,
+    mut b: f64,
+    a_positive: bool,
+    guess: f64,
+) -> f64 {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    let mut x = if guess > lo && guess < hi {
+        guess
+    } else {
+        0.5 * (a + b)
+    };
     let mut last_step = (b - a).abs();
     for _ in 0..200 {
         let (fx, dfx) = f(x);
@@ -211,6 +313,12 @@ fn refine(f: impl Fn(f64) -> (f64, f64), mut a: f64, mut b: f64, a_positive: boo
         }
         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
         let newton = x - fx / dfx;
+        if (newton - x).abs() <= 2.0 * f64::EPSILON * x.abs().max(f64::MIN_POSITIVE) {
+            // Newton no longer moves x: f vanishes there to machine
+            // precision (bisecting on would only walk back to it from the
+            // far end of the bracket).
+            return x;
+        }
         let next = if newton > lo && newton < hi && 2.0 * (newton - x).abs() <= last_step {
             newton
         } else {
@@ -227,6 +335,31 @@ fn refine(f: impl Fn(f64) -> (f64, f64), mut a: f64, mut b: f64, a_positive: boo
         x = next;
     }
     x
+}
+
+/// The secant point of `(a, fa)` and `(b, fb)` (values of opposite signs):
+/// a first guess for [`refine`].
+#[inline]
+fn secant(a: f64, fa: f64, b: f64, fb: f64) -> f64 {
+    a - fa * (b - a) / (fb - fa)
+}
+
+/// The real roots of `p₀ + p₁ x + p₂ x²` (`p₂ ≠ 0`), by the formula that
+/// avoids cancellation, unordered; `None` without real roots. Only first
+/// guesses for [`refine`]: near a double root they may be off by far more
+/// than an ulp.
+#[inline]
+fn quadratic_roots(p: &[f64]) -> Option<(f64, f64)> {
+    let (c, b, a) = (p[0], p[1], p[2]);
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let q = -0.5 * (b + disc.sqrt().copysign(b));
+    if q == 0.0 {
+        return Some((0.0, 0.0));
+    }
+    Some((q / a, c / q))
 }
 
 /// The real sign changes of polynomial `p` inside `(lo, hi)`, in order.
@@ -247,9 +380,17 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
         }
         return out;
     }
+    // No sign change where the Bernstein hull keeps clear of zero (then
+    // every evaluation below would show the same sign).
+    if n > 2 && lo >= 0.0 && keeps_sign(p, lo, hi) {
+        return out;
+    }
     let (d, m) = derivative(p);
     let critical = sign_changes(&d[..m], lo, hi);
-    let (mut a, mut positive) = (lo, horner(p, lo) > 0.0);
+    // A quadratic's roots by formula seed the refinement.
+    let guesses = if n == 3 { quadratic_roots(p) } else { None };
+    let (mut a, mut fa) = (lo, horner(p, lo));
+    let mut positive = fa > 0.0;
     for i in 0..=critical.n {
         let b = critical.get(i, hi);
         let fb = horner(p, b);
@@ -260,9 +401,15 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
             fb > 0.0
         };
         if positive != pb {
-            out.push(refine(|x| horner2(p, x), a, b, positive));
+            let inside = |r: f64| r > a && r < b;
+            let guess = match guesses {
+                Some((r1, _)) if inside(r1) => r1,
+                Some((_, r2)) if inside(r2) => r2,
+                _ => secant(a, fa, b, fb),
+            };
+            out.push(refine(|x| horner2(p, x), a, b, positive, guess));
         }
-        (a, positive) = (b, pb);
+        (a, fa, positive) = (b, fb, pb);
     }
     out
 }
@@ -271,6 +418,10 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
 /// where `f' = b f + q` with the polynomial `q`: `e^{−bt} f` is monotone
 /// between the sign changes of `q`, so each such interval holds at most one
 /// fall. `f0 = f(0)`. A fall at `t = 0` is reported only if `at_start`.
+///
+/// Where `q > 0` throughout by its Bernstein bounds (with [`BOUND_MARGIN`]
+/// to spare), `e^{−bt} f` rises throughout, no interval is falling, and the
+/// answer (none) is given without isolating roots.
 fn first_fall(
     f: impl Fn(f64) -> f64,
     f0: f64,
@@ -280,6 +431,10 @@ fn first_fall(
     at_start: bool,
 ) -> Option<f64> {
     if end <= 0.0 {
+        return None;
+    }
+    let (q_min, _, q_scale) = bernstein_bounds(q, end);
+    if q_min > BOUND_MARGIN * q_scale {
         return None;
     }
     let parts = sign_changes(q, 0.0, end);
@@ -302,6 +457,7 @@ fn first_fall(
                     a,
                     r,
                     true,
+                    secant(a, fa, r, fr),
                 );
                 return Some(root);
             }
@@ -313,27 +469,118 @@ fn first_fall(
 
 /// Speed and position after time `t` along an arc with `ω' = b ω + c(t)`
 /// from `(θ₀, ω₀)` (see the module docs).
+///
+/// Both are linear in `(θ₀, ω₀, γ)` with coefficients that depend on `t`
+/// only: `θ = θ₀ + ω₀ t + Σ_j γ_j K_j(t)`, `ω = ω₀ + Σ_j γ_j L_j(t)` with
+/// `L_j = j! t^{j+1} φ_{j+1}(bt)`, `K_j = j! t^{j+2} φ_{j+2}(bt)`. These are
+/// computed in `f64` at the value of `t`; a dual `t = t₀ + δ` then adds the
+/// time derivatives to first order, `θ̇(t₀) δ` and `ω̇(t₀) δ` with
+/// `K_j' = L_j`, `L_j' = M_j = j! t^j φ_j(bt)` (`φ₀ = eˣ`), which dual
+/// numbers hold exactly. So no derivative is carried through the series.
 #[inline]
 fn arc<S: Real>(theta0: S, omega0: S, c: &[S], b: f64, t: S) -> (S, S) {
     let n = c.len();
-    let phi = phis(t * b, n + 1);
+    let tc = t.re();
+    let x = tc * b;
+    let phi = phis_f64(x, n + 1).0;
+    let mut theta = theta0 + omega0 * tc;
     let mut omega = omega0;
-    let mut theta = theta0 + omega0 * t;
-    let mut tp = t; // t^{j+1}
+    let (mut theta_dot, mut omega_dot) = (omega0.re(), 0.0);
+    let mut tp = 1.0; // t^j
     for j in 0..n {
         let gamma = if j == 0 { c[0] + omega0 * b } else { c[j] };
-        let term = gamma * tp * FACT[j];
-        omega = omega + term * phi[j + 1];
-        theta = theta + term * t * phi[j + 2];
-        tp = tp * t;
+        let m = FACT[j] * tp;
+        let l = m * tc * phi[j + 1];
+        let k = m * tc * tc * phi[j + 2];
+        theta = theta + gamma * k;
+        omega = omega + gamma * l;
+        let phi_j = if j == 0 { 1.0 + x * phi[1] } else { phi[j] };
+        theta_dot += gamma.re() * l;
+        omega_dot += gamma.re() * m * phi_j;
+        tp *= tc;
+    }
+    if t.constant().is_none() {
+        let dt = t - S::cst(tc);
+        theta = theta + dt * theta_dot;
+        omega = omega + dt * omega_dot;
     }
     (theta, omega)
 }
 
-/// Speed only, in `f64`.
+/// Whether the polynomial `p` plus any remainder bounded by `rem` stays
+/// positive on `(0, end]`, clear of zero by [`BOUND_MARGIN`] of its
+/// evaluations' scale (so that every evaluation there is positive too),
+/// by the Bernstein bounds of `p`; or, when `p(0) = p₀ ≥ 0` is too small
+/// for that, of `(p − p₀)/t` against `rem_over_t`, a bound on the remainder
+/// divided by `t`. The value at `t = 0` must be positive in the first case,
+/// and is only `≥ 0` in the second.
+#[inline]
+fn stays_positive(p: &[f64], rem: f64, rem_over_t: f64, end: f64) -> bool {
+    // First the crude bound p(t) ≥ p₀ − Σ_{j≥1} |p_j| end^j.
+    let mut spread = 0.0;
+    let mut tj = 1.0;
+    for &pj in &p[1..] {
+        tj *= end;
+        spread += pj.abs() * tj;
+    }
+    if p[0] - spread - rem > BOUND_MARGIN * (p[0].abs() + spread + rem) {
+        return true;
+    }
+    let (min, _, scale) = bernstein_bounds(p, end);
+    if p[0] > 0.0 && min - rem > BOUND_MARGIN * (scale + rem) {
+        return true;
+    }
+    if p[0] >= 0.0 && p.len() > 1 {
+        let (min, _, scale) = bernstein_bounds(&p[1..], end);
+        return min - rem_over_t > BOUND_MARGIN * (scale + rem_over_t);
+    }
+    false
+}
+
+/// Whether the speed in direction `s`, `s ω(t)` along the arc with
+/// `ω' = b ω + c(t)` from `ω₀` (see [`arc`]), provably stays positive on
+/// `(0, end]`: then [`first_fall`] finds no stop, and the test spares its
+/// root isolation. `s ω` is enclosed by the polynomial with `φ_k(x)`
+/// replaced by its first two terms `1/k! + x/(k+1)!`, whose remainder is at
+/// most `x² e^{|x|}/(k+2)!`.
+#[inline]
+fn speed_stays_positive(s: f64, omega0: f64, c: &[f64], b: f64, end: f64) -> bool {
+    let n = c.len();
+    let mut p = [0.0; MAX_ORDER + 2];
+    p[0] = s * omega0;
+    // Σ_j |γ_j| j! t^{j+1} (bt)² e^{|bt|}/(j+3)! at t = end, over t.
+    let mut rem_over_t = 0.0;
+    // e^y ≤ 1/(1 − y) for 0 ≤ y < 1.
+    let y = b.abs() * end;
+    let x2 = (b * end) * (b * end) * if y < 0.5 { 1.0 / (1.0 - y) } else { y.exp() };
+    let mut tj = 1.0; // end^j
+    for j in 0..n {
+        let gamma = s * if j == 0 { c[0] + omega0 * b } else { c[j] };
+        // γ_j j! t^{j+1} (1/(j+1)! + b t/(j+2)!)
+        let k = (j + 1) as f64;
+        p[j + 1] += gamma / k;
+        p[j + 2] += gamma * b / (k * (k + 1.0));
+        rem_over_t += gamma.abs() * tj * FACT[j] * INV_FACT[j + 3];
+        tj *= end;
+    }
+    let rem_over_t = rem_over_t * x2;
+    stays_positive(&p[..n + 2], rem_over_t * end, rem_over_t, end)
+}
+
+/// Speed only, in `f64`: the speed part of [`arc`], the same arithmetic.
 #[inline]
 fn arc_speed(omega0: f64, c: &[f64], b: f64, t: f64) -> f64 {
-    arc(0.0, omega0, c, b, t).1
+    let n = c.len();
+    let phi = phis_f64(t * b, n + 1).0;
+    let mut omega = omega0;
+    let mut tp = 1.0; // t^j
+    for j in 0..n {
+        let gamma = if j == 0 { c[0] + omega0 * b } else { c[j] };
+        let m = FACT[j] * tp;
+        omega += gamma * (m * t * phi[j + 1]);
+        tp *= t;
+    }
+    omega
 }
 
 /// What ended a moving arc early.
@@ -362,6 +609,9 @@ impl Model {
     /// away under `u`, its direction, and whether it is a root (a crossing of
     /// the breakaway torque after `from`) rather than `from` itself.
     fn breakaway(&self, u: &[f64], from: f64, to: f64) -> Option<(f64, f64, bool)> {
+        if self.holds_throughout(u, from, to) {
+            return None;
+        }
         if let Some(s0) = self.breaks_away(horner(u, from)) {
             return Some((from, s0, false));
         }
@@ -393,6 +643,24 @@ impl Model {
             a = r;
         }
         None
+    }
+
+    /// Whether the stick test holds for `u` throughout `[from, to]`
+    /// (`0 ≤ from ≤ to`) by the Bernstein bounds of `u`, with
+    /// [`BOUND_MARGIN`] to spare: then no evaluation in
+    /// [`Model::breakaway`] would break away.
+    #[inline]
+    fn holds_throughout(&self, u: &[f64], from: f64, to: f64) -> bool {
+        let (g, mu_t) = (self.gain, self.mu_t);
+        if !(g > 0.0 && mu_t < 1.0 && from >= 0.0 && from <= to) {
+            return false;
+        }
+        // |g u| ≤ μc + μt |g u|  ⟺  |u| ≤ μc / ((1 − μt) g).
+        let limit = self.mu_c / ((1.0 - mu_t) * g);
+        let n = u.len();
+        let (min, max, scale) = bernstein_bounds(&shift(u, from)[..n], to - from);
+        let scale = scale + bernstein_bounds(u, to).2 + limit;
+        min.abs().max(max.abs()) < limit - BOUND_MARGIN * scale
     }
 
     /// The torque sign to integrate with from an arc start: the sign of `T`
@@ -530,6 +798,10 @@ impl Model {
             *x = v.abs();
         }
         let mu_c_j = self.mu_c_over_j();
+        let from_f = from.re();
+        // The sign changes of u in (from, to) and whether u > 0 at `from`,
+        // once needed (torque events under a current drive).
+        let mut u_roots: Option<(Points, bool)> = None;
         let mut tau = from;
         let mut rested_at = from.re();
         // Consecutive events that did not move the local time on (an event
@@ -626,8 +898,11 @@ impl Model {
                 for j in 0..n {
                     q[j] = s * cf[j];
                 }
-                let f = |t: f64| s * arc_speed(w0, cf, b, t);
-                event = first_fall(f, s * w0, &q[..n], b, end_f, true).map(|t| (t, Event::Stop));
+                if !speed_stays_positive(s, w0, cf, b, end_f) {
+                    let f = |t: f64| s * arc_speed(w0, cf, b, t);
+                    event =
+                        first_fall(f, s * w0, &q[..n], b, end_f, true).map(|t| (t, Event::Stop));
+                }
             }
             {
                 let (mut q, m) = self.torque_q(utf, s, sigma);
@@ -644,10 +919,25 @@ impl Model {
                 };
                 let f0 = sigma * (g * utf[0] - d * w0);
                 let limit = event.map_or(end_f, |(t, _)| t);
-                let found = if stalled < 2 {
-                    first_fall(f, f0, &q[..m], b, limit, true)
-                } else {
+                let found = if stalled >= 2 {
                     None
+                } else if d == 0.0 && g > 0.0 && f0 > 0.0 {
+                    // A current drive, T = g u: σ u falls at the next root of
+                    // u after τ where it goes from the sign of σ to the other.
+                    // The roots of the piece's u are isolated once per call.
+                    let (roots, positive_first) = *u_roots.get_or_insert_with(|| {
+                        (sign_changes(uf, from_f, to), horner(uf, from_f) > 0.0)
+                    });
+                    let tau_f = tau.re();
+                    (0..roots.n)
+                        .find(|&i| {
+                            let positive_before = positive_first != (i % 2 == 1);
+                            roots.x[i] > tau_f && positive_before == (sigma > 0.0)
+                        })
+                        .map(|i| roots.x[i] - tau_f)
+                        .filter(|&t| t < limit)
+                } else {
+                    first_fall(f, f0, &q[..m], b, limit, true)
                 };
                 if let Some(t) = found {
                     if event.is_none_or(|(te, _)| t < te) {
@@ -665,31 +955,33 @@ impl Model {
                 };
                 return Ok(StepEnd::Moving);
             };
-            // The event time carries its derivatives (implicit-function theorem).
-            let td = if t > 0.0 {
+            // The event time carries its derivatives (implicit-function
+            // theorem), and the state there follows to first order, which
+            // dual numbers hold exactly: x(t* + δ) = x(t*) + ẋ(t*) δ for the
+            // derivative part δ = td − t*, so one arc serves both.
+            let (td, theta, omega) = if t > 0.0 {
                 let tc = S::cst(t);
+                let (theta_c, w) = arc(state.theta, state.omega, c, b, tc);
+                let wdot = b * w.re() + horner(cf, t);
                 let (fd, slope) = match kind {
-                    Event::Stop => {
-                        let w = arc(state.theta, state.omega, c, b, tc).1;
-                        (w * s, s * (b * w.re() + horner(cf, t)))
-                    }
+                    Event::Stop => (w * s, s * wdot),
                     Event::Torque => {
-                        let w = arc(state.theta, state.omega, c, b, tc).1;
                         let du = horner2(utf, t).1;
-                        let wdot = b * w.re() + horner(cf, t);
                         let fd = (horner(&ut[..n], tc) * self.gain - w * self.damping) * sigma;
                         (fd, sigma * (self.gain * du - self.damping * wdot))
                     }
                 };
                 if slope != 0.0 && slope.is_finite() {
-                    tc - (fd - S::cst(fd.re())) / slope
+                    let delta = (S::cst(fd.re()) - fd) / slope;
+                    (tc + delta, theta_c + delta * w.re(), w + delta * wdot)
                 } else {
-                    tc
+                    (tc, theta_c, w)
                 }
             } else {
-                S::cst(0.0)
+                let td = S::cst(0.0);
+                let (theta, omega) = arc(state.theta, state.omega, c, b, td);
+                (td, theta, omega)
             };
-            let (theta, omega) = arc(state.theta, state.omega, c, b, td);
             state.theta = theta;
             let before = tau.re();
             tau = tau + td;
@@ -735,7 +1027,7 @@ mod tests {
             0.0, 1e-9, -1e-9, 0.05, -0.05, 0.3, -0.3, 1.0, -1.0, 1.99, -1.99, 2.01, -2.01, 2.99,
             -2.99, 3.01, -3.01, -7.5, 6.0,
         ] {
-            let p = phis(x, 7);
+            let p = phis_f64(x, 7).0;
             // φ₁ against expm1; all against the full series (|x| ≤ 3.5) or the
             // direct form (eˣ − Σ_{j<k} x^j/j!)/x^k (large |x|).
             if x != 0.0 {
@@ -753,6 +1045,26 @@ mod tests {
                 assert!(
                     (got - want).abs() <= tol * want.abs(),
                     "φ{k}({x}): {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn phi_derivatives_match_differences() {
+        for &x in &[
+            0.0, 1e-9, 0.05, -0.05, 0.3, -0.3, 1.0, -1.0, 2.99, -2.99, 3.01, -3.01, -7.5, 6.0,
+        ] {
+            let (_, d) = phis_f64(x, 7);
+            let h = 1e-6;
+            let (vp, _) = phis_f64(x + h, 7);
+            let (vm, _) = phis_f64(x - h, 7);
+            for k in 1..=7 {
+                let want = (vp[k] - vm[k]) / (2.0 * h);
+                assert!(
+                    (d[k] - want).abs() <= 1e-8 * (1.0 + want.abs()),
+                    "φ{k}'({x}): {} vs {want}",
+                    d[k]
                 );
             }
         }
