@@ -300,6 +300,12 @@ impl Parameterisation for Spline {
         out.breaks.clear();
         out.breaks
             .extend((0..=self.knots).map(|k| stroke_time * k as f64 / self.knots as f64));
+        // A buffer last used for another signal (several joints, say) is
+        // one channel again, holding zero as `Spline::signal` does.
+        out.channels = 1;
+        if out.hold.len() != 1 {
+            out.hold = crate::Joints::one(0.0);
+        }
     }
 
     fn pull_back(&self, coefficient_gradient: &[f64], stroke_time: f64, out: &mut [f64]) {
@@ -341,6 +347,21 @@ impl Parameterisation for Spline {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A buffer last filled with another signal (two channels, a hold per
+    /// joint) comes back as the spline's own one-channel signal.
+    #[test]
+    fn a_spline_refills_a_buffer_of_another_shape() {
+        let sp = Spline {
+            knots: 4,
+            degree: 3,
+        };
+        let z: Vec<f64> = (0..sp.dim()).map(|k| 0.1 * k as f64).collect();
+        let two = PiecewiseConstant { segments: 3 }.signal(&[1.0, 2.0, 3.0], 1.0);
+        let mut buffer = Signal::stack(&[two.clone(), two], crate::Joints::from(vec![0.5, 0.5]));
+        sp.signal_into(&z, 1.0, &mut buffer);
+        assert_eq!(buffer, sp.signal(&z, 1.0));
+    }
 
     /// A small deterministic generator (xorshift64*) for test data.
     struct Rng(u64);
