@@ -587,6 +587,40 @@ mod tests {
         assert!(kinds.iter().all(|&k| k > 1000), "{kinds:?}");
     }
 
+    /// A random current-drive arm (friction, inertia and gain around the
+    /// paper's) and a random profile of 1–12 pieces over a stroke of 1 s
+    /// (or 0.37 s for every third `case`), with stops, reversals, breakaway
+    /// ties and exact zeros: the model, the levels and the signal.
+    fn random_case(rng: &mut ChaCha8Rng, case: usize) -> (Model, Vec<f64>, Signal) {
+        let mu_c = 0.19 * rng.random_range(0.5..1.5);
+        let mu_v = -0.05 * rng.random_range(-1.0..2.0);
+        let mu_t = 0.22 * rng.random_range(0.0..1.5);
+        let inertia = 0.17 * rng.random_range(0.5..1.5);
+        let gain = 54.0 * 0.0267 * rng.random_range(0.5..1.5);
+        let segments = rng.random_range(1..=12);
+        let breakaway = mu_c / ((1.0 - mu_t) * gain);
+        let levels: Vec<f64> = (0..segments)
+            .map(|_| match rng.random_range(0..6) {
+                0 => 0.0,
+                1 => breakaway * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
+                2 => breakaway * rng.random_range(-1.2..1.2),
+                _ => rng.random_range(-2.0..2.0),
+            })
+            .collect();
+        let stroke = if case % 3 == 0 { 0.37 } else { 1.0 };
+        let signal = Signal::piecewise_constant(stroke, &levels);
+        let model = Model::new(
+            mu_c,
+            mu_v,
+            mu_t,
+            inertia,
+            gain,
+            0.0,
+            stroke / segments as f64,
+        );
+        (model, levels, signal)
+    }
+
     /// The stroke with exact derivatives through dual numbers at every
     /// piece: what [`outcome_with_gradient`] computed before its event-free
     /// pieces took [`Model::whole_piece_undamped`].
@@ -637,25 +671,8 @@ mod tests {
         let mut gradient = OutcomeGradient::default();
         let (mut fast, mut stops) = (0, 0);
         for case in 0..4000 {
-            let mu_c = 0.19 * rng.random_range(0.5..1.5);
-            let mu_v = -0.05 * rng.random_range(-1.0..2.0);
-            let mu_t = 0.22 * rng.random_range(0.0..1.5);
-            let inertia = 0.17 * rng.random_range(0.5..1.5);
-            let gain = 54.0 * 0.0267 * rng.random_range(0.5..1.5);
-            let segments = rng.random_range(1..=12);
-            let breakaway = mu_c / ((1.0 - mu_t) * gain);
-            let levels: Vec<f64> = (0..segments)
-                .map(|_| match rng.random_range(0..6) {
-                    0 => 0.0,
-                    1 => breakaway * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
-                    2 => breakaway * rng.random_range(-1.2..1.2),
-                    _ => rng.random_range(-2.0..2.0),
-                })
-                .collect();
-            let stroke = if case % 3 == 0 { 0.37 } else { 1.0 };
-            let signal = Signal::piecewise_constant(stroke, &levels);
-            let piece = stroke / segments as f64;
-            let model = Model::new(mu_c, mu_v, mu_t, inertia, gain, 0.0, piece);
+            let (model, levels, signal) = random_case(&mut rng, case);
+            let (segments, piece) = (levels.len(), signal.breaks[1]);
             let new = outcome_with_gradient_into(&model, &model, &signal, &task, &mut gradient);
             let old = outcome_with_gradient_dual(&model, &signal, &task);
             // +0.0 folds −0 into 0: only a zero's sign may differ.
@@ -702,32 +719,7 @@ mod tests {
         let task = Task::default();
         let (mut stops, mut errors) = (0, 0);
         for case in 0..4000 {
-            let mu_c = 0.19 * rng.random_range(0.5..1.5);
-            let mu_v = -0.05 * rng.random_range(-1.0..2.0);
-            let mu_t = 0.22 * rng.random_range(0.0..1.5);
-            let inertia = 0.17 * rng.random_range(0.5..1.5);
-            let gain = 54.0 * 0.0267 * rng.random_range(0.5..1.5);
-            let segments = rng.random_range(1..=12);
-            let breakaway = mu_c / ((1.0 - mu_t) * gain);
-            let levels: Vec<f64> = (0..segments)
-                .map(|_| match rng.random_range(0..6) {
-                    0 => 0.0,
-                    1 => breakaway * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
-                    2 => breakaway * rng.random_range(-1.2..1.2),
-                    _ => rng.random_range(-2.0..2.0),
-                })
-                .collect();
-            let stroke = if case % 3 == 0 { 0.37 } else { 1.0 };
-            let signal = Signal::piecewise_constant(stroke, &levels);
-            let model = Model::new(
-                mu_c,
-                mu_v,
-                mu_t,
-                inertia,
-                gain,
-                0.0,
-                stroke / segments as f64,
-            );
+            let (model, levels, signal) = random_case(&mut rng, case);
             let fast = outcome(&model, &model, &signal, &task).map(Outcome::from);
             let generic = outcome_generic(&model, &signal, &task);
             match (&fast, &generic) {
