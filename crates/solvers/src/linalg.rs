@@ -39,10 +39,9 @@ pub(crate) fn least_squares_multipliers(a: &DMatrix<f64>, g: &[f64]) -> Option<V
 /// Solves the square system `K x = r` by LU with partial pivoting; `None`
 /// if `K` is singular or the solution is not finite.
 pub(crate) fn solve_square(k: DMatrix<f64>, r: &[f64]) -> Option<Vec<f64>> {
-    let n = k.nrows();
-    let mut a = k.as_slice().to_vec();
+    let (n, mut a) = (k.nrows(), k);
     let mut x = r.to_vec();
-    lu_solve(&mut a, n, &mut x).then_some(x)
+    lu_solve(a.as_mut_slice(), n, &mut x).then_some(x)
 }
 
 /// Solves `A x = b` in place by LU with partial pivoting, `a` being the
@@ -60,8 +59,6 @@ pub(crate) fn lu_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
     if n == 0 {
         return true;
     }
-    // The row swaps, in the order made (nalgebra's permutation sequence).
-    let mut swaps = Vec::new();
     for i in 0..n {
         let column = &a[i * n..(i + 1) * n];
         let mut piv = i;
@@ -77,7 +74,10 @@ pub(crate) fn lu_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
             continue;
         }
         if piv != i {
-            swaps.push((i, piv));
+            // nalgebra applies its row swaps to b after the factorisation,
+            // in the order made; b is not read before then, so swapping it
+            // now gives the same permuted b.
+            b.swap(i, piv);
             for col in a.chunks_exact_mut(n).take(i + 1) {
                 col.swap(i, piv);
             }
@@ -98,9 +98,6 @@ pub(crate) fn lu_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
                 *v += p * l;
             }
         }
-    }
-    for &(i, piv) in &swaps {
-        b.swap(i, piv);
     }
     for (i, col) in a.chunks_exact(n).enumerate().take(n - 1) {
         let coeff = -b[i];

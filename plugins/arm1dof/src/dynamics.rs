@@ -151,6 +151,16 @@ pub(crate) struct PieceJacobian {
     pub omega_u: f64,
 }
 
+impl PieceJacobian {
+    /// Stuck and held: nothing moves, and the speed is the constant zero.
+    const HELD: PieceJacobian = PieceJacobian {
+        theta_omega: 0.0,
+        theta_u: 0.0,
+        omega_omega: 0.0,
+        omega_u: 0.0,
+    };
+}
+
 /// Events allowed in one call of [`Model::advance`] before it reports chattering.
 pub(crate) const MAX_EVENTS: usize = 64;
 
@@ -408,18 +418,11 @@ impl Model {
         debug_assert!(self.damping == 0.0);
         let t0 = self.gain * u;
         let sigma = sign(t0);
-        // Stuck and held: nothing moves, and the speed is the constant zero.
-        let held = PieceJacobian {
-            theta_omega: 0.0,
-            theta_u: 0.0,
-            omega_omega: 0.0,
-            omega_u: 0.0,
-        };
         let (s, w0) = match state.mode {
             Mode::Stuck => {
                 if self.sticks(t0) {
                     state.omega = 0.0;
-                    return Some(held);
+                    return Some(PieceJacobian::HELD);
                 }
                 (sigma, None)
             }
@@ -432,7 +435,7 @@ impl Model {
         if w0.is_none() && sigma * accel0 <= 0.0 {
             // Held after all: the regime does not accelerate it away.
             state.omega = 0.0;
-            return Some(held);
+            return Some(PieceJacobian::HELD);
         }
         if h.is_nan() || h <= 0.0 || !h.is_finite() {
             return None;
