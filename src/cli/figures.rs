@@ -17,6 +17,12 @@ pub fn plot(results: &Path, out: &Path, formats: &[Format]) -> anyhow::Result<Ex
         }
         return Ok(ExitCode::SUCCESS);
     }
+    if let Some(mc) = monte_carlo_results(results) {
+        for f in mc?.figures(out, formats)? {
+            outln!("figure: {}", f.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let r = super::open_results(results)?;
     if let Some(sh) = r.shard {
         anyhow::bail!(
@@ -41,6 +47,17 @@ fn table4_results(path: &Path) -> Option<equifinal_rig::grid::Table4Results> {
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     v.get("rig_version")?;
     serde_json::from_value(v).ok()
+}
+
+/// The results of a Monte Carlo study, if `path` holds them (their
+/// `study` field says so), read in full.
+fn monte_carlo_results(
+    path: &Path,
+) -> Option<anyhow::Result<equifinal_dispersion::MonteCarloResults>> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    equifinal_dispersion::is_monte_carlo(&v)
+        .then(|| equifinal_dispersion::MonteCarloResults::read(path).map_err(Into::into))
 }
 
 /// Draws and lists the figures of `results` in `out`.

@@ -74,6 +74,14 @@ pub fn duplicate_types() -> Vec<String> {
     out
 }
 
+/// The study kind a results file names in its `study` field, if it is
+/// not a min_max run's (those have no such field).
+fn other_study(path: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v.get("study")?.as_str().map(str::to_string)
+}
+
 /// Reads a results file and checks that this binary has every plugin type
 /// its recipe needs; if not, says which are missing and how to get a binary
 /// that has them.
@@ -81,6 +89,13 @@ pub fn duplicate_types() -> Vec<String> {
 /// # Errors
 /// If the file cannot be read, or a plugin type is missing.
 pub fn open_results(path: &Path) -> anyhow::Result<Results> {
+    if let Some(kind) = other_study(path) {
+        bail!(
+            "{}: it holds the results of a `{kind}` study, not a min_max run's cases; `equifinal plot {}` draws its figures",
+            path.display(),
+            path.display()
+        );
+    }
     let results = Results::read(path)?;
     let missing = results.missing_types();
     if !missing.is_empty() {

@@ -76,6 +76,7 @@
 pub mod actuator;
 pub mod actuators;
 pub mod autodiff;
+pub mod distribution;
 pub mod execute;
 pub mod fs;
 pub mod joints;
@@ -96,7 +97,8 @@ pub use actuators::{AfterStroke, Current, Voltage};
 pub use execute::{Budget, CaseRun, Executor, Observer, StartControl};
 pub use joints::{Joint, Joints};
 pub use objective::{
-    EffortPenalty, Ensemble, EnsembleGradient, Objective, PAPER_VARIATIONS, Rms, WorstCase,
+    Effort, EffortPenalty, Ensemble, EnsembleGradient, Expected, Objective, PAPER_VARIATIONS, Rms,
+    WorstCase,
 };
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};

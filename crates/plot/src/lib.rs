@@ -27,6 +27,7 @@
 
 mod bitmap;
 mod data;
+mod dispersion;
 mod error;
 mod fig3;
 mod fig4;
@@ -45,6 +46,7 @@ use std::path::{Path, PathBuf};
 
 use equifinal_recipe::Results;
 
+pub use dispersion::{DISPERSION_SIZE, DispersionData, DispersionSeries, dispersion};
 pub use error::PlotError;
 pub use fig3::fig3;
 pub use fig4::fig4;

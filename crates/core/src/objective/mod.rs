@@ -7,9 +7,11 @@ use serde::{Deserialize, Serialize};
 use crate::{Parameter, Signal, ValidationError, Variant};
 
 mod effort;
+mod expected;
 mod multi;
 
 pub use effort::EffortPenalty;
+pub use expected::{Effort, Expected};
 pub use multi::{Design, MultiParameter, Reduction};
 
 /// The paper's relative variations: −20 %, −10 %, +10 %, +20 %.
