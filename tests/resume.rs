@@ -241,7 +241,7 @@ fn a_grid_study_resumes_from_its_checkpoint() {
         replayed: AtomicUsize::new(0),
     };
     let exec = Executor::new().with_cancel(flag);
-    match loaded.run_study(2, None, &exec, &first, Some(&checkpoint)) {
+    match loaded.run_study(2, None, &exec, &first, Some(&checkpoint), &dir.0) {
         Err(RecipeError::Interrupted { unit, .. }) => assert_eq!(unit, "replays"),
         _ => panic!("the study was not interrupted"),
     }
@@ -254,9 +254,14 @@ fn a_grid_study_resumes_from_its_checkpoint() {
         restored: AtomicUsize::new(0),
         replayed: AtomicUsize::new(0),
     };
-    let Ok(StudyResults::Other(output)) =
-        loaded.run_study(2, None, &Executor::new(), &second, Some(&checkpoint))
-    else {
+    let Ok(StudyResults::Other(output)) = loaded.run_study(
+        2,
+        None,
+        &Executor::new(),
+        &second,
+        Some(&checkpoint),
+        &dir.0,
+    ) else {
         panic!("the resumed study runs");
     };
     // 30 replays are 5 whole profiles of 6 replays.

@@ -102,10 +102,10 @@ fn table4_is_unchanged() {
     let old = Table4Results::read(Path::new("tests/data/before-12/table4.json")).unwrap();
     let loaded = LoadedRecipe::load(Path::new("experiments/table4.toml")).expect("loads");
     let exec = equifinal::core::Executor::new();
-    let Ok(StudyResults::Other(output)) = loaded.run_study(2, None, &exec, &(), None) else {
+    let dir = std::env::temp_dir().join(format!("equifinal-t4-numbers-{}", std::process::id()));
+    let Ok(StudyResults::Other(output)) = loaded.run_study(2, None, &exec, &(), None, &dir) else {
         panic!("the grid study runs and is not made of cases");
     };
-    let dir = std::env::temp_dir().join(format!("equifinal-t4-numbers-{}", std::process::id()));
     let path = output.write(&dir).expect("written");
     let new = Table4Results::read(&path).expect("reads");
     // Figs. 6 and 7, from the results and the measurements beside them.

@@ -76,7 +76,7 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
     if let Some(log) = &log {
         exec = exec.with_observer(log);
     }
-    let results = loaded.run_study(threads, shard, &exec, &bar, checkpoint.as_ref());
+    let results = loaded.run_study(threads, shard, &exec, &bar, checkpoint.as_ref(), out);
     bar.finish();
     drop(exec);
     if let (Some(log), Some(path)) = (log, &opts.log) {

@@ -22,7 +22,7 @@
 //! label = "nominal only"
 //! smallest_effort = true
 //! [[study.profiles]]
-//! results = "results/table2.json"   # as given, from the working directory
+//! results = "table2.json"   # in the run's output directory (--out)
 //! case = "coulomb_friction/minimise"
 //! ```
 #![warn(missing_docs)]
@@ -83,8 +83,10 @@ pub struct ProfileSource {
     /// `smallest effort`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
-    /// A results file of a `min_max` run, as given (relative to the
-    /// working directory).
+    /// A results file of a `min_max` run. A relative path is in the
+    /// directory this run writes its results into (`--out`, default
+    /// `results`), where a run of the recipe that made it with the same
+    /// `--out` put it: `table2.json`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub results: Option<PathBuf>,
     /// The case of `results`, e.g. `coulomb_friction/minimise`.
@@ -454,12 +456,14 @@ impl Study for MonteCarlo {
         _threads: usize,
         progress: &dyn Progress,
         _checkpoint: Option<&Checkpoint>,
+        out: &Path,
     ) -> Result<Box<dyn StudyOutput>, RecipeError> {
-        run(self, recipe, exec, progress).map(|r| Box::new(r) as Box<dyn StudyOutput>)
+        run(self, recipe, exec, progress, out).map(|r| Box::new(r) as Box<dyn StudyOutput>)
     }
 }
 
-/// Runs the study (what `equifinal run` does for a `monte_carlo` recipe).
+/// Runs the study (what `equifinal run` does for a `monte_carlo` recipe);
+/// relative results files are in `out`.
 ///
 /// # Errors
 /// A profile that cannot be read, does not exist, was optimised for another
@@ -469,6 +473,7 @@ pub fn run(
     recipe: &LoadedRecipe,
     exec: &Executor<'_>,
     progress: &dyn Progress,
+    out: &Path,
 ) -> Result<MonteCarloResults, RecipeError> {
     let started = Instant::now();
     let r = &recipe.recipe;
@@ -501,7 +506,7 @@ pub fn run(
                 current: format!("profile {label}"),
             });
         }
-        let (z, signal, feasible) = profile(recipe, i, source, exec)?;
+        let (z, signal, feasible) = profile(recipe, i, source, exec, out)?;
         let rest_positions: Vec<Option<Vec<f64>>> = draws
             .par_iter()
             .map(|v| {
@@ -515,7 +520,10 @@ pub fn run(
             .collect();
         let mut p = ProfileResult {
             label: label.clone(),
-            results: source.results.as_ref().map(|p| p.display().to_string()),
+            results: source
+                .results
+                .as_ref()
+                .map(|p| out.join(p).display().to_string()),
             case: source.case.clone(),
             z,
             feasible,
@@ -553,6 +561,7 @@ fn profile(
     i: usize,
     source: &ProfileSource,
     exec: &Executor<'_>,
+    out: &Path,
 ) -> Result<(Vec<f64>, Signal, bool), RecipeError> {
     let r = &recipe.recipe;
     let field = |f: &str| format!("study.profiles[{i}]{f}");
@@ -599,10 +608,11 @@ fn profile(
         (Some(f), Some(c)) => (f, c),
         _ => unreachable!("validated: results and case, or smallest_effort"),
     };
+    let file = &out.join(file);
     let stored = Results::read(file).map_err(|e| {
         invalid(
             ".results",
-            format!("{e} (run the recipe that writes it first)"),
+            format!("{e} (run the recipe that writes it first, with the same --out)"),
         )
     })?;
     let found = stored.case(case).ok_or_else(|| {

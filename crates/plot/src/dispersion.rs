@@ -195,7 +195,10 @@ mod tests {
         };
         let file = dispersion(&data, &dir.join("d"), Format::Svg).unwrap();
         let svg = std::fs::read_to_string(&file).unwrap();
-        assert!(svg.contains("allowable") && svg.contains("beta-curve"), "{svg}");
+        assert!(
+            svg.contains("allowable") && svg.contains("beta-curve"),
+            "{svg}"
+        );
         let empty = DispersionData {
             series: vec![],
             ..data

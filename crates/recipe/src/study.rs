@@ -54,7 +54,9 @@ pub trait Study: Debug + Send + Sync {
     /// [`LoadedRecipe::execute`]): with `exec`'s cancellation and the
     /// recipe's solver, reporting steps to `progress`, keeping each finished
     /// unit of work in `checkpoint` ([`Checkpoint::save_value`]) and taking
-    /// the ones it holds from it.
+    /// the ones it holds from it. `out` is the directory the run writes its
+    /// results into (`--out`), where a study may find the results of other
+    /// runs it builds on.
     ///
     /// # Errors
     /// If the study fails, or [`RecipeError::Interrupted`].
@@ -65,8 +67,9 @@ pub trait Study: Debug + Send + Sync {
         threads: usize,
         progress: &dyn Progress,
         checkpoint: Option<&Checkpoint>,
+        out: &Path,
     ) -> Result<Box<dyn StudyOutput>, RecipeError> {
-        let _ = (exec, threads, progress, checkpoint);
+        let _ = (exec, threads, progress, checkpoint, out);
         Err(RecipeError::Invalid {
             path: recipe.path.clone(),
             field: "study.type".into(),
@@ -107,7 +110,8 @@ pub enum StudyResults {
 impl LoadedRecipe {
     /// Runs the recipe's study: a [`MinMax`] study case by case (this shard's
     /// share of its cases), any other kind whole; both resume from and save
-    /// to `checkpoint`.
+    /// to `checkpoint`; `out` is where the results will be written (see
+    /// [`Study::run`]).
     ///
     /// # Errors
     /// As [`LoadedRecipe::execute`] or [`Study::run`]; a shard of a study
@@ -119,6 +123,7 @@ impl LoadedRecipe {
         exec: &Executor<'_>,
         progress: &dyn Progress,
         checkpoint: Option<&Checkpoint>,
+        out: &Path,
     ) -> Result<StudyResults, RecipeError> {
         if self.recipe.study.min_max().is_some() {
             return self
@@ -134,7 +139,7 @@ impl LoadedRecipe {
         }
         self.recipe
             .study
-            .run(self, exec, threads, progress, checkpoint)
+            .run(self, exec, threads, progress, checkpoint, out)
             .map(StudyResults::Other)
     }
 }

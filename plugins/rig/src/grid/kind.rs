@@ -68,6 +68,7 @@ impl Study for GridStudy {
         _threads: usize,
         progress: &dyn Progress,
         checkpoint: Option<&Checkpoint>,
+        _out: &Path,
     ) -> Result<Box<dyn StudyOutput>, RecipeError> {
         let t = Table4 {
             loaded: recipe,
