@@ -8,7 +8,6 @@ use std::path::Path;
 use std::process::Command;
 
 use common::TempDir;
-use equifinal::core::Plant;
 use equifinal::dispersion::MonteCarloResults;
 use equifinal::recipe::{LoadedRecipe, Results};
 
