@@ -15,7 +15,7 @@ use super::math::stage_chapter;
 use super::progress::Bar;
 
 /// The recipes whose results the book shows, from `experiments/`.
-pub const RECIPES: [&str; 15] = [
+pub const RECIPES: [&str; 19] = [
     "table2",
     "table2-voltage",
     "table2-voltage-coast",
@@ -31,7 +31,15 @@ pub const RECIPES: [&str; 15] = [
     "pendulum",
     "arm2dof",
     "arm2dof-friction",
+    "expected-error",
+    "expected-error-all",
+    "all-frictions-2a",
+    "all-frictions-4a",
 ];
+
+/// The Monte Carlo studies the book shows, from `experiments/`: they judge
+/// profiles from the results of [`RECIPES`], in the same directory.
+pub const MONTE_CARLO: [&str; 2] = ["monte-carlo-friction", "monte-carlo-all"];
 
 /// Runs the recipes (into `results`), writes `book/src/generated/`, stages the
 /// chapters and, unless `skip_build`, runs `mdbook build` into `book/build`.
@@ -96,6 +104,8 @@ pub fn run(
         "table2-spline",
         "table2-spline-fine",
         "pendulum",
+        "expected-error",
+        "expected-error-all",
     ] {
         write(
             &generated.join(format!("{name}.md")),
@@ -127,6 +137,28 @@ pub fn run(
         &generated.join("arm2dof-friction.md"),
         &sweep_e_markdown(get("arm2dof-friction")),
     )?;
+    write(
+        &generated.join("all-frictions.md"),
+        &all_frictions_markdown(&[
+            ("one-joint arm, 2 A", get("all-frictions-2a")),
+            ("one-joint arm, 4 A", get("all-frictions-4a")),
+        ]),
+    )?;
+    // The two-link arm's runs take minutes each: the book reads their
+    // committed results (see all-frictions.md for the command).
+    let data = book.join("src/data");
+    let kept = ["all-frictions-arm2dof-2a", "all-frictions-arm2dof-4a"]
+        .map(|n| Results::read(&data.join(format!("{n}.json"))))
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
+    write(
+        &generated.join("all-frictions-arm2dof.md"),
+        &all_frictions_markdown(&[
+            ("two-link arm, 2 A", &kept[0]),
+            ("two-link arm, 4 A", &kept[1]),
+        ]),
+    )?;
+    monte_carlo(&experiments, results, &generated, threads)?;
     write(&generated.join("solver-settings.md"), &solver_settings())?;
     write(&generated.join("cli.md"), &cli_help())?;
     super::figures::book_figures(&all, &generated)?;
@@ -170,6 +202,97 @@ fn hardware(experiments: &Path, results: &Path, generated: &Path) -> anyhow::Res
         }
     }
     Ok(())
+}
+
+/// Runs the Monte Carlo studies on the results in `results`, and puts each
+/// one's table (as text) and its error-distribution figure into the book.
+fn monte_carlo(
+    experiments: &Path,
+    results: &Path,
+    generated: &Path,
+    threads: usize,
+) -> anyhow::Result<()> {
+    for name in MONTE_CARLO {
+        eprintln!("running {name}");
+        let recipe = LoadedRecipe::load(&experiments.join(format!("{name}.toml")))?;
+        let crate::recipe::StudyResults::Other(output) =
+            recipe.run_study(threads, None, &Executor::new(), &(), None, results)?
+        else {
+            anyhow::bail!("{name} is not a monte_carlo study");
+        };
+        output.write(results)?;
+        write(
+            &generated.join(format!("{name}.md")),
+            &format!("```text\n{}\n```\n", output.render().trim_end()),
+        )?;
+        for file in output.figures(results, generated)? {
+            outln!("figure: {}", file.display());
+        }
+    }
+    Ok(())
+}
+
+/// E minimised with every friction parameter wrong at once, against the
+/// swept number of set points: one column per labelled results file. Each
+/// cell is E (RMS over the corners and the centre, as minimised) and, in
+/// brackets, the largest final-position error of any corner on any joint;
+/// both within the paper's 0.025 rad are marked ✓.
+pub fn all_frictions_markdown(columns: &[(&str, &Results)]) -> String {
+    let mut s = String::from("| set points N |");
+    for (label, _) in columns {
+        let _ = write!(s, " {label}: E (worst corner) |");
+    }
+    s.push_str("\n|---:|");
+    s.push_str(&"---:|".repeat(columns.len()));
+    s.push('\n');
+    let mut ns: Vec<f64> = columns
+        .iter()
+        .flat_map(|(_, r)| r.cases.iter().filter_map(|c| c.sweep_value))
+        .collect();
+    ns.sort_by(f64::total_cmp);
+    ns.dedup();
+    let mark = |x: f64| {
+        if x <= 0.025 {
+            format!("**{x:.4}** ✓")
+        } else {
+            format!("{x:.4}")
+        }
+    };
+    for n in ns {
+        let _ = write!(s, "| {n} |");
+        for (_, r) in columns {
+            let goal = LoadedRecipe::from_text(Path::new(&r.recipe_file), r.recipe_text.clone())
+                .map(|l| l.recipe.task.goal.to_vec())
+                .unwrap_or_default();
+            let cell = r
+                .cases
+                .iter()
+                .find(|c| {
+                    c.sweep_value == Some(n) && c.direction == crate::core::Direction::Minimise
+                })
+                .map(|c| {
+                    let worst = c
+                        .variants
+                        .iter()
+                        .flat_map(|v| {
+                            v.final_position
+                                .iter()
+                                .zip(&goal)
+                                .map(|(x, g)| (x - g).abs())
+                        })
+                        .fold(0.0, f64::max);
+                    if c.feasible {
+                        format!("{} ({})", mark(c.objective), mark(worst))
+                    } else {
+                        "infeasible".to_string()
+                    }
+                })
+                .unwrap_or_else(|| "—".into());
+            let _ = write!(s, " {cell} |");
+        }
+        s.push('\n');
+    }
+    s
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {
