@@ -33,19 +33,38 @@ fn render_sweep(sweep: &SweepTable) -> String {
         .first()
         .map(|p| p.table.iter().map(|r| r.parameter.as_str()).collect())
         .unwrap_or_default();
-    let _ = write!(s, "f by {:<20}", sweep.field);
+    // f needs both directions; a sweep of one direction shows its E.
+    let rows = || sweep.points.iter().flat_map(|p| &p.table);
+    let (what, cell): (&str, fn(&TableRow) -> String) = if rows().any(|r| r.f.is_some()) {
+        ("f", f_cell)
+    } else if rows().any(|r| r.e_min.is_some()) {
+        ("E_min", |r| e_cell(r, r.e_min))
+    } else {
+        ("E_max", |r| e_cell(r, r.e_max))
+    };
+    let _ = write!(s, "{what} by {:<20}", sweep.field);
+    let pad = what.len() + 4;
     for p in &params {
         let _ = write!(s, "  {:>16}", p);
     }
     s.push('\n');
     for point in &sweep.points {
-        let _ = write!(s, "     {:<20}", point.text);
+        let _ = write!(s, "{:pad$}{:<20}", "", point.text);
         for row in &point.table {
-            let _ = write!(s, "  {:>16}", f_cell(row));
+            let _ = write!(s, "  {:>16}", cell(row));
         }
         s.push('\n');
     }
     s
+}
+
+/// An E to six decimals, `infeasible` when its case found no feasible command.
+fn e_cell(row: &TableRow, e: Option<f64>) -> String {
+    match e {
+        Some(e) if row.feasible => format!("{e:.6}"),
+        _ if !row.feasible => "infeasible".into(),
+        _ => "—".into(),
+    }
 }
 
 fn render_rows(table: &[TableRow], unit: &str) -> String {
