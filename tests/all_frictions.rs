@@ -57,3 +57,66 @@ fn two_amperes_bring_e_but_not_every_corner_within_the_allowance_and_four_do() {
     // With 4 A more set points help: N = 30 has less than half the error of N = 10.
     assert!(four.cases[2].objective < 0.5 * four.cases[0].objective);
 }
+
+/// The two-link arm's runs take minutes, so the book keeps their results in
+/// book/src/data/: every stored command is re-simulated here, and the claims
+/// the chapter makes are checked on what it gives.
+#[test]
+fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
+    let mut by_current = Vec::new();
+    for name in ["all-frictions-arm2dof-2a", "all-frictions-arm2dof-4a"] {
+        let path = Path::new("book/src/data").join(format!("{name}.json"));
+        let stored = Results::read(&path).expect("kept results");
+        let recipe =
+            LoadedRecipe::from_text(Path::new(&stored.recipe_file), stored.recipe_text.clone())
+                .unwrap();
+        // The kept file was made by the recipe in experiments/, unchanged.
+        let now = std::fs::read_to_string(format!("experiments/{name}.toml")).unwrap();
+        assert_eq!(
+            stored.recipe_text, now,
+            "{name}: rerun it (see all-frictions.md)"
+        );
+        let plan = recipe.plan().unwrap();
+        let mut rows = Vec::new();
+        for case in &stored.cases {
+            let planned = plan
+                .cases
+                .iter()
+                .find(|p| p.case.name == case.name)
+                .unwrap();
+            let problem = plan.recipes[planned.recipe]
+                .problem(&planned.case.group)
+                .unwrap();
+            let eval = problem.evaluate(&case.z).unwrap();
+            assert!((eval.value - case.objective).abs() < 1e-9, "{}", case.name);
+            let mut worst: f64 = 0.0;
+            for (i, v) in case.variants.iter().enumerate() {
+                for (j, (&x, &g)) in v.final_position.iter().zip([1.0, 0.5].iter()).enumerate() {
+                    assert!((eval.rest_position(i)[j] - x).abs() < 1e-9, "{}", case.name);
+                    worst = worst.max((x - g).abs());
+                }
+            }
+            assert!(case.feasible);
+            rows.push((case.sweep_value.unwrap(), case.objective, worst));
+        }
+        by_current.push(rows);
+    }
+    let (two, four) = (&by_current[0], &by_current[1]);
+    // E within the allowance: at 2 A only at N = 40, at 4 A from N = 30.
+    let within: Vec<f64> = two
+        .iter()
+        .filter(|r| r.1 <= ALLOWANCE)
+        .map(|r| r.0)
+        .collect();
+    assert_eq!(within, [40.0]);
+    let within: Vec<f64> = four
+        .iter()
+        .filter(|r| r.1 <= ALLOWANCE)
+        .map(|r| r.0)
+        .collect();
+    assert_eq!(within, [30.0, 40.0]);
+    // No run brings every corner within it: the worst is above 0.05 rad.
+    assert!(two.iter().chain(four).all(|r| r.2 > 0.05));
+    // The search limits: at 2 A, N = 20 is worse than N = 10.
+    assert!(two[1].1 > two[0].1);
+}
