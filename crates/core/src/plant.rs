@@ -359,6 +359,28 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
         Ok(None)
     }
 
+    /// Exact derivatives of the rest position by parameter values:
+    /// `∂ rest_position_j / ∂ values[parameters[i]]`, a joints × parameters
+    /// matrix stored joint after joint (entry `j · parameters.len() + i`),
+    /// through every event of the stroke and run-out (event times
+    /// included). `Ok(None)` means the plant has none for this signal; the
+    /// default. Where the rest position is not differentiable (an event tie)
+    /// it is the derivative along the branch the simulation took.
+    ///
+    /// # Errors
+    /// As [`Plant::simulate`], and for an index out of range.
+    fn rest_sensitivity(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+        parameters: &[usize],
+    ) -> Result<Option<Vec<f64>>, SimError> {
+        let _ = (values, actuator, signal, task, parameters);
+        Ok(None)
+    }
+
     /// The state at each of `times` (s, increasing; times after `t_f` fall in
     /// the run-out and times after rest give the rest state).
     fn sample(

@@ -271,6 +271,9 @@ pub struct Problem {
     variants: Vec<Variant>,
     hold: Joints,
     simulations: AtomicU64,
+    /// Whether the objective scores parameter sensitivities
+    /// ([`Objective::sensitivities`]).
+    sensitive: bool,
 }
 
 impl Problem {
@@ -364,6 +367,7 @@ impl Problem {
                 )));
             }
         }
+        let sensitive = objective.sensitivities();
         Ok(Problem {
             task,
             plant,
@@ -377,6 +381,7 @@ impl Problem {
             variants,
             hold,
             simulations: AtomicU64::new(0),
+            sensitive,
         })
     }
 
@@ -543,6 +548,7 @@ impl Problem {
             direct,
             rests,
             errors,
+            sens,
             ..
         } = scratch;
         self.signal_into(z, signal);
@@ -587,7 +593,10 @@ impl Problem {
         };
         self.simulations
             .fetch_add(1 + self.variants.len() as u64, Ordering::Relaxed);
-        let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct);
+        if self.sensitive {
+            self.sensitivities_into(signal, sens)?;
+        }
+        let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct, sens);
         Ok(Scored {
             value,
             surrogate,
@@ -718,6 +727,7 @@ impl Problem {
             grads,
             rests,
             errors,
+            sens,
         } = scratch;
         self.signal_into(z, signal);
         values.clear();
@@ -792,7 +802,10 @@ impl Problem {
         }
         count(1 + self.variants.len());
         let nominal = nominal.into_outcome();
-        let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct);
+        if self.sensitive {
+            self.sensitivities_into(signal, sens)?;
+        }
+        let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct, sens);
         // ∂surrogate/∂coefficients: the objective's own part, then each
         // variant's rest positions weighted by ∂surrogate/∂errors.
         let c = signal.coefficients.len();
@@ -806,11 +819,112 @@ impl Problem {
                 }
             }
         }
+        if self.sensitive {
+            self.add_sensitivity_gradient(z, signal, errors, coeff)?;
+        }
         Ok(Some(Scored {
             value,
             surrogate,
             nominal,
         }))
+    }
+
+    /// The objective's relative sensitivities for `signal`: the plant's
+    /// `∂θ_rest/∂p` of the nominal model for the studied parameters, each
+    /// times its nominal value, written into `out` (joints × studied).
+    /// Counts one simulation.
+    ///
+    /// # Errors
+    /// The plant's error, or, as variant 0's, a plant that has no
+    /// sensitivities or gives the wrong number of them.
+    fn sensitivities_into(&self, signal: &Signal, out: &mut Vec<f64>) -> Result<(), EvalError> {
+        self.simulations.fetch_add(1, Ordering::Relaxed);
+        let failed = |source| EvalError { variant: 0, source };
+        let found = self
+            .plant
+            .rest_sensitivity(
+                &self.nominal,
+                self.actuator.as_ref(),
+                signal,
+                &self.task,
+                &self.studied,
+            )
+            .map_err(failed)?;
+        let Some(found) = found else {
+            return Err(failed(SimError::Unsupported(format!(
+                "the objective scores parameter sensitivities (∂θ_rest/∂p) and the plant `{}` \
+                 gives none (Plant::rest_sensitivity) for this signal",
+                self.plant_name()
+            ))));
+        };
+        let (n, k) = (self.joints.len(), self.studied.len());
+        if found.len() != n * k {
+            return Err(failed(SimError::BadGradient {
+                plant: self.plant_name(),
+                message: format!(
+                    "rest_sensitivity gave {} values; expected {} ({n} joint(s) × {k} studied parameter(s))",
+                    found.len(),
+                    n * k
+                ),
+            }));
+        }
+        out.clear();
+        out.extend(
+            found
+                .iter()
+                .enumerate()
+                .map(|(e, d)| d * self.nominal[self.studied[e % k]]),
+        );
+        Ok(())
+    }
+
+    /// Adds to `coeff` (∂surrogate/∂coefficients) the part that comes
+    /// through the sensitivities: central finite differences of the
+    /// surrogate by each signal coefficient, the sensitivities recomputed
+    /// exactly at each step and the errors held (their part is exact and
+    /// already in `coeff`). Costs two sensitivity calls per coefficient.
+    fn add_sensitivity_gradient(
+        &self,
+        z: &[f64],
+        signal: &mut Signal,
+        errors: &[f64],
+        coeff: &mut [f64],
+    ) -> Result<(), EvalError> {
+        let n = self.joints.len();
+        let limit = self.actuator.limit();
+        let mut de = vec![0.0; errors.len()];
+        let mut dc = vec![0.0; signal.coefficients.len()];
+        let mut moved = Vec::new();
+        let mut surrogate_at = |signal: &Signal| -> Result<f64, EvalError> {
+            self.sensitivities_into(signal, &mut moved)?;
+            de.fill(0.0);
+            dc.fill(0.0);
+            let ensemble = Ensemble {
+                errors,
+                joints: n,
+                z,
+                signal,
+                sensitivities: &moved,
+            };
+            Ok(self.objective.surrogate(
+                &ensemble,
+                &mut EnsembleGradient {
+                    errors: &mut de,
+                    coefficients: &mut dc,
+                },
+            ))
+        };
+        for (k, g) in coeff.iter_mut().enumerate() {
+            let c = signal.coefficients[k];
+            let h = f64::EPSILON.cbrt() * c.abs().max(limit);
+            signal.coefficients[k] = c + h;
+            let up = surrogate_at(signal);
+            signal.coefficients[k] = c - h;
+            let dn = surrogate_at(signal);
+            signal.coefficients[k] = c;
+            *g += (up? - dn?) / (2.0 * h);
+        }
+        Ok(())
     }
 
     /// The plant's `type` name, for messages.
@@ -831,6 +945,7 @@ impl Problem {
     /// The objective's value and surrogate from the variants' `rests`, with
     /// their errors written into `errors`, ∂surrogate/∂errors into `de` and
     /// the objective's own ∂surrogate/∂coefficients into `direct`.
+    #[allow(clippy::too_many_arguments)]
     fn score_into(
         &self,
         z: &[f64],
@@ -839,6 +954,7 @@ impl Problem {
         errors: &mut Vec<f64>,
         de: &mut Vec<f64>,
         direct: &mut Vec<f64>,
+        sensitivities: &[f64],
     ) -> (f64, f64) {
         let goal = &self.task.goal;
         let n = goal.len();
@@ -859,6 +975,7 @@ impl Problem {
             joints: n,
             z,
             signal,
+            sensitivities,
         };
         let surrogate = self.objective.surrogate(
             &ensemble,
@@ -955,6 +1072,8 @@ struct Scratch {
     grads: Vec<OutcomeGradient>,
     rests: Vec<f64>,
     errors: Vec<f64>,
+    /// The objective's relative sensitivities, if it scores them.
+    sens: Vec<f64>,
 }
 
 /// What [`Problem::exact_into`] and [`Problem::values_into`] return beside
@@ -976,6 +1095,7 @@ impl Scratch {
             grads: Vec::new(),
             rests: Vec::new(),
             errors: Vec::new(),
+            sens: Vec::new(),
         }
     }
 

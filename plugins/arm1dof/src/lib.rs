@@ -21,6 +21,7 @@
 
 mod dynamics;
 mod polynomial;
+mod sensitivity;
 mod simulate;
 
 /// The DC-motor drives, re-exported from `equifinal-core` where they live.
@@ -291,6 +292,36 @@ impl Plant for Arm1Dof {
         let (model, runout) = Self::models(values, actuator, signal)?;
         let runout = runout.as_ref().unwrap_or(&model);
         simulate::outcome_with_gradient_into(&model, runout, signal, task, gradient).map(Some)
+    }
+
+    /// Exact for piecewise-constant commands under the current and voltage
+    /// drives (any torque law with gain ∝ n·kt and damping ∝ (n·kt)²): the
+    /// model's coefficients become dual numbers seeded on the parameters
+    /// and the event loop carries the event times' derivatives (see the
+    /// crate's `sensitivity` module). `Ok(None)` for piecewise-polynomial
+    /// commands (no parameter derivatives there yet).
+    fn rest_sensitivity(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+        parameters: &[usize],
+    ) -> Result<Option<Vec<f64>>, SimError> {
+        simulate::check_signal(signal)?;
+        // The values' checks, as a simulation makes them.
+        Self::models(values, actuator, signal)?;
+        if let Some(&i) = parameters.iter().find(|&&i| i >= NAMES.len()) {
+            return Err(SimError::InvalidParameter(format!(
+                "parameters = {parameters:?}: index {i} is beyond the arm's {} parameters",
+                NAMES.len()
+            )));
+        }
+        if signal.order != 1 {
+            return Ok(None);
+        }
+        let rest = sensitivity::rest(values, actuator, signal, task)?;
+        Ok(Some(parameters.iter().map(|&i| rest.theta.d[i]).collect()))
     }
 
     fn sample(

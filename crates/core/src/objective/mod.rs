@@ -7,9 +7,11 @@ use serde::{Deserialize, Serialize};
 use crate::{Parameter, Signal, ValidationError, Variant};
 
 mod effort;
+mod first_order;
 mod multi;
 
 pub use effort::EffortPenalty;
+pub use first_order::FirstOrder;
 pub use multi::{Design, MultiParameter, Reduction};
 
 /// The paper's relative variations: −20 %, −10 %, +10 %, +20 %.
@@ -28,6 +30,12 @@ pub struct Ensemble<'a> {
     pub z: &'a [f64],
     /// The command signal `z` gives (every channel).
     pub signal: &'a Signal,
+    /// Relative sensitivities of the nominal model's rest positions,
+    /// `p_i · ∂θ_rest,j/∂p_i` for each studied parameter `i` at its nominal
+    /// value `p_i`, joint after joint (joint `j`, parameter `i` is
+    /// `sensitivities[j · studied + i]`). Empty unless the objective asks
+    /// for them ([`Objective::sensitivities`]).
+    pub sensitivities: &'a [f64],
 }
 
 impl<'a> Ensemble<'a> {
@@ -40,6 +48,7 @@ impl<'a> Ensemble<'a> {
             joints: 1,
             z: &[],
             signal: EMPTY.get_or_init(Signal::empty),
+            sensitivities: &[],
         }
     }
 
@@ -126,6 +135,12 @@ pub trait Objective: Debug + Send + Sync + dyn_clone::DynClone {
     fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         let _ = joints;
         Ok(())
+    }
+    /// Whether the objective scores the nominal model's parameter
+    /// sensitivities ([`Ensemble::sensitivities`]); by default it does not
+    /// and the problem computes none.
+    fn sensitivities(&self) -> bool {
+        false
     }
 }
 
