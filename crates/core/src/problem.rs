@@ -206,7 +206,10 @@ impl Gradients {
 ///    order of [`Problem::variants`] ([`Plant::simulate_one_joint`] for
 ///    one joint, [`Plant::simulate`] otherwise); the first failure is the
 ///    [`EvalError`];
-/// 3. the variants' rest positions minus the goal form the [`Ensemble`];
+/// 3. the variants' rest positions minus the goal form the [`Ensemble`]
+///    (with, only for an objective whose [`Objective::sensitivities`] is
+///    true, the nominal model's [`Plant::rest_sensitivity`] for the studied
+///    parameters, each times its nominal value; `Ok(None)` is an error);
 ///    the [`Objective`] gives [`Objective::surrogate`], then
 ///    [`Objective::value`];
 /// 4. the nominal [`Outcome::constraint_state`] gives the [`Residuals`].
@@ -214,8 +217,12 @@ impl Gradients {
 /// [`Problem::evaluate_with_gradient`] does the same with the plants'
 /// `_with_gradient` methods and pulls the derivatives back to `z`
 /// ([`Parameterisation::pull_back`]), or, when the plant has none, takes
-/// central finite differences of [`Problem::evaluate`].
-/// [`Problem::simulations`] counts the simulations either way.
+/// central finite differences of [`Problem::evaluate`]. With sensitivities,
+/// their part of the surrogate's gradient is central finite differences by
+/// each signal coefficient of the surrogate, the sensitivities recomputed
+/// exactly at each step (plants give no second derivatives).
+/// [`Problem::simulations`] counts the simulations either way (a
+/// sensitivity call counts one).
 ///
 /// # Example
 ///

@@ -151,7 +151,13 @@ mod tests {
         assert_eq!(names("parameterisation"), ["piecewise_constant", "spline"]);
         assert_eq!(
             names("objective"),
-            ["effort_penalty", "multi_parameter", "rms", "worst_case"]
+            [
+                "effort_penalty",
+                "first_order",
+                "multi_parameter",
+                "rms",
+                "worst_case"
+            ]
         );
         assert!(names("plant").is_empty());
         assert!(duplicates().is_empty());
