@@ -460,3 +460,59 @@ fn without_sensitivities_first_order_is_an_error() {
     assert_eq!(e.variant, 0);
     assert!(e.to_string().contains("gives none"), "{e}");
 }
+
+/// An objective that does not ask for sensitivities and checks it gets none.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct Unasked;
+
+#[typetag::serde(name = "first_order_test_unasked")]
+impl equifinal::core::Objective for Unasked {
+    fn variants(
+        &self,
+        studied: &[usize],
+        parameters: &[equifinal::core::Parameter],
+    ) -> Result<Vec<equifinal::core::Variant>, String> {
+        equifinal::core::Objective::variants(&Rms::default(), studied, parameters)
+    }
+    fn value(&self, e: &equifinal::core::Ensemble) -> f64 {
+        assert!(e.sensitivities.is_empty());
+        0.0
+    }
+    fn surrogate(
+        &self,
+        e: &equifinal::core::Ensemble,
+        _: &mut equifinal::core::EnsembleGradient,
+    ) -> f64 {
+        assert!(e.sensitivities.is_empty());
+        0.0
+    }
+    fn validate(&self) -> Result<(), equifinal::core::ValidationError> {
+        Ok(())
+    }
+}
+
+/// The per-thread buffers are shared by problems: after a first-order
+/// evaluation, an objective that did not ask still sees no sensitivities.
+#[test]
+fn an_objective_that_does_not_ask_sees_no_sensitivities() {
+    let build = |objective: Box<dyn equifinal::core::Objective>| {
+        Problem::new(
+            Task::default(),
+            Box::new(Arm1Dof::default()),
+            Box::new(Current { max_current: 2.0 }),
+            Box::new(PiecewiseConstant { segments: 10 }),
+            objective,
+            &["inertia"],
+        )
+        .unwrap()
+    };
+    let (fo, other) = (
+        build(Box::new(FirstOrder::default())),
+        build(Box::new(Unasked)),
+    );
+    let z = fo.initial_guess();
+    assert!(fo.evaluate(&z).unwrap().value > 0.0);
+    other.evaluate(&z).unwrap();
+    fo.evaluate_with_gradient(&z).unwrap();
+    other.evaluate_with_gradient(&z).unwrap();
+}

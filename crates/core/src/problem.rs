@@ -600,9 +600,14 @@ impl Problem {
         };
         self.simulations
             .fetch_add(1 + self.variants.len() as u64, Ordering::Relaxed);
-        if self.sensitive {
+        // The buffer is per thread, shared with other problems: an objective
+        // that does not ask sees none.
+        let sens: &[f64] = if self.sensitive {
             self.sensitivities_into(signal, sens)?;
-        }
+            sens
+        } else {
+            &[]
+        };
         let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct, sens);
         Ok(Scored {
             value,
@@ -809,9 +814,14 @@ impl Problem {
         }
         count(1 + self.variants.len());
         let nominal = nominal.into_outcome();
-        if self.sensitive {
+        // The buffer is per thread, shared with other problems: an objective
+        // that does not ask sees none.
+        let sens: &[f64] = if self.sensitive {
             self.sensitivities_into(signal, sens)?;
-        }
+            sens
+        } else {
+            &[]
+        };
         let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct, sens);
         // ∂surrogate/∂coefficients: the objective's own part, then each
         // variant's rest positions weighted by ∂surrogate/∂errors.
