@@ -507,7 +507,7 @@ fn an_objective_that_does_not_ask_sees_no_sensitivities() {
         .unwrap()
     };
     let (fo, other) = (
-        build(Box::new(FirstOrder::default())),
+        build(Box::<FirstOrder>::default()),
         build(Box::new(Unasked)),
     );
     let z = fo.initial_guess();
