@@ -155,6 +155,7 @@ mod tests {
                 "effort",
                 "effort_penalty",
                 "expected",
+                "first_order",
                 "multi_parameter",
                 "rms",
                 "worst_case"
