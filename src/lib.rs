@@ -30,6 +30,7 @@ pub use equifinal_solvers as solvers;
 fn link_plugins() {
     use equifinal_arm1dof as _;
     use equifinal_arm2dof as _;
+    use equifinal_cycles as _;
     use equifinal_pendulum as _;
     use equifinal_rig as _;
     use equifinal_solvers as _;

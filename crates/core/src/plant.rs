@@ -370,6 +370,27 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
         times: &[f64],
     ) -> Result<Vec<State>, SimError>;
 
+    /// Like [`Plant::simulate`], plus the exact derivative of the rest
+    /// position by the start position: how far the stroke's rest moves when
+    /// the plant starts at rest a little elsewhere (`task.start`), the
+    /// command unchanged. It is the derivative of one stroke of a repeated
+    /// motion's return map. A joints × joints matrix stored row after row:
+    /// entry `j · n + k` is `∂ rest_position_j / ∂ start_k`.
+    ///
+    /// `Ok(None)` (the default) means the plant has none; callers (the
+    /// `cycles` study) then take central differences of
+    /// [`Plant::simulate`].
+    fn rest_position_by_start(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<Option<(Outcome, Vec<f64>)>, SimError> {
+        let _ = (values, actuator, signal, task);
+        Ok(None)
+    }
+
     /// Checks the plant's settings; the error names the field and gives its value.
     fn validate(&self) -> Result<(), ValidationError>;
 }

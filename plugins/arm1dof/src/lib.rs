@@ -19,6 +19,7 @@
 //! give exact derivatives from dual numbers, event times included.
 #![warn(missing_docs)]
 
+mod cycles;
 mod dynamics;
 mod polynomial;
 mod simulate;
@@ -309,6 +310,17 @@ impl Plant for Arm1Dof {
         } else {
             simulate::sample_poly(&model, runout, signal, task, times)
         }
+    }
+
+    /// Exactly 1: the arm's dynamics do not depend on its angle (see `cycles.rs`).
+    fn rest_position_by_start(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<Option<(Outcome, Vec<f64>)>, SimError> {
+        cycles::rest_position_by_start(self, values, actuator, signal, task).map(Some)
     }
 
     fn validate(&self) -> Result<(), ValidationError> {

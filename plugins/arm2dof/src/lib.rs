@@ -330,6 +330,19 @@ impl Plant for Arm2Dof {
         simulate::sample(&model, signal, task, times)
     }
 
+    /// Exact, by dual numbers through every phase, event and the run-out.
+    fn rest_position_by_start(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<Option<(Outcome, Vec<f64>)>, SimError> {
+        simulate::check_signal(signal)?;
+        let model = Self::model(values, actuator)?;
+        simulate::outcome_by_start(&model, signal, task).map(Some)
+    }
+
     fn validate(&self) -> Result<(), ValidationError> {
         check_values(&self.values())
     }
@@ -351,5 +364,66 @@ mod travel_bound_tests {
             )
             .expect("a bound");
         assert!(b[0].is_finite() && b[0] > 1.0 && b[0] < 1e3, "{b:?}");
+    }
+}
+
+#[cfg(test)]
+mod rest_by_start_tests {
+    use super::*;
+
+    /// The exact derivatives of the rest positions by the start positions
+    /// match central differences (h = 1e-5 rad), and the shoulder's column
+    /// is exactly (1, 0): the horizontal arm's dynamics do not depend on
+    /// the shoulder angle.
+    #[test]
+    fn rest_by_start_matches_central_differences() {
+        let arm = Arm2Dof::default();
+        let drive = equifinal_core::Current::default();
+        let task = Task {
+            start: Joints::from([0.0, -0.25]),
+            goal: Joints::from([1.0, 0.25]),
+            ..Task::default()
+        };
+        let s1 = Signal::piecewise_constant(1.0, &[1.2, 0.8, -0.2, -0.9, 0.1]);
+        let s2 = Signal::piecewise_constant(1.0, &[0.6, 0.5, -0.1, -0.4, 0.05]);
+        let signal = Signal::stack(&[s1, s2], Joints::from([0.0, 0.0]));
+        for mass in [1.0, 1.2] {
+            let mut values: Vec<f64> = arm.parameters().iter().map(|p| p.nominal).collect();
+            let i = arm
+                .parameters()
+                .iter()
+                .position(|p| p.name == "mass_2")
+                .unwrap();
+            values[i] *= mass;
+            let rest = |start: [f64; 2]| {
+                let t = Task {
+                    start: Joints::from(start),
+                    ..task.clone()
+                };
+                let o = arm.simulate(&values, &drive, &signal, &t).unwrap();
+                [o.rest_position[0], o.rest_position[1]]
+            };
+            let (o, d) = arm
+                .rest_position_by_start(&values, &drive, &signal, &task)
+                .unwrap()
+                .unwrap();
+            assert_eq!(o, arm.simulate(&values, &drive, &signal, &task).unwrap());
+            let h = 1e-5;
+            for k in 0..2 {
+                let (mut up, mut dn) = ([0.0, -0.25], [0.0, -0.25]);
+                up[k] += h;
+                dn[k] -= h;
+                let (ru, rd) = (rest(up), rest(dn));
+                for j in 0..2 {
+                    let fd = (ru[j] - rd[j]) / (2.0 * h);
+                    let exact = d[j * 2 + k];
+                    assert!(
+                        (exact - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                        "mass_2 × {mass}: ∂rest_{j}/∂start_{k} exact {exact} vs differences {fd}"
+                    );
+                }
+            }
+            assert_eq!((d[0], d[2]), (1.0, 0.0), "{d:?}");
+        }
     }
 }

@@ -482,3 +482,57 @@ pub(crate) fn sample(
     }
     Ok(s.out)
 }
+
+/// Simulates the stroke and run-out (the outcome of [`outcome`]) and the
+/// exact derivative of the rest positions by the start positions, 2 × 2 row
+/// after row: dual numbers seeded on the state at each phase's start, their
+/// Jacobians chained from `∂y/∂start = [I; 0]`, event times included.
+pub(crate) fn outcome_by_start(
+    model: &Model,
+    signal: &Signal,
+    task: &Task,
+) -> Result<(Outcome, Vec<f64>), SimError> {
+    let outcome = outcome(model, signal, task)?;
+    let mut y = start(task)?;
+    let mut mode = [JointMode::Stuck; 2];
+    let n = signal.pieces();
+    let mut tangent = Tangent(vec![[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]);
+    for k in 0..n {
+        let (u, h) = piece(signal, k);
+        let phase = Phase {
+            model,
+            law: &model.stroke,
+            u: u.map(D6::cst),
+            through_stops: false,
+            runaway: [f64::INFINITY; 2],
+        };
+        let mut yd = seeded(&y);
+        advance(
+            &phase,
+            &mut yd,
+            &mut mode,
+            D6::cst(h),
+            signal.breaks[k],
+            None,
+            None,
+        )?;
+        tangent.chain(&yd, None);
+        y = values(&yd);
+    }
+    let mut yd = seeded(&y);
+    run_out(
+        model,
+        signal,
+        &mut yd,
+        &mut mode,
+        signal.duration(),
+        task,
+        None,
+    )?;
+    tangent.chain(&yd, None);
+    // Row j, column k: ∂rest_j/∂start_k.
+    let d = (0..2)
+        .flat_map(|j| tangent.0.iter().map(move |col| col[j]))
+        .collect();
+    Ok((outcome, d))
+}

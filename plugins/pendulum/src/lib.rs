@@ -304,6 +304,20 @@ impl Plant for Pendulum {
         simulate::sample(&stroke, &runout, signal, task, times)
     }
 
+    /// Exact, by dual numbers through every piece, event and the run-out.
+    fn rest_position_by_start(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<Option<(Outcome, Vec<f64>)>, SimError> {
+        simulate::check(signal, task)?;
+        let (stroke, runout) = self.models(values, actuator)?;
+        let (outcome, d) = simulate::outcome_by_start(&stroke, &runout, signal, task)?;
+        Ok(Some((outcome, vec![d])))
+    }
+
     fn validate(&self) -> Result<(), ValidationError> {
         check_values(&self.values())?;
         if !(self.tolerance.is_finite() && self.tolerance >= 1e-14 && self.tolerance <= 1e-3) {
@@ -428,5 +442,59 @@ mod tests {
         }
         assert!(compared > 20, "{compared} compared");
         assert!(worst < 2e-10, "worst {worst:e}");
+    }
+
+    /// The exact derivative of the rest angle by the start angle matches
+    /// central differences of the simulation (h = 1e-4 rad), for the
+    /// nominal model and a heavier link, on several profiles.
+    #[test]
+    fn rest_by_start_matches_central_differences() {
+        let p = Pendulum::default();
+        let drive = equifinal_core::Current::default();
+        let task = Task {
+            start: Joints::one(-0.5),
+            goal: Joints::one(0.5),
+            ..Task::default()
+        };
+        let hold = p.holding_command(&p.values(), &drive, &task).unwrap();
+        let mut checked = 0;
+        for (case, levels) in [
+            vec![1.5, 1.2, 0.8, 0.5, 0.3, 0.2, 0.3, 0.5, 0.6, 0.6],
+            vec![1.0, 1.0, 0.2, -0.4, 0.9, 0.6],
+            vec![0.7, 0.1, -0.6, 0.4],
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let mut signal = Signal::piecewise_constant(1.0, &levels);
+            signal.hold = hold.clone();
+            for inertia in [0.17, 0.204] {
+                let mut values = p.values();
+                values[index::J] = inertia;
+                let rest = |start: f64| {
+                    let t = Task {
+                        start: Joints::one(start),
+                        ..task.clone()
+                    };
+                    p.simulate(&values, &drive, &signal, &t)
+                        .unwrap()
+                        .rest_position[0]
+                };
+                let (o, d) = p
+                    .rest_position_by_start(&values, &drive, &signal, &task)
+                    .unwrap()
+                    .unwrap();
+                assert_eq!(o, p.simulate(&values, &drive, &signal, &task).unwrap());
+                let h = 1e-4;
+                let fd = (rest(-0.5 + h) - rest(-0.5 - h)) / (2.0 * h);
+                assert!(
+                    (d[0] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "case {case}, J = {inertia}: exact {} vs differences {fd}",
+                    d[0]
+                );
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 6);
     }
 }

@@ -297,3 +297,56 @@ pub(crate) fn sample(
     }
     Ok(out.into_iter().map(|[p, v]| State::one(p, v)).collect())
 }
+
+/// Simulates the stroke and run-out (the outcome of [`outcome`]) and the
+/// exact derivative of the rest angle by the start angle: dual numbers
+/// seeded on (θ, ω) at each piece's start, their Jacobians chained from
+/// `(∂θ, ∂ω)/∂θ_start = (1, 0)`, the event-time corrections included.
+pub(crate) fn outcome_by_start(
+    model: &Model,
+    runout: &Model,
+    signal: &Signal,
+    task: &Task,
+) -> Result<(Outcome, f64), SimError> {
+    let outcome = outcome(model, runout, signal, task)?;
+    let order = signal.order;
+    let mut st = Link::at_rest(task.start[0]);
+    // (∂θ/∂θ_start, ∂ω/∂θ_start) of the running state.
+    let mut d = [1.0, 0.0];
+    let chain = |d: &mut [f64; 2], sd: &Link<Dual<2>>| {
+        *d = [
+            sd.theta.d[0] * d[0] + sd.theta.d[1] * d[1],
+            sd.omega.d[0] * d[0] + sd.omega.d[1] * d[1],
+        ];
+    };
+    for k in 0..signal.pieces() {
+        let mut c = [Dual::<2>::cst(0.0); MAX_ORDER];
+        for (x, &v) in c.iter_mut().zip(signal.piece(k)) {
+            *x = Dual::cst(v);
+        }
+        let mut sd = seeded::<2>(&st);
+        model.advance(
+            &mut sd,
+            &c[..order],
+            length(signal, k),
+            false,
+            false,
+            signal.breaks[k],
+            &mut ignore,
+        )?;
+        chain(&mut d, &sd);
+        st = values(&sd);
+    }
+    let mut sd = seeded::<2>(&st);
+    run_out(
+        runout,
+        &mut sd,
+        signal,
+        task,
+        task.runout.max_duration,
+        &mut ignore,
+    )?
+    .expect("a full run-out rests or fails");
+    chain(&mut d, &sd);
+    Ok((outcome, d[0]))
+}

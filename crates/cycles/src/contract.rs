@@ -1,0 +1,97 @@
+//! The contraction term: a problem's program plus a weight on the squared
+//! size of the nominal cycle's return-map derivative.
+//!
+//! An [`Objective`](equifinal_core::Objective) sees only the variants' rest
+//! errors of one stroke; the term needs the back stroke simulated from the
+//! forward one's rest, which a [`Problem`] does not run. So the term wraps
+//! the problem's program instead: `f(z) = ±surrogate(z) + w · C(z)` with
+//! `C(z) = ‖P′(start)‖²_F` of the nominal model, and the same constraints.
+
+use equifinal_core::{Direction, Nlp, NlpError, Problem};
+
+use crate::cycle::{Cycle, negated};
+
+/// `C(z) = ‖P′‖²_F` of the nominal model's cycle from the task's start, for
+/// the command `z` gives and its negation as the back stroke.
+///
+/// # Errors
+/// If a simulation fails.
+pub fn contraction(problem: &Problem, z: &[f64]) -> Result<f64, NlpError> {
+    let forward = problem.signal(z);
+    let back = negated(&forward);
+    let cycle = Cycle {
+        plant: problem.plant(),
+        actuator: problem.actuator(),
+        task: problem.task(),
+        forward: &forward,
+        back: &back,
+    };
+    let m = cycle
+        .map_derivative(problem.nominal_values(), &problem.task().start)
+        .map_err(|e| NlpError(format!("the contraction term's cycle: {e}")))?;
+    Ok(m.derivative.iter().map(|d| d * d).sum())
+}
+
+/// A problem's program in `direction` plus `weight · C(z)` (see
+/// [`contraction`]). The term's gradient is central differences in `z`
+/// (a second derivative of the simulation, which no plant provides); the
+/// problem's own part keeps its exact gradient.
+#[derive(Debug)]
+pub struct Contracting<'a> {
+    /// The problem whose surrogate and constraints are kept.
+    pub problem: &'a Problem,
+    /// Which way the problem's objective is driven.
+    pub direction: Direction,
+    /// Weight on `C(z)`, in the surrogate's unit.
+    pub weight: f64,
+}
+
+impl Nlp for Contracting<'_> {
+    fn dim(&self) -> usize {
+        self.problem.dim()
+    }
+
+    fn constraint_count(&self) -> usize {
+        2 * self.problem.joints().len()
+    }
+
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.problem.bounds()
+    }
+
+    fn eval(&self, z: &[f64], c: &mut [f64]) -> Result<f64, NlpError> {
+        let f = self.problem.nlp(self.direction).eval(z, c)?;
+        if self.weight == 0.0 {
+            return Ok(f);
+        }
+        Ok(f + self.weight * contraction(self.problem, z)?)
+    }
+
+    fn eval_with_gradient(
+        &self,
+        z: &[f64],
+        c: &mut [f64],
+        grad: &mut [f64],
+        jacobian: &mut [f64],
+    ) -> Result<f64, NlpError> {
+        let f = self
+            .problem
+            .nlp(self.direction)
+            .eval_with_gradient(z, c, grad, jacobian)?;
+        if self.weight == 0.0 {
+            return Ok(f);
+        }
+        let limit = self.problem.actuator().limit();
+        let mut p = z.to_vec();
+        for i in 0..z.len() {
+            let h = f64::EPSILON.cbrt() * z[i].abs().max(limit);
+            p[i] = z[i] + h;
+            let up = contraction(self.problem, &p)?;
+            p[i] = z[i] - h;
+            let dn = contraction(self.problem, &p)?;
+            p[i] = z[i];
+            grad[i] += self.weight * (up - dn) / (2.0 * h);
+        }
+        Ok(f + self.weight * contraction(self.problem, z)?)
+    }
+}
