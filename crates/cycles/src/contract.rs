@@ -1,18 +1,27 @@
 //! The contraction term: a problem's program plus a weight on the squared
-//! size of the nominal cycle's return-map derivative.
+//! size of the variants' return-map derivatives.
 //!
 //! An [`Objective`](equifinal_core::Objective) sees only the variants' rest
 //! errors of one stroke; the term needs the back stroke simulated from the
 //! forward one's rest, which a [`Problem`] does not run. So the term wraps
 //! the problem's program instead: `f(z) = ±surrogate(z) + w · C(z)` with
-//! `C(z) = ‖P′(start)‖²_F` of the nominal model, and the same constraints.
+//! `C(z)` the mean of `‖P′_v(start)‖²_F` over the problem's variants, and
+//! the same constraints.
 
 use equifinal_core::{Direction, Nlp, NlpError, Problem};
 
 use crate::cycle::{Cycle, negated};
 
-/// `C(z) = ‖P′‖²_F` of the nominal model's cycle from the task's start, for
-/// the command `z` gives and its negation as the back stroke.
+/// `C(z)`: the mean over the problem's variants (the models its objective
+/// scores; the nominal one is not among them) of `‖P′_v(s)‖²_F`, the
+/// squared size of each variant's return-map derivative at the task's
+/// start, for the command `z` gives and its negation as the back stroke.
+///
+/// The nominal model is left out: its cycle closes by construction (it
+/// rests at the goal at `t_f`, and the negation brings it back), and a
+/// stroke that ends exactly at rest at `t_f` sits where the return map need
+/// not be smooth, so its `P′` is no target for an optimiser; the variants
+/// rest somewhere in the run-out, where it is.
 ///
 /// # Errors
 /// If a simulation fails.
@@ -26,10 +35,15 @@ pub fn contraction(problem: &Problem, z: &[f64]) -> Result<f64, NlpError> {
         forward: &forward,
         back: &back,
     };
-    let m = cycle
-        .map_derivative(problem.nominal_values(), &problem.task().start)
-        .map_err(|e| NlpError(format!("the contraction term's cycle: {e}")))?;
-    Ok(m.derivative.iter().map(|d| d * d).sum())
+    let v = problem.variants().len();
+    let mut sum = 0.0;
+    for i in 1..=v {
+        let m = cycle
+            .map_derivative(&problem.values_of(i), &problem.task().start)
+            .map_err(|e| NlpError(format!("the contraction term's cycle of variant {i}: {e}")))?;
+        sum += m.derivative.iter().map(|d| d * d).sum::<f64>();
+    }
+    Ok(sum / v as f64)
 }
 
 /// A problem's program in `direction` plus `weight · C(z)` (see

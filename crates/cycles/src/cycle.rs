@@ -280,11 +280,11 @@ impl Cycle<'_> {
         for _ in 0..30 {
             let m = self.map_derivative(values, &p)?;
             let (g, slope) = (m.end[0] - p[0], m.derivative[0] - 1.0);
-            if g.abs() < 1e-12 {
-                return Ok(Some(m));
-            }
             if slope.abs() < 1e-9 {
                 return Ok(None);
+            }
+            if g.abs() < 1e-12 {
+                return Ok(Some(m));
             }
             p[0] -= g / slope;
         }

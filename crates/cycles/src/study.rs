@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use equifinal_core::{
-    Direction, Executor, Objective, PAPER_VARIATIONS, Problem, Rms, SimError, Variant,
+    Direction, Executor, Objective, PAPER_VARIATIONS, Problem, Rms, SimError, Status, Variant,
 };
 use equifinal_recipe::{
     Checkpoint, LoadedRecipe, ParameterGroup, Progress, RecipeError, Results, Study, StudyOutput,
@@ -22,9 +22,17 @@ pub const MAX_CYCLES: usize = 100_000;
 /// `|ρ(P′) − 1|` below which the return map counts as neutral.
 pub const NEUTRAL: f64 = 1e-6;
 
-/// Largest `|drift|` (rad) a neutral map's run may reach and still count as
-/// cancelling.
+/// Largest `|drift|` (rad) a run may reach and still count as cancelling.
 pub const CANCELS: f64 = 1e-9;
+
+/// Largest ratio of the last step `|P^K(s) − P^{K−1}(s)|` to the first
+/// `|P(s) − s|` of a run that counts as settled on a fixed point.
+pub const SETTLED: f64 = 1e-6;
+
+/// Relative gap between the exact `P′` and central differences beyond
+/// which the return map counts as not smooth at the start (a stick-slip
+/// event within the difference step).
+pub const SMOOTH: f64 = 1e-4;
 
 /// The recipe's `[study]` of `type = "cycles"`.
 ///
@@ -43,6 +51,17 @@ pub const CANCELS: f64 = 1e-9;
 /// label = "contracting"
 /// optimise = "inertia"
 /// contraction = 0.01           # plus 0.01 · ‖P′‖²
+///
+/// [[study.profile]]
+/// label = "contracting from robust"
+/// optimise = "inertia"
+/// contraction = 0.01
+/// from = "robust"              # one solver run from that profile's z
+///
+/// [[study.profile]]
+/// label = "robust there, contracting back"
+/// forward = "robust"           # an earlier profile's command…
+/// back = "contracting"         # …and another's, negated, as the back stroke
 ///
 /// [[study.profile]]
 /// label = "table2"
@@ -90,10 +109,22 @@ pub struct Profile {
     /// parameters varied (one name, or a list varied together).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimise: Option<ParameterGroup>,
-    /// Weight `w` of the contraction term `w · ‖P′‖²_F` added to the
-    /// objective's surrogate (default 0; only with `optimise`).
+    /// Weight `w` of the contraction term `w · C(z)` ([`contraction`])
+    /// added to the objective's surrogate (default 0; only with `optimise`).
     #[serde(default)]
     pub contraction: f64,
+    /// With `optimise`: instead of the recipe's search, one run of its
+    /// solver from the decision vector of this earlier profile.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<String>,
+    /// Instead of `results` or `optimise`: the command of this earlier
+    /// profile.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forward: Option<String>,
+    /// The profile (this one, the default, or an earlier one) whose command,
+    /// negated, is the back stroke.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub back: Option<String>,
 }
 
 /// Where a profile came from, as the results record it.
@@ -113,25 +144,36 @@ pub enum ProfileSource {
         parameters: Vec<String>,
         /// The contraction term's weight.
         contraction: f64,
+        /// The profile whose decision vector started the one solver run, if
+        /// not the recipe's search.
+        warm_start: Option<String>,
         /// Whether the best point met the search's feasibility tolerance.
         feasible: bool,
     },
+    /// An earlier profile's command.
+    Reused {
+        /// That profile's label.
+        forward: String,
+    },
 }
 
-/// How a model's drift behaves over the cycles, from the spectral radius
-/// `ρ` of `P′` after the last cycle and the drift itself.
+/// How a model's drift behaves over the cycles, from the run itself and the
+/// spectral radius `ρ` of `P′` where it ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Behaviour {
-    /// `|ρ − 1| ≤` [`NEUTRAL`] and the drift never exceeds [`CANCELS`].
+    /// The drift never exceeds [`CANCELS`]: each cycle undoes its error.
     Cancels,
-    /// `|ρ − 1| ≤` [`NEUTRAL`] and the drift does exceed it: a neutral map
-    /// keeps what each cycle adds.
-    Accumulates,
-    /// `ρ < 1 −` [`NEUTRAL`]: the cycle contracts towards a fixed point.
+    /// Not that, and the last cycle moved less than [`SETTLED`] times the
+    /// first: the run has come to a fixed point of `P`, away from the start
+    /// by the final drift.
     Settles,
-    /// `ρ > 1 +` [`NEUTRAL`]: the cycle expands.
-    Grows,
+    /// Neither, and `|ρ − 1| ≤` [`NEUTRAL`]: a neutral map keeps what each
+    /// cycle adds, so the drift keeps growing.
+    Accumulates,
+    /// None of these: the run moves about without settling (a fixed point
+    /// with `|P′| > 1` repels it; stick-slip keeps it bounded).
+    Wanders,
 }
 
 impl Behaviour {
@@ -139,9 +181,9 @@ impl Behaviour {
     pub fn word(self) -> &'static str {
         match self {
             Behaviour::Cancels => "cancels",
-            Behaviour::Accumulates => "accumulates",
             Behaviour::Settles => "settles",
-            Behaviour::Grows => "grows",
+            Behaviour::Accumulates => "accumulates",
+            Behaviour::Wanders => "wanders",
         }
     }
 }
@@ -166,6 +208,13 @@ pub struct ModelCycles {
     pub p_prime_end: Vec<f64>,
     /// Whether the `P′` are exact (the plant's derivative by the start).
     pub exact: bool,
+    /// Whether `p_prime_start` and `p_prime_start_differenced` agree within
+    /// [`SMOOTH`] (relative): false where a stick-slip event falls within
+    /// the difference step, and the exact value is one side's.
+    pub smooth: bool,
+    /// `|P^K(s) − P^{K−1}(s)|`, the largest joint's: how far the last
+    /// cycle moved (the first cycle's step is `|drift[0]|`).
+    pub last_step: f64,
     /// Spectral radius of `p_prime_start`.
     pub radius_start: f64,
     /// Spectral radius of `p_prime_end`.
@@ -198,9 +247,14 @@ pub struct ProfileResult {
     pub source: ProfileSource,
     /// The decision vector.
     pub z: Vec<f64>,
-    /// The recipe's objective (E for RMS) of `z`, its parameters varied.
+    /// The parameters the recipe's objective varies to score `z`.
+    pub parameters: Vec<String>,
+    /// The recipe's objective (E for RMS) of `z`, those parameters varied.
     pub objective: f64,
-    /// `‖P′(s)‖²_F` of the nominal cycle (the contraction term without weight).
+    /// The profile whose negated command is the back stroke.
+    pub back: String,
+    /// `C(z)` of the forward command ([`contraction`]): the contraction term
+    /// without its weight.
     pub contraction_term: f64,
     /// Largest nominal end-of-stroke residual of the forward stroke.
     pub max_residual: f64,
@@ -385,20 +439,39 @@ impl Cycles {
         Ok((found.z.clone(), found.parameters.clone()))
     }
 
-    /// Runs one profile: its decision vector, then every model's cycles.
+    /// Runs one profile: its decision vector, then every model's cycles;
+    /// `done` holds the earlier profiles' results.
     fn profile(
         &self,
         recipe: &LoadedRecipe,
         i: usize,
+        done: &[ProfileResult],
         exec: &Executor<'_>,
     ) -> Result<ProfileResult, RecipeError> {
         let started = Instant::now();
         let p = &self.profile[i];
         let field = format!("study.profile[{i}]");
-        let (z, problem, source) = match (&p.results, &p.case, &p.optimise) {
-            (Some(file), Some(case), None) => {
-                let (z, names) = self.stored(recipe, i, file, case)?;
-                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let earlier = |label: &str, what: &str| {
+            done.iter().find(|d| d.label == label).ok_or_else(|| {
+                invalid(
+                    recipe,
+                    format!("{field}.{what}"),
+                    format!("`{label}` is not the label of an earlier profile"),
+                )
+            })
+        };
+        let interrupted = |current: String| RecipeError::Interrupted {
+            path: recipe.path.clone(),
+            done: i,
+            total: self.profile.len(),
+            unit: "profiles",
+            current,
+        };
+        let (z, problem, source, parameters) = match (&p.results, &p.case, &p.optimise, &p.forward)
+        {
+            (Some(file), Some(case), None, None) => {
+                let (z, parameters) = self.stored(recipe, i, file, case)?;
+                let names: Vec<&str> = parameters.iter().map(String::as_str).collect();
                 let problem = self.problem(recipe, &names, &format!("{field}.case"))?;
                 if z.len() != problem.dim() {
                     return Err(invalid(
@@ -415,9 +488,18 @@ impl Cycles {
                     results: file.clone(),
                     case: case.clone(),
                 };
-                (z, problem, source)
+                (z, problem, source, parameters)
             }
-            (None, None, Some(group)) => {
+            (None, None, None, Some(forward)) => {
+                let reused = earlier(forward, "forward")?;
+                let names: Vec<&str> = reused.parameters.iter().map(String::as_str).collect();
+                let problem = self.problem(recipe, &names, &format!("{field}.forward"))?;
+                let source = ProfileSource::Reused {
+                    forward: forward.clone(),
+                };
+                (reused.z.clone(), problem, source, reused.parameters.clone())
+            }
+            (None, None, Some(group), None) => {
                 let problem = self.problem(recipe, &group.names(), &format!("{field}.optimise"))?;
                 let r = &recipe.recipe;
                 let nlp = Contracting {
@@ -425,43 +507,58 @@ impl Cycles {
                     direction: Direction::Minimise,
                     weight: p.contraction,
                 };
-                let z0 = r
-                    .search
-                    .initial_guess()
-                    .map(<[f64]>::to_vec)
-                    .unwrap_or_else(|| problem.initial_guess());
                 let name = format!("cycles/{}", p.label);
-                let report = r.search.run(
-                    &nlp,
-                    &*r.solver,
-                    &z0,
-                    case_seed(r.seed, &name),
-                    &exec.case(&name),
-                );
-                if exec.cancelled() || report.interrupted() {
-                    return Err(RecipeError::Interrupted {
-                        path: recipe.path.clone(),
-                        done: i,
-                        total: self.profile.len(),
-                        unit: "profiles",
-                        current: format!("profile {}", p.label),
-                    });
+                let seed = case_seed(r.seed, &name);
+                let case = exec.case(&name);
+                let best = match &p.from {
+                    Some(from) => {
+                        let z0 = earlier(from, "from")?.z.clone();
+                        let best = r.solver.solve(&nlp, &z0, seed, &case.control(0));
+                        case.finished(0, &best);
+                        if best.status == Status::Interrupted {
+                            return Err(interrupted(format!("profile {}", p.label)));
+                        }
+                        best
+                    }
+                    None => {
+                        let z0 = r
+                            .search
+                            .initial_guess()
+                            .map(<[f64]>::to_vec)
+                            .unwrap_or_else(|| problem.initial_guess());
+                        let report = r.search.run(&nlp, &*r.solver, &z0, seed, &case);
+                        if report.interrupted() {
+                            return Err(interrupted(format!("profile {}", p.label)));
+                        }
+                        report.best
+                    }
+                };
+                if exec.cancelled() {
+                    return Err(interrupted(format!("profile {}", p.label)));
                 }
-                let feasible = report.best.max_residual <= r.search.feasibility_tolerance();
+                let feasible = best.max_residual <= r.search.feasibility_tolerance();
+                let parameters: Vec<String> = group.names().iter().map(|s| s.to_string()).collect();
                 let source = ProfileSource::Optimised {
-                    parameters: group.names().iter().map(|s| s.to_string()).collect(),
+                    parameters: parameters.clone(),
                     contraction: p.contraction,
+                    warm_start: p.from.clone(),
                     feasible,
                 };
-                (report.best.z, problem, source)
+                (best.z, problem, source, parameters)
             }
             _ => unreachable!("validate checks the profile's fields"),
         };
         let eval = problem
             .evaluate(&z)
             .map_err(|e| failed(recipe, &format!("profile {}", p.label), e))?;
+        let back_label = p.back.clone().unwrap_or_else(|| p.label.clone());
+        let back_z = if back_label == p.label {
+            z.clone()
+        } else {
+            earlier(&back_label, "back")?.z.clone()
+        };
         let forward = problem.signal(&z);
-        let back = negated(&forward);
+        let back = negated(&problem.signal(&back_z));
         let r = &recipe.recipe;
         let cycle = Cycle {
             plant: r.plant.as_ref(),
@@ -481,13 +578,7 @@ impl Cycles {
                 .map_err(|e| failed(recipe, &what, e))?;
             models.push(m);
             if exec.cancelled() {
-                return Err(RecipeError::Interrupted {
-                    path: recipe.path.clone(),
-                    done: i,
-                    total: self.profile.len(),
-                    unit: "profiles",
-                    current: what,
-                });
+                return Err(interrupted(what));
             }
         }
         let contraction_term = contraction(&problem, &z)
@@ -496,7 +587,9 @@ impl Cycles {
             label: p.label.clone(),
             source,
             z,
+            parameters,
             objective: eval.value,
+            back: back_label,
             contraction_term,
             max_residual: eval.max_stroke_residual(&r.task),
             models,
@@ -527,15 +620,26 @@ impl Cycles {
         let radius_end = spectral_radius(&at_end.derivative, n);
         let drift: Vec<Vec<f64>> = run.returns.iter().map(|x| sub(x, &start)).collect();
         let max_drift = drift.iter().flatten().fold(0.0, |m: f64, d| m.max(d.abs()));
-        let behaviour = if radius_end < 1.0 - NEUTRAL {
-            Behaviour::Settles
-        } else if radius_end > 1.0 + NEUTRAL {
-            Behaviour::Grows
-        } else if max_drift <= CANCELS {
-            Behaviour::Cancels
-        } else {
-            Behaviour::Accumulates
+        let last_step = match run.returns.len() {
+            0 => 0.0,
+            1 => size(&drift[0]),
+            k => size(&sub(&run.returns[k - 1], &run.returns[k - 2])),
         };
+        let first_step = drift.first().map_or(0.0, |d| size(d));
+        let behaviour = if max_drift <= CANCELS {
+            Behaviour::Cancels
+        } else if last_step <= SETTLED * first_step {
+            Behaviour::Settles
+        } else if (radius_end - 1.0).abs() <= NEUTRAL {
+            Behaviour::Accumulates
+        } else {
+            Behaviour::Wanders
+        };
+        let smooth = at_start
+            .derivative
+            .iter()
+            .zip(&differenced)
+            .all(|(e, d)| (e - d).abs() <= SMOOTH * (1.0 + d.abs()));
         Ok(ModelCycles {
             label,
             changes: variant
@@ -548,6 +652,8 @@ impl Cycles {
             radius_start: spectral_radius(&at_start.derivative, n),
             radius_end,
             exact: at_start.exact && at_end.exact,
+            smooth,
+            last_step,
             p_prime_start: at_start.derivative,
             p_prime_start_differenced: differenced,
             p_prime_end: at_end.derivative,
@@ -620,17 +726,38 @@ impl Study for Cycles {
                     format!("{} must be finite and ≥ 0", p.contraction),
                 ));
             }
-            match (&p.results, &p.case, &p.optimise) {
-                (Some(_), Some(_), None) => {
-                    if p.contraction != 0.0 {
-                        return Err(invalid(
-                            recipe,
-                            format!("{field}.contraction"),
-                            "applies to an optimised profile (`optimise`), not a stored one",
-                        ));
-                    }
+            let before = |label: &str, what: &str, own: bool| {
+                if (own && label == p.label) || self.profile[..i].iter().any(|q| q.label == label) {
+                    Ok(())
+                } else {
+                    Err(invalid(
+                        recipe,
+                        format!("{field}.{what}"),
+                        format!("`{label}` is not the label of an earlier profile"),
+                    ))
                 }
-                (None, None, Some(group)) => {
+            };
+            if let Some(back) = &p.back {
+                before(back, "back", true)?;
+            }
+            if p.from.is_some() && p.optimise.is_none() {
+                return Err(invalid(
+                    recipe,
+                    format!("{field}.from"),
+                    "warm-starts an optimised profile (`optimise`)",
+                ));
+            }
+            if p.contraction != 0.0 && p.optimise.is_none() {
+                return Err(invalid(
+                    recipe,
+                    format!("{field}.contraction"),
+                    "applies to an optimised profile (`optimise`)",
+                ));
+            }
+            match (&p.results, &p.case, &p.optimise, &p.forward) {
+                (Some(_), Some(_), None, None) => {}
+                (None, None, None, Some(forward)) => before(forward, "forward", false)?,
+                (None, None, Some(group), None) => {
                     if recipe.recipe.objective.is_none() {
                         return Err(invalid(
                             recipe,
@@ -640,13 +767,16 @@ impl Study for Cycles {
                             ),
                         ));
                     }
+                    if let Some(from) = &p.from {
+                        before(from, "from", false)?;
+                    }
                     self.problem(recipe, &group.names(), &format!("{field}.optimise"))?;
                 }
                 _ => {
                     return Err(invalid(
                         recipe,
                         field,
-                        "give either `results` and `case` (a stored profile) or `optimise` (a parameter group)",
+                        "give one source: `results` and `case` (a stored profile), `optimise` (a parameter group) or `forward` (an earlier profile)",
                     ));
                 }
             }
@@ -686,7 +816,7 @@ impl Study for Cycles {
                 Some(r) => r,
                 None => {
                     progress.step(i, total, &format!("profile {label}"));
-                    let r = self.profile(recipe, i, exec)?;
+                    let r = self.profile(recipe, i, &profiles, exec)?;
                     if let Some(c) = checkpoint {
                         c.save_value(i, label, &r)?;
                     }
@@ -790,44 +920,68 @@ impl StudyOutput for CyclesResults {
                 ProfileSource::Optimised {
                     parameters,
                     contraction,
+                    warm_start,
                     feasible,
                 } => format!(
-                    "optimised for {} with contraction weight {contraction}{}",
+                    "optimised for {} with contraction weight {contraction}{}{}",
                     parameters.join("+"),
+                    warm_start
+                        .as_ref()
+                        .map_or(String::new(), |w| format!(", one solver run from {w}")),
                     if *feasible { "" } else { " (INFEASIBLE)" }
                 ),
+                ProfileSource::Reused { forward } => format!("the command of {forward}"),
+            };
+            let back = if p.back == p.label {
+                "its negation".to_string()
+            } else {
+                format!("the negation of {}", p.back)
             };
             let _ = writeln!(
                 s,
-                "profile {}: {how}; E = {:.6}, ‖P′‖² (nominal) = {:.6}, residual {:.1e}",
-                p.label, p.objective, p.contraction_term, p.max_residual
+                "profile {}: {how}, back by {back}; E = {:.6} ({}), C = mean ‖P′_v‖² = {:.6}, residual {:.1e}",
+                p.label,
+                p.objective,
+                p.parameters.join("+"),
+                p.contraction_term,
+                p.max_residual
             );
             let _ = writeln!(
                 s,
-                "  {:<24} {:>28} {:>9} {:>11} {:>11} {:>11} {:>12}  behaviour",
+                "  {:<24} {:>28} {:>9} {:>11} {:>11} {:>11} {:>11} {:>12}  behaviour",
                 "model",
                 "P′(start)",
                 "ρ(end)",
                 "|drift| 1",
                 "|drift| 10",
                 format!("|drift| {k}"),
+                "last step",
                 "fixed point"
             );
             for m in &p.models {
                 let at = |c: usize| m.drift.get(c - 1).map_or(f64::NAN, |d| size(d));
                 let _ = writeln!(
                     s,
-                    "  {:<24} {:>28} {:>9.6} {:>11.3e} {:>11.3e} {:>11.3e} {:>12}  {}",
+                    "  {:<24} {:>28} {:>9.6} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>12}  {}{}",
                     m.label,
                     matrix(&m.p_prime_start, n),
                     m.radius_end,
                     at(1),
                     at(10.min(k)),
                     at(k),
+                    m.last_step,
                     m.fixed_point_offset
                         .as_ref()
                         .map_or("–".to_string(), |x| format!("{:+.3e}", x[0])),
-                    m.behaviour.word()
+                    m.behaviour.word(),
+                    if m.smooth {
+                        String::new()
+                    } else {
+                        format!(
+                            " (not smooth at the start: differenced P′ = {})",
+                            matrix(&m.p_prime_start_differenced, n)
+                        )
+                    }
                 );
             }
         }
