@@ -78,14 +78,16 @@ fn draw(results: &CyclesResults, path: &Path, size: (u32, u32)) -> Result<(), St
         for j in 0..joints {
             let area = &panels[j * results.profiles.len() + p];
             let k = results.cycles as f64;
-            let values = profile
-                .models
+            // One scale per joint across the profiles, so that they compare.
+            let values = results
+                .profiles
                 .iter()
+                .flat_map(|p| &p.models)
                 .flat_map(|m| m.drift.iter().map(move |d| d[j]));
             let (lo, hi) = values.fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
             let pad = ((hi - lo) * 0.08).max(1e-6);
             let caption = format!(
-                "{} — {} (‖P′‖² = {:.3})",
+                "{} — {} (C = {:.3})",
                 profile.label, results.joints[j], profile.contraction_term
             );
             let mut chart = ChartBuilder::on(area)
@@ -101,7 +103,13 @@ fn draw(results: &CyclesResults, path: &Path, size: (u32, u32)) -> Result<(), St
                 .y_desc("drift, rad")
                 .label_style((FAMILY, 11))
                 .axis_desc_style((FAMILY, 12))
-                .y_label_formatter(&|v| format!("{v:.1e}"))
+                .y_label_formatter(&|v| {
+                    if v.abs() < 1e-12 {
+                        "0".to_string()
+                    } else {
+                        format!("{v:.1e}")
+                    }
+                })
                 .light_line_style(WHITE.mix(0.0))
                 .draw()
                 .map_err(|x| e(&x))?;
@@ -131,7 +139,7 @@ fn draw(results: &CyclesResults, path: &Path, size: (u32, u32)) -> Result<(), St
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK.mix(0.3))
                     .label_font((FAMILY, 11))
-                    .position(SeriesLabelPosition::UpperLeft)
+                    .position(SeriesLabelPosition::LowerLeft)
                     .draw()
                     .map_err(|x| e(&x))?;
             }
