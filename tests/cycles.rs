@@ -195,7 +195,11 @@ fn the_pendulum_settles_or_wanders_and_the_term_contracts_it() {
 /// every model (the dynamics do not see the shoulder angle), the elbow's
 /// diagonal entry is not 1 (configuration-dependent inertia, off by more
 /// than 1e-3), and the exact `P′` matches central differences to 1e-4
-/// relative where smooth.
+/// relative where smooth. Every variant settles, the shoulder too: the
+/// elbow comes to the mirror-symmetric orbit (its last arrival error is
+/// minus its last drift, to 1e-9 rad), on which the back stroke undoes the
+/// shoulder's forward step. The contraction term lowers C and the elbow's
+/// `P′₂₂` of every variant, at a cost in E.
 #[test]
 fn the_two_link_arm_is_neutral_at_the_shoulder_only() {
     let dir = TempDir::new("cycles-arm2dof");
@@ -220,7 +224,34 @@ fn the_two_link_arm_is_neutral_at_the_shoulder_only() {
                     );
                 }
             }
+            if m.label != "nominal" {
+                assert_eq!(m.behaviour, Behaviour::Settles, "{} {}", p.label, m.label);
+                let (a, x) = (m.arrival_errors.last().unwrap(), m.drift.last().unwrap());
+                assert!(
+                    (a[1] + x[1]).abs() < 1e-9,
+                    "{} {}: {a:?} {x:?}",
+                    p.label,
+                    m.label
+                );
+            } else {
+                assert_eq!(m.behaviour, Behaviour::Cancels);
+            }
         }
+    }
+    let (robust, contracting) = (
+        r.profile("robust").unwrap(),
+        r.profile("contracting").unwrap(),
+    );
+    assert!(contracting.contraction_term < robust.contraction_term);
+    assert!(contracting.objective > robust.objective);
+    for (a, b) in robust.models[1..].iter().zip(&contracting.models[1..]) {
+        assert!(
+            b.p_prime_start[3].abs() < a.p_prime_start[3].abs(),
+            "{}: {} vs {}",
+            a.label,
+            b.p_prime_start[3],
+            a.p_prime_start[3]
+        );
     }
 }
 
@@ -231,7 +262,11 @@ fn the_two_link_arm_is_neutral_at_the_shoulder_only() {
 #[test]
 fn stored_profiles_are_cycled_and_mismatches_refused() {
     let dir = TempDir::new("cycles-stored");
-    let table2 = std::fs::read_to_string("experiments/table2.toml")
+    let table2 = std::fs::read_to_string("experiments/table2.toml").unwrap();
+    // Without the published rows, which name parameters this run drops.
+    let table2 = table2
+        .split("[[reference]]")
+        .next()
         .unwrap()
         .replacen("starts = 150", "starts = 4", 1)
         .replacen(
