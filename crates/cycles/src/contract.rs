@@ -109,3 +109,49 @@ impl Nlp for Contracting<'_> {
         Ok(f + self.weight * contraction(self.problem, z)?)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use equifinal_core::{Current, Nlp, PiecewiseConstant, Problem, Rms, Task};
+
+    use super::*;
+
+    fn arm_problem() -> Problem {
+        Problem::new(
+            Task::default(),
+            Box::new(equifinal_arm1dof::Arm1Dof::default()),
+            Box::new(Current::default()),
+            Box::new(PiecewiseConstant { segments: 6 }),
+            Box::new(Rms::default()),
+            &["inertia"],
+        )
+        .unwrap()
+    }
+
+    /// On the one-DOF arm `C = 1` for any command, so the term adds exactly
+    /// `w` to the program's value and nothing to its gradient.
+    #[test]
+    fn the_one_dof_arm_term_is_the_constant_one() {
+        let problem = arm_problem();
+        let z = [1.5, 1.1, 0.2, -0.6, -1.3, 0.4];
+        assert_eq!(contraction(&problem, &z).unwrap(), 1.0);
+        let nlp = Contracting {
+            problem: &problem,
+            direction: Direction::Minimise,
+            weight: 0.25,
+        };
+        let plain = problem.nlp(Direction::Minimise);
+        let (mut c0, mut c1) = ([0.0; 2], [0.0; 2]);
+        let (mut g0, mut g1) = ([0.0; 6], [0.0; 6]);
+        let (mut j0, mut j1) = ([0.0; 12], [0.0; 12]);
+        let f0 = plain
+            .eval_with_gradient(&z, &mut c0, &mut g0, &mut j0)
+            .unwrap();
+        let f1 = nlp
+            .eval_with_gradient(&z, &mut c1, &mut g1, &mut j1)
+            .unwrap();
+        assert_eq!(f1, f0 + 0.25);
+        assert_eq!((c0, g0, j0), (c1, g1, j1));
+        assert_eq!(nlp.eval(&z, &mut c1).unwrap(), f0 + 0.25);
+    }
+}

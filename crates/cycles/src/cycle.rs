@@ -268,7 +268,8 @@ impl Cycle<'_> {
     /// A fixed point `P(x*) = x*` of a one-joint cycle near `x`, by Newton's
     /// method on `P(x) − x` with the exact `P′`: `None` for more than one
     /// joint, when `|P′ − 1| < 1e-9` (a neutral map: every point or none is
-    /// fixed), or when 30 steps do not bring `|P(x) − x|` below 1e-12 rad.
+    /// fixed), when 30 steps do not bring `|P(x) − x|` below 1e-12 rad, or
+    /// when a step leads where a simulation fails.
     ///
     /// # Errors
     /// If a simulation fails.
@@ -277,8 +278,15 @@ impl Cycle<'_> {
             return Ok(None);
         }
         let mut p = x.to_vec();
-        for _ in 0..30 {
-            let m = self.map_derivative(values, &p)?;
+        for step in 0..30 {
+            let m = match self.map_derivative(values, &p) {
+                Ok(m) => m,
+                // A Newton step that leaves where the plant simulates (a
+                // runaway, say) finds nothing; the start point's failure is
+                // the caller's error.
+                Err(_) if step > 0 => return Ok(None),
+                Err(e) => return Err(e),
+            };
             let (g, slope) = (m.end[0] - p[0], m.derivative[0] - 1.0);
             if slope.abs() < 1e-9 {
                 return Ok(None);
@@ -323,5 +331,53 @@ mod tests {
         assert_eq!(b.coefficients, [-1.0, 0.5]);
         assert_eq!(b.hold[0], -0.25);
         assert_eq!(b.breaks, s.breaks);
+    }
+
+    /// The pendulum's cycle: the chained exact `P′` matches central
+    /// differences of `P` (1e-4 relative), and Newton's fixed point is one
+    /// (`|P(x*) − x*| < 1e-12` rad).
+    #[test]
+    fn the_pendulum_cycle_derivative_and_fixed_point() {
+        use equifinal_core::{Current, Plant};
+        let plant = equifinal_pendulum::Pendulum::default();
+        let drive = Current::default();
+        let task = Task {
+            start: Joints::one(-0.5),
+            goal: Joints::one(0.5),
+            ..Task::default()
+        };
+        let nominal: Vec<f64> = plant.parameters().iter().map(|p| p.nominal).collect();
+        let mut forward =
+            Signal::piecewise_constant(1.0, &[1.5, 1.2, 0.8, 0.5, 0.3, 0.2, 0.3, 0.5, 0.6, 0.6]);
+        forward.hold = plant.holding_command(&nominal, &drive, &task).unwrap();
+        let back = negated(&forward);
+        let cycle = Cycle {
+            plant: &plant,
+            actuator: &drive,
+            task: &task,
+            forward: &forward,
+            back: &back,
+        };
+        let mut checked = 0;
+        for inertia in [0.85, 1.0, 1.15] {
+            let mut values = nominal.clone();
+            values[3] *= inertia;
+            let m = cycle.map_derivative(&values, &[-0.5]).unwrap();
+            assert!(m.exact);
+            let d = cycle.map_differenced(&values, &[-0.5]).unwrap();
+            assert!(
+                (m.derivative[0] - d[0]).abs() < 1e-4 * (1.0 + d[0].abs()),
+                "J × {inertia}: {} vs {}",
+                m.derivative[0],
+                d[0]
+            );
+            if let Some(f) = cycle.fixed_point(&values, &m.end).unwrap() {
+                let x = f.end[0];
+                let (_, again) = cycle.map(&values, &[x]).unwrap();
+                assert!((again[0] - x).abs() < 1e-12, "{} vs {x}", again[0]);
+                checked += 1;
+            }
+        }
+        assert!(checked >= 1, "no fixed point found");
     }
 }
