@@ -320,3 +320,96 @@ case = "inertia/minimise"
     assert!(e.contains("study.profile[0].back"), "{e}");
     assert!(e.contains("cycles.toml"), "{e}");
 }
+
+/// A task the negation does not bring back (the pendulum from 0 to 1 rad,
+/// holding commands 0 and 0.57 A): the back stroke is a stored case of the
+/// reversed task, used as it is. The nominal cycle closes (drift below 1e-9
+/// rad over 50 cycles), the exact `P′` matches central differences to 1e-4
+/// relative where smooth, and a settled variant sits on its fixed point
+/// with `|P′| < 1` there.
+#[test]
+fn a_stored_back_stroke_of_the_reversed_task() {
+    let dir = TempDir::new("cycles-reversed");
+    let base = std::fs::read_to_string("experiments/pendulum.toml")
+        .unwrap()
+        .replacen("starts = 24", "starts = 3", 1)
+        .replacen("refine = 2 ", "refine = 0 ", 1)
+        .replacen(
+            r#"parameters = ["coulomb_friction", "viscous_friction", "torque_friction", "inertia", "mass"]"#,
+            r#"parameters = ["inertia"]"#,
+            1,
+        )
+        .replacen(r#"directions = ["minimise", "maximise"]"#, r#"directions = ["minimise"]"#, 1);
+    let reversed =
+        base.replacen("start = 0.0 ", "start = 1.0 ", 1)
+            .replacen("goal = 1.0 ", "goal = 0.0 ", 1);
+    assert_ne!(base, reversed);
+    for (name, text) in [("fwd", &base), ("rev", &reversed)] {
+        let path = dir.join(format!("{name}.toml"));
+        let results = LoadedRecipe::from_text(&path, text.clone())
+            .unwrap()
+            .run(2, None, &())
+            .unwrap();
+        results
+            .write_atomic(&dir.join(format!("{name}.json")))
+            .unwrap();
+    }
+    let head = base.split("[study]").next().unwrap();
+    let study = r#"[study]
+type = "cycles"
+cycles = 50
+parameters = ["inertia", "mass"]
+variations = [-0.2, 0.2]
+
+[[study.profile]]
+label = "stored"
+results = "fwd.json"
+case = "inertia/minimise"
+back_results = "rev.json"
+back_case = "inertia/minimise"
+"#;
+    let r = run_text(&dir.join("cycles.toml"), format!("{head}{study}"), &dir);
+    let p = r.profile("stored").unwrap();
+    assert!(!p.back_negated);
+    let nominal = model(&r, "stored", "nominal");
+    assert!(nominal.max_drift() < 1e-9, "{}", nominal.max_drift());
+    let mut settled = 0;
+    for m in &p.models {
+        assert!(m.exact);
+        let (e, d) = (m.p_prime_start[0], m.p_prime_start_differenced[0]);
+        if m.smooth {
+            assert!(
+                (e - d).abs() <= 1e-4 * (1.0 + d.abs()),
+                "{}: {e} vs {d}",
+                m.label
+            );
+        }
+        if let (Behaviour::Settles, Some(x), Some(slope)) =
+            (m.behaviour, &m.fixed_point_offset, &m.p_prime_fixed)
+        {
+            settled += 1;
+            assert!(
+                (x[0] - m.drift.last().unwrap()[0]).abs() < 1e-9,
+                "{}",
+                m.label
+            );
+            assert!(slope[0].abs() < 1.0, "{}", m.label);
+        }
+    }
+    assert!(settled >= 1);
+    // Swapping a stored back stroke for the forward task is refused.
+    let wrong = format!("{head}{study}").replacen(
+        r#"back_results = "rev.json""#,
+        r#"back_results = "fwd.json""#,
+        1,
+    );
+    let loaded = LoadedRecipe::from_text(&dir.join("cycles.toml"), wrong).unwrap();
+    let Err(e) = loaded.run_study(2, None, &Executor::new(), &(), None) else {
+        panic!("a back stroke of the forward task was accepted");
+    };
+    let e = e.to_string();
+    assert!(
+        e.contains("study.profile[0].back_results") && e.contains("[task]"),
+        "{e}"
+    );
+}

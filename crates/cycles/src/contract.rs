@@ -8,7 +8,7 @@
 //! `C(z)` the mean of `‖P′_v(start)‖²_F` over the problem's variants, and
 //! the same constraints.
 
-use equifinal_core::{Direction, Nlp, NlpError, Problem};
+use equifinal_core::{Direction, Nlp, NlpError, Problem, Signal};
 
 use crate::cycle::{Cycle, negated};
 
@@ -28,12 +28,20 @@ use crate::cycle::{Cycle, negated};
 pub fn contraction(problem: &Problem, z: &[f64]) -> Result<f64, NlpError> {
     let forward = problem.signal(z);
     let back = negated(&forward);
+    contraction_of(problem, &forward, &back)
+}
+
+/// [`contraction`] of the cycle of `forward` and `back` (any back stroke).
+///
+/// # Errors
+/// If a simulation fails.
+pub fn contraction_of(problem: &Problem, forward: &Signal, back: &Signal) -> Result<f64, NlpError> {
     let cycle = Cycle {
         plant: problem.plant(),
         actuator: problem.actuator(),
         task: problem.task(),
-        forward: &forward,
-        back: &back,
+        forward,
+        back,
     };
     let v = problem.variants().len();
     let mut sum = 0.0;

@@ -23,7 +23,7 @@ mod cycle;
 mod figure;
 mod study;
 
-pub use contract::{Contracting, contraction};
+pub use contract::{Contracting, contraction, contraction_of};
 pub use cycle::{Cycle, DIFFERENCE_STEP, MapPoint, Run, matmul, negated, spectral_radius};
 pub use study::{
     Behaviour, Cycles, CyclesResults, ModelCycles, Profile, ProfileResult, ProfileSource,

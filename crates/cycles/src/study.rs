@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use equifinal_core::{
-    Direction, Executor, Objective, PAPER_VARIATIONS, Problem, Rms, SimError, Status, Variant,
+    Direction, Executor, Objective, PAPER_VARIATIONS, Problem, Rms, SimError, Status, Task, Variant,
 };
 use equifinal_recipe::{
     Checkpoint, LoadedRecipe, ParameterGroup, Progress, RecipeError, Results, Study, StudyOutput,
@@ -13,7 +13,7 @@ use equifinal_recipe::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::contract::{Contracting, contraction};
+use crate::contract::{Contracting, contraction_of};
 use crate::cycle::{Cycle, negated, spectral_radius};
 
 /// Most cycles a study may ask for.
@@ -28,6 +28,11 @@ pub const CANCELS: f64 = 1e-9;
 /// Largest ratio of the last step `|P^K(s) − P^{K−1}(s)|` to the first
 /// `|P(s) − s|` of a run that counts as settled on a fixed point.
 pub const SETTLED: f64 = 1e-6;
+
+/// Largest ratio of the last step to the first of a run that counts as
+/// settling when `ρ(P′) < 1` where it ended (a slow but contracting
+/// approach to the fixed point).
+pub const CONVERGING: f64 = 1e-3;
 
 /// Relative gap between the exact `P′` and central differences beyond
 /// which the return map counts as not smooth at the start (a stick-slip
@@ -50,7 +55,7 @@ pub const SMOOTH: f64 = 1e-4;
 /// [[study.profile]]
 /// label = "contracting"
 /// optimise = "inertia"
-/// contraction = 0.01           # plus 0.01 · ‖P′‖²
+/// contraction = 0.01           # plus 0.01 · C(z)
 ///
 /// [[study.profile]]
 /// label = "contracting from robust"
@@ -109,7 +114,7 @@ pub struct Profile {
     /// parameters varied (one name, or a list varied together).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimise: Option<ParameterGroup>,
-    /// Weight `w` of the contraction term `w · C(z)` ([`contraction`])
+    /// Weight `w` of the contraction term `w · C(z)` ([`contraction`](crate::contraction))
     /// added to the objective's surrogate (default 0; only with `optimise`).
     #[serde(default)]
     pub contraction: f64,
@@ -125,6 +130,16 @@ pub struct Profile {
     /// negated, is the back stroke.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub back: Option<String>,
+    /// Instead of a negated command: a results file of the reversed task
+    /// (start and goal swapped, all else as this recipe's), whose case
+    /// `back_case` is the back stroke as it is, with its own holding
+    /// command — for a task the negation does not bring back (the pendulum
+    /// from 0 to 1 rad, say).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub back_results: Option<PathBuf>,
+    /// The case of `back_results`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub back_case: Option<String>,
 }
 
 /// Where a profile came from, as the results record it.
@@ -165,8 +180,9 @@ pub enum Behaviour {
     /// The drift never exceeds [`CANCELS`]: each cycle undoes its error.
     Cancels,
     /// Not that, and the last cycle moved less than [`SETTLED`] times the
-    /// first: the run has come to a fixed point of `P`, away from the start
-    /// by the final drift.
+    /// first (or less than [`CONVERGING`] times, with `ρ < 1 −` [`NEUTRAL`]
+    /// where it ended): the run has come, or is coming, to a fixed point of
+    /// `P`, away from the start by the final drift.
     Settles,
     /// Neither, and `|ρ − 1| ≤` [`NEUTRAL`]: a neutral map keeps what each
     /// cycle adds, so the drift keeps growing.
@@ -251,10 +267,15 @@ pub struct ProfileResult {
     pub parameters: Vec<String>,
     /// The recipe's objective (E for RMS) of `z`, those parameters varied.
     pub objective: f64,
-    /// The profile whose negated command is the back stroke.
+    /// The back stroke: the label of the profile whose negated command it
+    /// is, or the stored case of the reversed task.
     pub back: String,
-    /// `C(z)` of the forward command ([`contraction`]): the contraction term
-    /// without its weight.
+    /// Whether the back stroke is a negated command (else a stored one, as
+    /// it is).
+    pub back_negated: bool,
+    /// `C` of this cycle (forward command and back stroke, see
+    /// [`contraction`](crate::contraction)): the contraction term without
+    /// its weight.
     pub contraction_term: f64,
     /// Largest nominal end-of-stroke residual of the forward stroke.
     pub max_residual: f64,
@@ -376,14 +397,26 @@ impl Cycles {
         .map_err(|e| invalid(recipe, field, e.to_string()))
     }
 
+    /// The recipe's task with start and goal swapped.
+    fn reversed(&self, recipe: &LoadedRecipe) -> Task {
+        let t = &recipe.recipe.task;
+        Task {
+            start: t.goal.clone(),
+            goal: t.start.clone(),
+            ..t.clone()
+        }
+    }
+
     /// The stored case's decision vector and parameters, checked against
-    /// this recipe's plant, drive, task and parameterisation.
+    /// this recipe's plant, drive and parameterisation and against `task`;
+    /// `fields` name the recipe's fields of the file and the case.
     fn stored(
         &self,
         recipe: &LoadedRecipe,
-        i: usize,
         file: &Path,
         case: &str,
+        task: &Task,
+        fields: (&str, &str),
     ) -> Result<(Vec<f64>, Vec<String>), RecipeError> {
         let dir = recipe.path.parent().unwrap_or(Path::new(""));
         let path = dir.join(file);
@@ -391,7 +424,8 @@ impl Cycles {
         let found = results.case(case).ok_or_else(|| RecipeError::Results {
             path: path.clone(),
             message: format!(
-                "study.profile[{i}].case: no case `{case}`; the file has: {}",
+                "{}: no case `{case}`; the file has: {}",
+                fields.1,
                 results
                     .cases
                     .iter()
@@ -417,7 +451,7 @@ impl Cycles {
             ),
             (
                 "task",
-                json(serde_json::to_value(&a.task)),
+                json(serde_json::to_value(task)),
                 json(serde_json::to_value(&b.task)),
             ),
             (
@@ -431,7 +465,8 @@ impl Cycles {
                 return Err(RecipeError::Results {
                     path,
                     message: format!(
-                        "study.profile[{i}].results: the stored recipe's [{field}] is {stored}, this recipe's is {ours}: the profile would be replayed on another setup"
+                        "{}: the stored recipe's [{field}] is {stored}, where this study needs {ours}: the profile would be replayed on another setup",
+                        fields.0
                     ),
                 });
             }
@@ -470,7 +505,13 @@ impl Cycles {
         let (z, problem, source, parameters) = match (&p.results, &p.case, &p.optimise, &p.forward)
         {
             (Some(file), Some(case), None, None) => {
-                let (z, parameters) = self.stored(recipe, i, file, case)?;
+                let (z, parameters) = self.stored(
+                    recipe,
+                    file,
+                    case,
+                    &recipe.recipe.task,
+                    (&format!("{field}.results"), &format!("{field}.case")),
+                )?;
                 let names: Vec<&str> = parameters.iter().map(String::as_str).collect();
                 let problem = self.problem(recipe, &names, &format!("{field}.case"))?;
                 if z.len() != problem.dim() {
@@ -551,14 +592,60 @@ impl Cycles {
         let eval = problem
             .evaluate(&z)
             .map_err(|e| failed(recipe, &format!("profile {}", p.label), e))?;
-        let back_label = p.back.clone().unwrap_or_else(|| p.label.clone());
-        let back_z = if back_label == p.label {
-            z.clone()
-        } else {
-            earlier(&back_label, "back")?.z.clone()
-        };
         let forward = problem.signal(&z);
-        let back = negated(&problem.signal(&back_z));
+        let (back_label, back_negated, back) = match (&p.back_results, &p.back_case) {
+            (Some(file), Some(case)) => {
+                // A case of the reversed task, used as it is: its holding
+                // command is the one at this task's start.
+                let reversed = self.reversed(recipe);
+                let (zb, names) = self.stored(
+                    recipe,
+                    file,
+                    case,
+                    &reversed,
+                    (
+                        &format!("{field}.back_results"),
+                        &format!("{field}.back_case"),
+                    ),
+                )?;
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                let r = &recipe.recipe;
+                let back_problem = Problem::new(
+                    reversed,
+                    r.plant.clone(),
+                    r.actuator.clone(),
+                    r.parameterisation.clone(),
+                    self.objective(recipe),
+                    &names,
+                )
+                .map_err(|e| invalid(recipe, format!("{field}.back_case"), e.to_string()))?;
+                if zb.len() != back_problem.dim() {
+                    return Err(invalid(
+                        recipe,
+                        format!("{field}.back_case"),
+                        format!(
+                            "the stored z has {} values; the problem has {}",
+                            zb.len(),
+                            back_problem.dim()
+                        ),
+                    ));
+                }
+                (
+                    format!("case {case} of {}", file.display()),
+                    false,
+                    back_problem.signal(&zb),
+                )
+            }
+            _ => {
+                let label = p.back.clone().unwrap_or_else(|| p.label.clone());
+                let zb = if label == p.label {
+                    z.clone()
+                } else {
+                    earlier(&label, "back")?.z.clone()
+                };
+                (label, true, negated(&problem.signal(&zb)))
+            }
+        };
         let r = &recipe.recipe;
         let cycle = Cycle {
             plant: r.plant.as_ref(),
@@ -581,7 +668,7 @@ impl Cycles {
                 return Err(interrupted(what));
             }
         }
-        let contraction_term = contraction(&problem, &z)
+        let contraction_term = contraction_of(&problem, &forward, &back)
             .map_err(|e| failed(recipe, &format!("profile {}", p.label), e.0))?;
         Ok(ProfileResult {
             label: p.label.clone(),
@@ -590,6 +677,7 @@ impl Cycles {
             parameters,
             objective: eval.value,
             back: back_label,
+            back_negated,
             contraction_term,
             max_residual: eval.max_stroke_residual(&r.task),
             models,
@@ -628,7 +716,9 @@ impl Cycles {
         let first_step = drift.first().map_or(0.0, |d| size(d));
         let behaviour = if max_drift <= CANCELS {
             Behaviour::Cancels
-        } else if last_step <= SETTLED * first_step {
+        } else if last_step <= SETTLED * first_step
+            || (radius_end < 1.0 - NEUTRAL && last_step <= CONVERGING * first_step)
+        {
             Behaviour::Settles
         } else if (radius_end - 1.0).abs() <= NEUTRAL {
             Behaviour::Accumulates
@@ -739,6 +829,24 @@ impl Study for Cycles {
             };
             if let Some(back) = &p.back {
                 before(back, "back", true)?;
+            }
+            match (&p.back_results, &p.back_case) {
+                (None, None) => {}
+                (Some(_), Some(_)) if p.back.is_none() => {}
+                (Some(_), Some(_)) => {
+                    return Err(invalid(
+                        recipe,
+                        format!("{field}.back"),
+                        "give `back` (a negated profile) or `back_results` and `back_case` (a stored back stroke), not both",
+                    ));
+                }
+                _ => {
+                    return Err(invalid(
+                        recipe,
+                        format!("{field}.back_results"),
+                        "`back_results` and `back_case` go together",
+                    ));
+                }
             }
             if p.from.is_some() && p.optimise.is_none() {
                 return Err(invalid(
@@ -932,7 +1040,9 @@ impl StudyOutput for CyclesResults {
                 ),
                 ProfileSource::Reused { forward } => format!("the command of {forward}"),
             };
-            let back = if p.back == p.label {
+            let back = if !p.back_negated {
+                format!("the stored {}", p.back)
+            } else if p.back == p.label {
                 "its negation".to_string()
             } else {
                 format!("the negation of {}", p.back)
