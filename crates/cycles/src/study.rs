@@ -72,6 +72,13 @@ pub const SMOOTH: f64 = 1e-4;
 /// label = "table2"
 /// results = "../results/table2.json"   # relative to the recipe's folder
 /// case = "inertia/minimise"
+///
+/// [[study.profile]]
+/// label = "stored both ways"
+/// results = "../results/table2.json"
+/// case = "inertia/minimise"
+/// back_results = "../results/table2-back.json"  # the reversed task's
+/// back_case = "inertia/minimise"                # case, used as it is
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
