@@ -17,6 +17,12 @@ pub fn plot(results: &Path, out: &Path, formats: &[Format]) -> anyhow::Result<Ex
         }
         return Ok(ExitCode::SUCCESS);
     }
+    if let Some(cycles) = cycles_results(results) {
+        for f in cycles?.figures(out)? {
+            outln!("figure: {}", f.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     if let Some(mc) = monte_carlo_results(results) {
         for f in mc?.figures(out, formats)? {
             outln!("figure: {}", f.display());
@@ -58,6 +64,14 @@ fn monte_carlo_results(
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     equifinal_dispersion::is_monte_carlo(&v)
         .then(|| equifinal_dispersion::MonteCarloResults::read(path).map_err(Into::into))
+}
+
+/// The results of a cycles study, if `path` holds them, read in full.
+fn cycles_results(path: &Path) -> Option<anyhow::Result<equifinal_cycles::CyclesResults>> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    equifinal_cycles::CyclesResults::is_cycles(&v)
+        .then(|| equifinal_cycles::CyclesResults::read(path).map_err(Into::into))
 }
 
 /// Draws and lists the figures of `results` in `out`.

@@ -70,14 +70,14 @@ pub const SMOOTH: f64 = 1e-4;
 ///
 /// [[study.profile]]
 /// label = "table2"
-/// results = "../results/table2.json"   # relative to the recipe's folder
+/// results = "table2.json"   # in the run's output directory (--out)
 /// case = "inertia/minimise"
 ///
 /// [[study.profile]]
 /// label = "stored both ways"
-/// results = "../results/table2.json"
+/// results = "table2.json"
 /// case = "inertia/minimise"
-/// back_results = "../results/table2-back.json"  # the reversed task's
+/// back_results = "table2-back.json"  # the reversed task's
 /// back_case = "inertia/minimise"                # case, used as it is
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -111,7 +111,8 @@ pub struct Profile {
     /// Name in tables and figures.
     pub label: String,
     /// A results file of a `min_max` study with the same plant, drive, task
-    /// and parameterisation (relative to the recipe's folder).
+    /// and parameterisation (a relative path is in the run's output
+    /// directory, `--out`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub results: Option<PathBuf>,
     /// The case of `results` to take, e.g. `inertia/minimise`.
@@ -292,9 +293,19 @@ pub struct ProfileResult {
     pub wall_time_s: f64,
 }
 
+/// The value of `study` in a cycles results file.
+pub const KIND: &str = "cycles";
+
+fn kind() -> String {
+    KIND.into()
+}
+
 /// What a `cycles` study writes (`NAME.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CyclesResults {
+    /// `cycles` ([`KIND`]): how readers tell these results from others.
+    #[serde(default = "kind")]
+    pub study: String,
     /// This layout's version (1).
     pub format: u32,
     /// The framework's version.
@@ -424,9 +435,12 @@ impl Cycles {
         case: &str,
         task: &Task,
         fields: (&str, &str),
+        out: &Path,
     ) -> Result<(Vec<f64>, Vec<String>), RecipeError> {
-        let dir = recipe.path.parent().unwrap_or(Path::new(""));
-        let path = dir.join(file);
+        // A relative path is in the run's output directory, as for the
+        // monte_carlo study: where a run of its recipe with the same --out
+        // wrote it.
+        let path = out.join(file);
         let results = Results::read(&path)?;
         let found = results.case(case).ok_or_else(|| RecipeError::Results {
             path: path.clone(),
@@ -489,6 +503,7 @@ impl Cycles {
         i: usize,
         done: &[ProfileResult],
         exec: &Executor<'_>,
+        out: &Path,
     ) -> Result<ProfileResult, RecipeError> {
         let started = Instant::now();
         let p = &self.profile[i];
@@ -518,6 +533,7 @@ impl Cycles {
                     case,
                     &recipe.recipe.task,
                     (&format!("{field}.results"), &format!("{field}.case")),
+                    out,
                 )?;
                 let names: Vec<&str> = parameters.iter().map(String::as_str).collect();
                 let problem = self.problem(recipe, &names, &format!("{field}.case"))?;
@@ -614,6 +630,7 @@ impl Cycles {
                         &format!("{field}.back_results"),
                         &format!("{field}.back_case"),
                     ),
+                    out,
                 )?;
                 let names: Vec<&str> = names.iter().map(String::as_str).collect();
                 let r = &recipe.recipe;
@@ -920,7 +937,7 @@ impl Study for Cycles {
         _threads: usize,
         progress: &dyn Progress,
         checkpoint: Option<&Checkpoint>,
-        _out: &Path,
+        out: &Path,
     ) -> Result<Box<dyn StudyOutput>, RecipeError> {
         let started = Instant::now();
         let total = self.profile.len();
@@ -932,7 +949,7 @@ impl Study for Cycles {
                 Some(r) => r,
                 None => {
                     progress.step(i, total, &format!("profile {label}"));
-                    let r = self.profile(recipe, i, &profiles, exec)?;
+                    let r = self.profile(recipe, i, &profiles, exec, out)?;
                     if let Some(c) = checkpoint {
                         c.save_value(i, label, &r)?;
                     }
@@ -944,6 +961,7 @@ impl Study for Cycles {
         progress.step(total, total, "done");
         let r = &recipe.recipe;
         Ok(Box::new(CyclesResults {
+            study: KIND.into(),
             format: 1,
             equifinal_version: env!("CARGO_PKG_VERSION").to_string(),
             recipe_name: r.name.clone(),
@@ -973,6 +991,23 @@ impl CyclesResults {
             path: path.to_path_buf(),
             message: format!("not a cycles results file: {e}"),
         })
+    }
+
+    /// Draws the drift figure (`NAME.svg`) into `out`; the files drawn.
+    ///
+    /// # Errors
+    /// If the figure cannot be drawn.
+    pub fn figures(&self, out: &Path) -> Result<Vec<PathBuf>, RecipeError> {
+        crate::figure::drift(self, out).map(|p| vec![p])
+    }
+
+    /// Whether a parsed results file is a cycles study's (files written
+    /// before `study` was recorded have its `cycles` and `profiles`).
+    pub fn is_cycles(v: &serde_json::Value) -> bool {
+        match v.get("study") {
+            Some(s) => s.as_str() == Some(KIND),
+            None => v.get("cycles").is_some() && v.get("profiles").is_some(),
+        }
     }
 
     /// The profile labelled `label`.
