@@ -600,14 +600,7 @@ impl Problem {
         };
         self.simulations
             .fetch_add(1 + self.variants.len() as u64, Ordering::Relaxed);
-        // The buffer is per thread, shared with other problems: an objective
-        // that does not ask sees none.
-        let sens: &[f64] = if self.sensitive {
-            self.sensitivities_into(signal, sens)?;
-            sens
-        } else {
-            &[]
-        };
+        let sens = self.sensitivities_if_scored(signal, sens)?;
         let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct, sens);
         Ok(Scored {
             value,
@@ -814,14 +807,7 @@ impl Problem {
         }
         count(1 + self.variants.len());
         let nominal = nominal.into_outcome();
-        // The buffer is per thread, shared with other problems: an objective
-        // that does not ask sees none.
-        let sens: &[f64] = if self.sensitive {
-            self.sensitivities_into(signal, sens)?;
-            sens
-        } else {
-            &[]
-        };
+        let sens = self.sensitivities_if_scored(signal, sens)?;
         let (value, surrogate) = self.score_into(z, signal, rests, errors, weights, direct, sens);
         // ∂surrogate/∂coefficients: the objective's own part, then each
         // variant's rest positions weighted by ∂surrogate/∂errors.
@@ -844,6 +830,21 @@ impl Problem {
             surrogate,
             nominal,
         }))
+    }
+
+    /// The sensitivities the objective scores, in `buffer`, or none if it
+    /// does not ask: the buffer is per thread, shared with other problems,
+    /// so an objective that does not ask must not see another's.
+    fn sensitivities_if_scored<'a>(
+        &self,
+        signal: &Signal,
+        buffer: &'a mut Vec<f64>,
+    ) -> Result<&'a [f64], EvalError> {
+        if !self.sensitive {
+            return Ok(&[]);
+        }
+        self.sensitivities_into(signal, buffer)?;
+        Ok(buffer)
     }
 
     /// The objective's relative sensitivities for `signal`: the plant's

@@ -186,19 +186,25 @@ pub struct ProfileResult {
 impl ProfileResult {
     /// `|ε|` on each draw (`None` where it failed), for a goal `goal`.
     pub fn errors(&self, goal: &[f64]) -> Vec<Option<f64>> {
-        self.rest_positions
-            .iter()
-            .map(|r| {
-                r.as_ref().map(|r| {
-                    r.iter()
-                        .zip(goal)
-                        .map(|(x, g)| (x - g) * (x - g))
-                        .sum::<f64>()
-                        .sqrt()
-                })
-            })
-            .collect()
+        errors(&self.rest_positions, goal)
     }
+}
+
+/// `|ε| = sqrt(Σ_j (rest_j − goal_j)²)` of each draw's rest positions
+/// (`None` where the draw failed).
+fn errors(rest_positions: &[Option<Vec<f64>>], goal: &[f64]) -> Vec<Option<f64>> {
+    rest_positions
+        .iter()
+        .map(|r| {
+            r.as_ref().map(|r| {
+                r.iter()
+                    .zip(goal)
+                    .map(|(x, g)| (x - g) * (x - g))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+        })
+        .collect()
 }
 
 /// A Monte Carlo study's results file.
@@ -518,7 +524,8 @@ pub fn run(
                     .map(|o| o.rest_position.to_vec())
             })
             .collect();
-        let mut p = ProfileResult {
+        let summary = Summary::of(&errors(&rest_positions, &r.task.goal), study.allowable);
+        profiles.push(ProfileResult {
             label: label.clone(),
             results: source
                 .results
@@ -527,11 +534,9 @@ pub fn run(
             case: source.case.clone(),
             z,
             feasible,
-            summary: Summary::of(&[], None),
+            summary,
             rest_positions,
-        };
-        p.summary = Summary::of(&p.errors(&r.task.goal), study.allowable);
-        profiles.push(p);
+        });
         progress.step(i + 1, total, &format!("profile {label}"));
     }
     Ok(MonteCarloResults {
@@ -602,7 +607,8 @@ fn profile(
             .evaluate(&z)
             .map_err(|e| invalid("", format!("the smallest-effort command: {e}")))?;
         let feasible = eval.max_stroke_residual(problem.task()) <= r.search.feasibility_tolerance();
-        return Ok((z.clone(), problem.signal(&z), feasible));
+        let signal = problem.signal(&z);
+        return Ok((z, signal, feasible));
     }
     let (file, case) = match (&source.results, &source.case) {
         (Some(f), Some(c)) => (f, c),
@@ -626,21 +632,19 @@ fn profile(
             ),
         )
     })?;
-    let theirs =
-        LoadedRecipe::from_text(Path::new(&stored.recipe_file), stored.recipe_text.clone())
-            .and_then(|l| {
-                let plan = l.plan()?;
-                let planned = plan.cases.iter().find(|c| c.case.name == *case).cloned();
-                Ok((plan, planned))
-            })
-            .map_err(|e| invalid(".results", format!("its embedded recipe: {e}")))?;
-    let (plan, planned) = theirs;
-    let planned = planned.ok_or_else(|| {
-        invalid(
-            ".case",
-            format!("`{case}` is not in the plan of {}'s recipe", file.display()),
-        )
-    })?;
+    let plan = LoadedRecipe::from_text(Path::new(&stored.recipe_file), stored.recipe_text.clone())
+        .and_then(|l| l.plan())
+        .map_err(|e| invalid(".results", format!("its embedded recipe: {e}")))?;
+    let planned = plan
+        .cases
+        .iter()
+        .find(|c| c.case.name == *case)
+        .ok_or_else(|| {
+            invalid(
+                ".case",
+                format!("`{case}` is not in the plan of {}'s recipe", file.display()),
+            )
+        })?;
     let their = &plan.recipes[planned.recipe];
     let json = |v: Result<serde_json::Value, serde_json::Error>| {
         v.map(|v| v.to_string()).unwrap_or_default()

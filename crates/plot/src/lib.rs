@@ -28,6 +28,7 @@
 mod bitmap;
 mod data;
 mod dispersion;
+mod drift;
 mod error;
 mod fig3;
 mod fig4;
@@ -47,6 +48,7 @@ use std::path::{Path, PathBuf};
 use equifinal_recipe::Results;
 
 pub use dispersion::{DISPERSION_SIZE, DispersionData, DispersionSeries, dispersion};
+pub use drift::{DriftData, DriftModel, DriftProfile, drift};
 pub use error::PlotError;
 pub use fig3::fig3;
 pub use fig4::fig4;
