@@ -444,6 +444,43 @@ mod tests {
         assert!(worst < 2e-10, "worst {worst:e}");
     }
 
+    /// A link that comes to rest exactly at the end of the stroke, slipping
+    /// mode and all, is judged by eq. 3 when the run-out starts: under the
+    /// holding command at the goal it sticks there, as it would after a
+    /// stop inside a piece (it used to slip on and rest at 0.26 rad).
+    #[test]
+    fn a_stop_at_the_end_of_the_stroke_sticks_under_the_holding_command() {
+        let p = Pendulum::default();
+        let values = p.values();
+        let drive = equifinal_core::Current::default();
+        let task = Task {
+            start: Joints::one(-0.5),
+            goal: Joints::one(0.5),
+            ..Task::default()
+        };
+        // Found by the cycles study's search: its nominal motion ends at
+        // the goal with ω = 0 exactly at t_f.
+        let levels = [
+            2.0,
+            2.0,
+            -0.5423017230620653,
+            -2.0,
+            0.33140752119914657,
+            0.47556590162674195,
+            0.6467377419573396,
+            2.0,
+            -0.5633720801315131,
+            -0.21036071580521037,
+        ];
+        let mut signal = Signal::piecewise_constant(1.0, &levels);
+        signal.hold = p.holding_command(&values, &drive, &task).unwrap();
+        let o = p.simulate(&values, &drive, &signal, &task).unwrap();
+        assert_eq!(o.end_of_stroke.speed[0], 0.0);
+        assert!((o.end_of_stroke.position[0] - 0.5).abs() < 1e-12);
+        assert_eq!(o.rest_position[0], o.end_of_stroke.position[0]);
+        assert_eq!(o.rest_time, 1.0);
+    }
+
     /// The exact derivative of the rest angle by the start angle matches
     /// central differences of the simulation (h = 1e-4 rad), for the
     /// nominal model and a heavier link, on several profiles.

@@ -279,7 +279,21 @@ impl Model {
                     }
                 }
                 Mode::Slipping(s) => {
-                    first = false;
+                    if std::mem::take(&mut first) && !branch && st.omega.re() == 0.0 {
+                        // At rest exactly at the piece's start while still
+                        // slipping: the stop fell on the previous piece's
+                        // end. If eq. 3 holds the link there, it sticks, as
+                        // after a stop inside a piece; no speed event would
+                        // catch it from zero speed. (A link the torque can
+                        // move on is left to the events, as before.)
+                        let (g, _) = self.breakaway(st.theta, horner(cmd, t0));
+                        if g.re() <= 0.0 {
+                            st.mode = Mode::Stuck;
+                            st.omega = S::cst(0.0);
+                            st.stops += 1;
+                            continue;
+                        }
+                    }
                     if remaining.re() <= 0.0 {
                         return Ok(PieceEnd::End);
                     }
