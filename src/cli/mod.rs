@@ -74,6 +74,11 @@ enum Command {
         /// Write every solver iteration to FILE as JSON lines.
         #[arg(long, value_name = "FILE")]
         log: Option<PathBuf>,
+        /// Run with this seed instead of the recipe's `seed` (its `seed =`
+        /// line rewritten: the results embed the recipe as run); for
+        /// statistics over seeds.
+        #[arg(long, value_name = "N")]
+        seed: Option<u64>,
     },
     /// Draw every figure a results file supports.
     Plot {
@@ -222,6 +227,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             max_evaluations,
             max_time,
             log,
+            seed,
         } => run::run(
             &recipe,
             &out,
@@ -232,6 +238,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 max_time,
                 log,
                 plots,
+                seed,
             },
         ),
         Command::Plot {

@@ -30,13 +30,18 @@ pub struct RunOptions {
     pub log: Option<PathBuf>,
     /// Also draw the figures.
     pub plots: bool,
+    /// The seed to run with instead of the recipe's.
+    pub seed: Option<u64>,
 }
 
 /// Runs `recipe` (or one shard of it) and writes the results into `out`.
 /// Ctrl-C ends the run cleanly: a message saying how far it got, exit code
 /// 130, and no results file.
 pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitCode> {
-    let loaded = LoadedRecipe::load(recipe)?;
+    let mut loaded = LoadedRecipe::load(recipe)?;
+    if let Some(seed) = opts.seed {
+        loaded = loaded.with_seed(seed)?;
+    }
     let threads = self::threads(opts.threads)?;
     let shard = opts.shard;
     let budget = budget(opts)?;

@@ -145,6 +145,41 @@ impl LoadedRecipe {
         Self::from_text(path, text)
     }
 
+    /// The same recipe with its top-level `seed` set to `seed` (`run
+    /// --seed`): the text's `seed = …` line is replaced (a `seed` inside a
+    /// table, a study's own, is left alone), so that the cases, the
+    /// checkpoint and the results' embedded recipe all have the seed the
+    /// run used.
+    ///
+    /// # Errors
+    /// As [`LoadedRecipe::from_text`].
+    pub fn with_seed(&self, seed: u64) -> Result<Self, RecipeError> {
+        let mut text = String::with_capacity(self.text.len() + 16);
+        let (mut root, mut replaced) = (true, false);
+        for line in self.text.split_inclusive('\n') {
+            let t = line.trim_start();
+            root &= !t.starts_with('[');
+            let key = t.strip_prefix("seed").map(str::trim_start);
+            if root && !replaced && key.is_some_and(|rest| rest.starts_with('=')) {
+                text.push_str(&format!("seed = {seed}\n"));
+                replaced = true;
+            } else {
+                text.push_str(line);
+            }
+        }
+        let loaded = Self::from_text(&self.path, text)?;
+        if !replaced || loaded.recipe.seed != seed {
+            return Err(RecipeError::Invalid {
+                path: self.path.clone(),
+                field: "seed".into(),
+                message: format!(
+                    "could not be set to {seed}: the text has no top-level `seed = …` line"
+                ),
+            });
+        }
+        Ok(loaded)
+    }
+
     /// Parses and validates recipe `text` that came from `path`.
     ///
     /// # Errors
