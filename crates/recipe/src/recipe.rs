@@ -152,7 +152,8 @@ impl LoadedRecipe {
     /// run used.
     ///
     /// # Errors
-    /// As [`LoadedRecipe::from_text`].
+    /// As [`LoadedRecipe::from_text`], and if the text has no top-level
+    /// `seed = …` line to rewrite.
     pub fn with_seed(&self, seed: u64) -> Result<Self, RecipeError> {
         let mut text = String::with_capacity(self.text.len() + 16);
         let (mut root, mut replaced) = (true, false);
