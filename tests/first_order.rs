@@ -18,7 +18,7 @@ use std::path::Path;
 
 use equifinal::arm1dof::{Arm1Dof, Current};
 use equifinal::core::objective::FirstOrder;
-use equifinal::core::{PiecewiseConstant, Plant, Problem, Rms, Task};
+use equifinal::core::{Objective, PiecewiseConstant, Plant, Problem, Rms, Task};
 use equifinal::recipe::{CaseResult, LoadedRecipe, Results};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -106,19 +106,25 @@ fn find<'a>(r: &'a Results, range: Option<f64>, parameters: &[String]) -> &'a Ca
         .unwrap_or_else(|| panic!("no case {parameters:?} at {range:?}"))
 }
 
-/// The Monte Carlo errors of the command `z` for draws of `studied`.
-fn monte_carlo(z: &[f64], studied: &[usize], range: f64, seed: u64) -> Vec<Option<f64>> {
-    // The recipes' problem; the studied parameter only names the problem
-    // (its variants are not used here).
-    let problem = Problem::new(
+/// The recipes' problem (the arm, 2 A, 10 segments, the default task)
+/// with `objective` and `studied` parameters.
+fn arm_problem(objective: Box<dyn Objective>, studied: &[&str]) -> Problem {
+    Problem::new(
         Task::default(),
         Box::new(Arm1Dof::default()),
         Box::new(Current { max_current: 2.0 }),
         Box::new(PiecewiseConstant { segments: 10 }),
-        Box::new(Rms::default()),
-        &["inertia"],
+        objective,
+        studied,
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// The Monte Carlo errors of the command `z` for draws of `studied`.
+fn monte_carlo(z: &[f64], studied: &[usize], range: f64, seed: u64) -> Vec<Option<f64>> {
+    // The recipes' problem; the studied parameter only names the problem
+    // (its variants are not used here).
+    let problem = arm_problem(Box::new(Rms::default()), &["inertia"]);
     let signal = problem.signal(z);
     let nominal = problem.nominal_values().to_vec();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -140,18 +146,10 @@ fn monte_carlo(z: &[f64], studied: &[usize], range: f64, seed: u64) -> Vec<Optio
 /// E₁ of the command `z` with the parameters `group` studied at `range`.
 fn e1(z: &[f64], group: &[String], range: f64) -> f64 {
     let names: Vec<&str> = group.iter().map(String::as_str).collect();
-    Problem::new(
-        Task::default(),
-        Box::new(Arm1Dof::default()),
-        Box::new(Current { max_current: 2.0 }),
-        Box::new(PiecewiseConstant { segments: 10 }),
-        Box::new(FirstOrder { range }),
-        &names,
-    )
-    .unwrap()
-    .evaluate(z)
-    .unwrap()
-    .value
+    arm_problem(Box::new(FirstOrder { range }), &names)
+        .evaluate(z)
+        .unwrap()
+        .value
 }
 
 fn comparison() -> (Vec<Row>, Vec<Probe>, Results, Results) {
@@ -220,15 +218,7 @@ struct Probe {
 }
 
 fn probe(case: &CaseResult) -> Probe {
-    let problem = Problem::new(
-        Task::default(),
-        Box::new(Arm1Dof::default()),
-        Box::new(Current { max_current: 2.0 }),
-        Box::new(PiecewiseConstant { segments: 10 }),
-        Box::new(Rms::default()),
-        &["inertia"],
-    )
-    .unwrap();
+    let problem = arm_problem(Box::new(Rms::default()), &["inertia"]);
     let (arm, task) = (Arm1Dof::default(), Task::default());
     let i = PARAMETERS
         .iter()
@@ -398,15 +388,10 @@ fn first_order_against_rms_on_monte_carlo() {
 /// value, on the deterministic first guess.
 #[test]
 fn the_surrogate_gradient_matches_differences() {
-    let problem = Problem::new(
-        Task::default(),
-        Box::new(Arm1Dof::default()),
-        Box::new(Current { max_current: 2.0 }),
-        Box::new(PiecewiseConstant { segments: 10 }),
+    let problem = arm_problem(
         Box::new(FirstOrder { range: 0.2 }),
         &["inertia", "torque_constant"],
-    )
-    .unwrap();
+    );
     let z = problem.initial_guess();
     let (e, g) = problem.evaluate_with_gradient(&z).unwrap();
     assert!(g.exact);
@@ -495,17 +480,7 @@ impl equifinal::core::Objective for Unasked {
 /// evaluation, an objective that did not ask still sees no sensitivities.
 #[test]
 fn an_objective_that_does_not_ask_sees_no_sensitivities() {
-    let build = |objective: Box<dyn equifinal::core::Objective>| {
-        Problem::new(
-            Task::default(),
-            Box::new(Arm1Dof::default()),
-            Box::new(Current { max_current: 2.0 }),
-            Box::new(PiecewiseConstant { segments: 10 }),
-            objective,
-            &["inertia"],
-        )
-        .unwrap()
-    };
+    let build = |objective: Box<dyn Objective>| arm_problem(objective, &["inertia"]);
     let (fo, other) = (
         build(Box::<FirstOrder>::default()),
         build(Box::new(Unasked)),
