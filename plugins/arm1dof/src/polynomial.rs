@@ -414,6 +414,52 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
     out
 }
 
+/// Slots of [`COMMAND_ROOTS`]: more than the pieces of any recipe's
+/// command, so one evaluation's motions find each other's pieces.
+const ROOT_SLOTS: usize = 64;
+
+/// A piece's command and interval, as the bits of `(from, to, u)`, and its
+/// sign changes there with whether `u(from) > 0`.
+type RootEntry = ([u64; MAX_ORDER + 2], usize, Points, bool);
+
+thread_local! {
+    /// The sign changes of the commands of the pieces simulated last on
+    /// this thread. The nominal model and every variant of one evaluation
+    /// run the same command, so all but the first motion find each piece's
+    /// roots here instead of isolating them again.
+    static COMMAND_ROOTS: std::cell::RefCell<[Option<RootEntry>; ROOT_SLOTS]> =
+        const { std::cell::RefCell::new([None; ROOT_SLOTS]) };
+}
+
+/// The sign changes of the command `u` inside `(from, to)` and whether
+/// `u(from) > 0`: [`sign_changes`] and [`horner`], or the same values
+/// from [`COMMAND_ROOTS`] when this thread met the same piece last.
+fn command_roots(u: &[f64], from: f64, to: f64) -> (Points, bool) {
+    let mut key = [0u64; MAX_ORDER + 2];
+    key[0] = from.to_bits();
+    key[1] = to.to_bits();
+    for (k, c) in key[2..].iter_mut().zip(u) {
+        *k = c.to_bits();
+    }
+    // FNV-style mixing of the key's words.
+    let hash = key.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &w| {
+        (h ^ w).wrapping_mul(0x0100_0000_01b3)
+    });
+    let slot =
+        ((hash ^ (hash >> 31)).wrapping_mul(0xbf58_476d_1ce4_e5b9) >> 58) as usize % ROOT_SLOTS;
+    COMMAND_ROOTS.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        if let Some((k, n, roots, positive)) = &cache[slot] {
+            if *n == u.len() && *k == key {
+                return (*roots, *positive);
+            }
+        }
+        let found = (sign_changes(u, from, to), horner(u, from) > 0.0);
+        cache[slot] = Some((key, u.len(), found.0, found.1));
+        found
+    })
+}
+
 /// The first time in `[0, end)` at which `f` falls from positive to `≤ 0`,
 /// where `f' = b f + q` with the polynomial `q`: `e^{−bt} f` is monotone
 /// between the sign changes of `q`, so each such interval holds at most one
@@ -924,10 +970,10 @@ impl Model {
                 } else if d == 0.0 && g > 0.0 && f0 > 0.0 {
                     // A current drive, T = g u: σ u falls at the next root of
                     // u after τ where it goes from the sign of σ to the other.
-                    // The roots of the piece's u are isolated once per call.
-                    let (roots, positive_first) = *u_roots.get_or_insert_with(|| {
-                        (sign_changes(uf, from_f, to), horner(uf, from_f) > 0.0)
-                    });
+                    // The roots of the piece's u are isolated once per call,
+                    // and shared with the other motions of the evaluation.
+                    let (roots, positive_first) =
+                        *u_roots.get_or_insert_with(|| command_roots(uf, from_f, to));
                     let tau_f = tau.re();
                     (0..roots.n)
                         .find(|&i| {
@@ -1126,6 +1172,37 @@ mod tests {
         let touch = [0.25, -1.0, 1.0]; // (x − ½)²
         assert_eq!(sign_changes(&touch, 0.0, 1.0).n, 0);
         assert_eq!(sign_changes(&[0.0, 0.0], 0.0, 1.0).n, 0);
+    }
+
+    #[test]
+    fn command_roots_are_the_sign_changes_whatever_the_cache_holds() {
+        // More pieces than slots, each met twice in a row and again after
+        // all the others, with lengths and intervals that differ in the last
+        // bit: every answer must be the one computed afresh.
+        let pieces: Vec<(Vec<f64>, f64, f64)> = (0..3 * ROOT_SLOTS)
+            .map(|i| {
+                let x = i as f64;
+                let p = [0.3 - 0.01 * x, -2.0 + 0.05 * x, 1.5, -0.4 + 0.001 * x];
+                let p = p[..2 + i % 3].to_vec();
+                let to = if i % 2 == 0 { 1.0 } else { next_float(1.0) };
+                (p, 0.0, to)
+            })
+            .collect();
+        let fresh = |(p, lo, hi): &(Vec<f64>, f64, f64)| {
+            let r = sign_changes(p, *lo, *hi);
+            (r.x[..r.n].to_vec(), horner(p, *lo) > 0.0)
+        };
+        let cached = |(p, lo, hi): &(Vec<f64>, f64, f64)| {
+            let (r, positive) = command_roots(p, *lo, *hi);
+            (r.x[..r.n].to_vec(), positive)
+        };
+        for _ in 0..2 {
+            for piece in &pieces {
+                assert_eq!(cached(piece), fresh(piece), "{piece:?}");
+                assert_eq!(cached(piece), fresh(piece), "{piece:?}, again");
+            }
+        }
+        assert!(pieces.iter().any(|p| !fresh(p).0.is_empty()));
     }
 
     #[test]
