@@ -9,7 +9,10 @@
 //! ```
 //!
 //! Modes: `value` and `gradient` (10 set points), `spline-value` and
-//! `spline-gradient` (the fine spline's 20 control points). The difference
+//! `spline-gradient` (a cubic spline's 10 control points over 7 intervals,
+//! `experiments/table2-spline.toml`), `fine-spline-value` and
+//! `fine-spline-gradient` (20 control points over 17 intervals,
+//! `experiments/table2-spline-fine.toml`). The difference
 //! between two counts (say 10000 and 20000 evaluations) divided by the
 //! difference in evaluations is the cost of one.
 
@@ -19,6 +22,9 @@ use std::hint::black_box;
 
 /// The profile of `benches/simulate.rs`: a reversal and a stop in it.
 const PROFILE: [f64; 10] = [1.5, 0.8, -0.3, 0.5, 1.0, -1.2, 0.4, -0.6, 0.2, -0.1];
+
+/// The spline profile of `benches/simulate.rs` (7 intervals).
+const SPLINE_PROFILE: [f64; 10] = [1.5, 1.2, -0.4, 0.6, 1.1, -1.3, 0.5, -0.7, 0.3, -0.1];
 
 /// The fine spline profile of `benches/simulate.rs` (17 intervals).
 const SPLINE_FINE_PROFILE: [f64; 20] = [
@@ -42,12 +48,11 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let mode = args.next().unwrap_or_else(|| "value".into());
     let count: usize = args.next().and_then(|n| n.parse().ok()).unwrap_or(10_000);
-    let (p, z): (Problem, &[f64]) = if mode.starts_with("spline") {
-        let spline = Spline {
-            knots: 17,
-            degree: 3,
-        };
-        (problem(Box::new(spline)), &SPLINE_FINE_PROFILE)
+    let spline = |knots| Box::new(Spline { knots, degree: 3 });
+    let (p, z): (Problem, &[f64]) = if mode.starts_with("fine-spline") {
+        (problem(spline(17)), &SPLINE_FINE_PROFILE)
+    } else if mode.starts_with("spline") {
+        (problem(spline(7)), &SPLINE_PROFILE)
     } else {
         (
             problem(Box::new(PiecewiseConstant { segments: 10 })),
