@@ -11,7 +11,12 @@ mod poly;
 
 pub(crate) use poly::{outcome_poly, outcome_with_gradient_poly, sample_poly};
 
-type D3 = Dual<3>;
+/// A step's dual numbers: seeded on (ω, u). The position enters the
+/// closed forms only additively (`θ' = θ + …`), so `∂θ'/∂θ = 1` and
+/// `∂ω'/∂θ = 0` exactly and need no component of their own.
+type D2 = Dual<2>;
+/// The run-out's: seeded on ω (its command is the constant 0).
+type D1 = Dual<1>;
 
 fn at_rest(theta: f64) -> ArmState<f64> {
     ArmState {
@@ -183,21 +188,25 @@ struct Tangent {
 }
 
 impl Tangent {
-    /// Applies one step's Jacobian `∂(θ', ω')/∂(θ, ω, u_k)` to the running tangent.
-    fn chain(&mut self, theta: &D3, omega: &D3, k: Option<usize>) {
+    /// Applies one step's Jacobian to the running tangent: `∂(θ', ω')/∂ω`
+    /// in the dual parts' component 0, `∂(θ', ω')/∂u_k` in component 1
+    /// (with `k`), and `∂θ'/∂θ = 1`, `∂ω'/∂θ = 0`. Seeding θ as well gives
+    /// the same bits (a zero's sign aside): `1·t` is `t`, and `0·t` adds
+    /// nothing.
+    fn chain<const N: usize>(&mut self, theta: &Dual<N>, omega: &Dual<N>, k: Option<usize>) {
         for i in 0..self.theta.len() {
             let (t, w) = (self.theta[i], self.omega[i]);
-            self.theta[i] = theta.d[0] * t + theta.d[1] * w;
-            self.omega[i] = omega.d[0] * t + omega.d[1] * w;
+            self.theta[i] = t + theta.d[0] * w;
+            self.omega[i] = omega.d[0] * w;
         }
         if let Some(k) = k {
-            self.theta[k] += theta.d[2];
-            self.omega[k] += omega.d[2];
+            self.theta[k] += theta.d[1];
+            self.omega[k] += omega.d[1];
         }
     }
 }
 
-/// Runs one step from `st` in dual numbers seeded on (θ, ω, u).
+/// Runs one step from `st` in dual numbers seeded on (ω, u).
 fn dual_advance(
     model: &Model,
     st: &ArmState<f64>,
@@ -205,9 +214,9 @@ fn dual_advance(
     duration: f64,
     through_stops: bool,
     time: f64,
-) -> Result<ArmState<D3>, SimError> {
+) -> Result<ArmState<D2>, SimError> {
     let mut sd = seeded(st);
-    let (u, duration) = (D3::var(u, 2), D3::cst(duration));
+    let (u, duration) = (D2::var(u, 1), D2::cst(duration));
     if model.damping == 0.0 && !through_stops {
         model.advance_undamped(&mut sd, u, duration)
     } else {
@@ -219,7 +228,7 @@ fn dual_advance(
 
 /// Takes the step `sd` from [`dual_advance`]: its values into `st`, its
 /// Jacobian chained into `tangent` (with the command of piece `k`).
-fn take(st: &mut ArmState<f64>, tangent: &mut Tangent, sd: &ArmState<D3>, k: Option<usize>) {
+fn take(st: &mut ArmState<f64>, tangent: &mut Tangent, sd: &ArmState<D2>, k: Option<usize>) {
     tangent.chain(&sd.theta, &sd.omega, k);
     *st = ArmState {
         theta: sd.theta.v,
@@ -321,7 +330,7 @@ pub(crate) fn outcome_with_gradient_into(
             }
         };
         let end_of_stroke = (st.theta, st.omega);
-        let mut sd = seeded(&st);
+        let mut sd: ArmState<D1> = seeded(&st);
         let rest_time = run_out(runout, &mut sd, signal.duration(), task)?;
         tangent.chain(&sd.theta, &sd.omega, None);
         Ok(OneJointOutcome {
@@ -377,11 +386,12 @@ impl Tangent {
     }
 }
 
-/// The state `st` seeded as dual numbers on (θ, ω).
-fn seeded(st: &ArmState<f64>) -> ArmState<D3> {
+/// The state `st` as dual numbers seeded on ω, their component 0 (θ is a
+/// constant: see [`D2`]).
+fn seeded<const N: usize>(st: &ArmState<f64>) -> ArmState<Dual<N>> {
     ArmState {
-        theta: D3::var(st.theta, 0),
-        omega: D3::var(st.omega, 1),
+        theta: Dual::cst(st.theta),
+        omega: Dual::var(st.omega, 0),
         mode: st.mode,
         stops: st.stops,
     }
@@ -399,7 +409,7 @@ fn finish_with_gradient(
     task: &Task,
 ) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
     let end_of_stroke = (st.theta, st.omega);
-    let mut sd = seeded(&st);
+    let mut sd: ArmState<D1> = seeded(&st);
     let rest_time = run_out(runout, &mut sd, t_f, task)?;
     tangent.chain(&sd.theta, &sd.omega, None);
     let (bst, btan) = branch;
@@ -455,6 +465,9 @@ pub(crate) fn sample(
 mod tests {
     use super::*;
     use equifinal_core::{Joints, Outcome};
+
+    /// Dual numbers seeded on (θ, ω, u), as the loops were before [`D2`].
+    type D3 = Dual<3>;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -578,6 +591,27 @@ mod tests {
                 bits(&db),
                 "case {case} (dual): {start:?} u {u} h {h}"
             );
+            // Without a component for θ (the loops' D2 and the run-out's
+            // D1): the other components' bits, and ∂θ'/∂θ = 1, ∂ω'/∂θ = 0.
+            assert_eq!((da.theta.d[0], da.omega.d[0]), (1.0, 0.0), "case {case}");
+            let mut d2: ArmState<D2> = seeded(&start);
+            let end2 = model.advance_undamped(&mut d2, D2::var(u, 1), D2::cst(h));
+            assert_eq!(end2, ends.0, "case {case} (D2)");
+            let mut d1: ArmState<D1> = seeded(&start);
+            let end1 = model.advance_undamped(&mut d1, D1::cst(u), D1::cst(h));
+            assert_eq!(end1, ends.0, "case {case} (D1)");
+            let tail =
+                |x: &Dual<3>, n: usize| x.d[1..=n].iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            let all = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            for (name, full, two, one) in [
+                ("θ", &da.theta, &d2.theta, &d1.theta),
+                ("ω", &da.omega, &d2.omega, &d1.omega),
+            ] {
+                assert_eq!(two.v.to_bits(), full.v.to_bits(), "case {case} {name}");
+                assert_eq!(all(&two.d), tail(full, 2), "case {case} {name} (D2)");
+                assert_eq!(one.v.to_bits(), full.v.to_bits(), "case {case} {name}");
+                assert_eq!(all(&one.d), tail(full, 1), "case {case} {name} (D1)");
+            }
             kinds[match ends.0 {
                 Ok(StepEnd::Moving) => 0,
                 Ok(StepEnd::Rest { .. }) => 1,
