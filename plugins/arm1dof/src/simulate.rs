@@ -621,6 +621,87 @@ mod tests {
         assert!(kinds.iter().all(|&k| k > 1000), "{kinds:?}");
     }
 
+    /// A cubic piece (and its constraint branch) in dual numbers without a
+    /// component for θ gives the components of the run seeded on θ too, bit
+    /// for bit, with `∂θ'/∂θ = 1` and `∂ω'/∂θ = 0`: from random states,
+    /// commands with stops, reversals and breakaway, current and voltage
+    /// drives.
+    #[test]
+    fn polynomial_pieces_need_no_component_for_theta() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let mut stops = 0;
+        for case in 0..4000 {
+            let damping = if case % 3 == 0 { 0.4 } else { 0.0 };
+            let mu_t = 0.22 * rng.random_range(0.0..1.5);
+            let model = Model::new(0.19, 0.05, mu_t, 0.17, 1.44, damping, 0.1);
+            let u: Vec<f64> = (0..4).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let h = rng.random_range(0.01..0.3);
+            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            let (omega, mode) = match rng.random_range(0..3) {
+                0 => (0.0, Mode::Stuck),
+                _ => (
+                    s * rng.random_range(0.0..3.0),
+                    Mode::Moving { s, sigma: None },
+                ),
+            };
+            let start = ArmState {
+                theta: rng.random_range(-1.0..1.0),
+                omega,
+                mode,
+                stops: 0,
+            };
+            let full = |branch: bool| {
+                let mut st = ArmState {
+                    theta: Dual::<6>::var(start.theta, 0),
+                    omega: Dual::var(start.omega, 1),
+                    mode: start.mode,
+                    stops: 0,
+                };
+                let ud: Vec<Dual<6>> = u
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &c)| Dual::var(c, 2 + j))
+                    .collect();
+                if branch {
+                    st = model.branch_poly(&st, &ud, Dual::cst(0.0), h).unwrap();
+                } else {
+                    model
+                        .advance_poly(&mut st, &ud, Dual::cst(0.0), h, false)
+                        .unwrap();
+                }
+                st
+            };
+            let short = |branch: bool| {
+                let mut st: ArmState<Dual<5>> = seeded(&start);
+                let ud: Vec<Dual<5>> = u
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &c)| Dual::var(c, 1 + j))
+                    .collect();
+                if branch {
+                    st = model.branch_poly(&st, &ud, Dual::cst(0.0), h).unwrap();
+                } else {
+                    model
+                        .advance_poly(&mut st, &ud, Dual::cst(0.0), h, false)
+                        .unwrap();
+                }
+                st
+            };
+            for branch in [false, true] {
+                let (a, b) = (full(branch), short(branch));
+                stops += a.stops;
+                assert_eq!((a.mode, a.stops), (b.mode, b.stops), "case {case}");
+                assert_eq!((a.theta.d[0], a.omega.d[0]), (1.0, 0.0), "case {case}");
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                for (x, y) in [(&a.theta, &b.theta), (&a.omega, &b.omega)] {
+                    assert_eq!(x.v.to_bits(), y.v.to_bits(), "case {case}");
+                    assert_eq!(bits(&x.d[1..]), bits(&y.d), "case {case} {branch}");
+                }
+            }
+        }
+        assert!(stops > 1000, "{stops} stops");
+    }
+
     /// A random current-drive arm (friction, inertia and gain around the
     /// paper's) and a random profile of 1–12 pieces over a stroke of 1 s
     /// (or 0.37 s for every third `case`), with stops, reversals, breakaway

@@ -54,8 +54,9 @@ pub(crate) fn outcome_poly(
 }
 
 impl Tangent {
-    /// Applies one piece's Jacobian `∂(θ', ω')/∂(θ, ω, u_{first..first+N−2})`
-    /// (the dual parts `theta`, `omega`) to the running tangent.
+    /// Applies one piece's Jacobian `∂(θ', ω')/∂(ω, u_{first..first+N−1})`
+    /// (the dual parts `theta`, `omega`), with `∂θ'/∂θ = 1` and
+    /// `∂ω'/∂θ = 0` (see [`Tangent::chain`]), to the running tangent.
     ///
     /// Pieces are chained in order, so the entries from `first` on (this
     /// piece's coefficients and later ones) are still zero and stay zero
@@ -69,18 +70,19 @@ impl Tangent {
         );
         for i in 0..first {
             let (t, w) = (self.theta[i], self.omega[i]);
-            self.theta[i] = theta[0] * t + theta[1] * w;
-            self.omega[i] = omega[0] * t + omega[1] * w;
+            self.theta[i] = t + theta[0] * w;
+            self.omega[i] = omega[0] * w;
         }
-        for j in 2..theta.len() {
-            self.theta[first + j - 2] += theta[j];
-            self.omega[first + j - 2] += omega[j];
+        for j in 1..theta.len() {
+            self.theta[first + j - 1] += theta[j];
+            self.omega[first + j - 1] += omega[j];
         }
     }
 }
 
-/// Runs piece `k` from `st` in dual numbers seeded on (θ, ω, u_k0, …) and
-/// chains the result into `tangent`; `N = order + 2`. With `branch`, the
+/// Runs piece `k` from `st` in dual numbers seeded on (ω, u_k0, …), θ a
+/// constant (it enters the closed forms only additively), and chains the
+/// result into `tangent`; `N = order + 1`. With `branch`, the
 /// piece's constraint branch ([`Model::branch_poly`]) instead of the motion.
 fn dual_piece<const N: usize>(
     model: &Model,
@@ -91,14 +93,14 @@ fn dual_piece<const N: usize>(
     branch: bool,
 ) -> Result<(), SimError> {
     let order = signal.order;
-    debug_assert_eq!(N, order + 2);
+    debug_assert_eq!(N, order + 1);
     let mut u = [Dual::<N>::cst(0.0); MAX_ORDER];
     for (j, (x, &c)) in u.iter_mut().zip(signal.piece(k)).enumerate() {
-        *x = Dual::var(c, 2 + j);
+        *x = Dual::var(c, 1 + j);
     }
     let mut sd = ArmState {
-        theta: Dual::<N>::var(st.theta, 0),
-        omega: Dual::<N>::var(st.omega, 1),
+        theta: Dual::<N>::cst(st.theta),
+        omega: Dual::<N>::var(st.omega, 0),
         mode: st.mode,
         stops: st.stops,
     };
@@ -131,11 +133,11 @@ pub(crate) fn outcome_with_gradient_poly(
     task: &Task,
 ) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
     match signal.order {
-        2 => gradient_poly::<4>(model, runout, signal, task),
-        3 => gradient_poly::<5>(model, runout, signal, task),
-        4 => gradient_poly::<6>(model, runout, signal, task),
-        5 => gradient_poly::<7>(model, runout, signal, task),
-        6 => gradient_poly::<8>(model, runout, signal, task),
+        2 => gradient_poly::<3>(model, runout, signal, task),
+        3 => gradient_poly::<4>(model, runout, signal, task),
+        4 => gradient_poly::<5>(model, runout, signal, task),
+        5 => gradient_poly::<6>(model, runout, signal, task),
+        6 => gradient_poly::<7>(model, runout, signal, task),
         order => Err(SimError::Unsupported(format!(
             "no polynomial path for order {order}"
         ))),
