@@ -542,21 +542,7 @@ mod tests {
                 1 => 0.1,
                 _ => rng.random_range(0.0..0.3),
             };
-            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            let (omega, mode) = match rng.random_range(0..4) {
-                0 => (0.0, Mode::Stuck),
-                1 => (0.0, Mode::Moving { s, sigma: None }),
-                _ => (
-                    s * rng.random_range(0.0..3.0),
-                    Mode::Moving { s, sigma: None },
-                ),
-            };
-            let start = ArmState {
-                theta: rng.random_range(-1.0..1.0),
-                omega,
-                mode,
-                stops: 0,
-            };
+            let start = random_state(&mut rng);
             let (mut a, mut b) = (start, start);
             let ends = (
                 model.advance_undamped(&mut a, u, h),
@@ -621,6 +607,52 @@ mod tests {
         assert!(kinds.iter().all(|&k| k > 1000), "{kinds:?}");
     }
 
+    /// A random state: stuck, moving either way at zero speed, or moving
+    /// at up to 3 rad/s.
+    fn random_state(rng: &mut ChaCha8Rng) -> ArmState<f64> {
+        let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        let (omega, mode) = match rng.random_range(0..4) {
+            0 => (0.0, Mode::Stuck),
+            1 => (0.0, Mode::Moving { s, sigma: None }),
+            _ => (
+                s * rng.random_range(0.0..3.0),
+                Mode::Moving { s, sigma: None },
+            ),
+        };
+        ArmState {
+            theta: rng.random_range(-1.0..1.0),
+            omega,
+            mode,
+            stops: 0,
+        }
+    }
+
+    /// One polynomial piece of commands `u` (seeded as dual components
+    /// `first..`) and length `h` from `start`: its motion, or with `branch`
+    /// its constraint branch.
+    fn run_piece<const N: usize>(
+        model: &Model,
+        start: ArmState<Dual<N>>,
+        u: &[f64],
+        first: usize,
+        h: f64,
+        branch: bool,
+    ) -> ArmState<Dual<N>> {
+        let ud: Vec<Dual<N>> = u
+            .iter()
+            .enumerate()
+            .map(|(j, &c)| Dual::var(c, first + j))
+            .collect();
+        let zero = Dual::cst(0.0);
+        if branch {
+            model.branch_poly(&start, &ud, zero, h).unwrap()
+        } else {
+            let mut st = start;
+            model.advance_poly(&mut st, &ud, zero, h, false).unwrap();
+            st
+        }
+    }
+
     /// A cubic piece (and its constraint branch) in dual numbers without a
     /// component for θ gives the components of the run seeded on θ too, bit
     /// for bit, with `∂θ'/∂θ = 1` and `∂ω'/∂θ = 0`: from random states,
@@ -636,59 +668,17 @@ mod tests {
             let model = Model::new(0.19, 0.05, mu_t, 0.17, 1.44, damping, 0.1);
             let u: Vec<f64> = (0..4).map(|_| rng.random_range(-3.0..3.0)).collect();
             let h = rng.random_range(0.01..0.3);
-            let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            let (omega, mode) = match rng.random_range(0..3) {
-                0 => (0.0, Mode::Stuck),
-                _ => (
-                    s * rng.random_range(0.0..3.0),
-                    Mode::Moving { s, sigma: None },
-                ),
-            };
-            let start = ArmState {
-                theta: rng.random_range(-1.0..1.0),
-                omega,
-                mode,
+            let start = random_state(&mut rng);
+            let full = ArmState {
+                theta: Dual::<6>::var(start.theta, 0),
+                omega: Dual::var(start.omega, 1),
+                mode: start.mode,
                 stops: 0,
             };
-            let full = |branch: bool| {
-                let mut st = ArmState {
-                    theta: Dual::<6>::var(start.theta, 0),
-                    omega: Dual::var(start.omega, 1),
-                    mode: start.mode,
-                    stops: 0,
-                };
-                let ud: Vec<Dual<6>> = u
-                    .iter()
-                    .enumerate()
-                    .map(|(j, &c)| Dual::var(c, 2 + j))
-                    .collect();
-                if branch {
-                    st = model.branch_poly(&st, &ud, Dual::cst(0.0), h).unwrap();
-                } else {
-                    model
-                        .advance_poly(&mut st, &ud, Dual::cst(0.0), h, false)
-                        .unwrap();
-                }
-                st
-            };
-            let short = |branch: bool| {
-                let mut st: ArmState<Dual<5>> = seeded(&start);
-                let ud: Vec<Dual<5>> = u
-                    .iter()
-                    .enumerate()
-                    .map(|(j, &c)| Dual::var(c, 1 + j))
-                    .collect();
-                if branch {
-                    st = model.branch_poly(&st, &ud, Dual::cst(0.0), h).unwrap();
-                } else {
-                    model
-                        .advance_poly(&mut st, &ud, Dual::cst(0.0), h, false)
-                        .unwrap();
-                }
-                st
-            };
+            let short: ArmState<Dual<5>> = seeded(&start);
             for branch in [false, true] {
-                let (a, b) = (full(branch), short(branch));
+                let a = run_piece(&model, full, &u, 2, h, branch);
+                let b = run_piece(&model, short, &u, 1, h, branch);
                 stops += a.stops;
                 assert_eq!((a.mode, a.stops), (b.mode, b.stops), "case {case}");
                 assert_eq!((a.theta.d[0], a.omega.d[0]), (1.0, 0.0), "case {case}");
