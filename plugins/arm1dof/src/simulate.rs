@@ -465,11 +465,11 @@ pub(crate) fn sample(
 mod tests {
     use super::*;
     use equifinal_core::{Joints, Outcome};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     /// Dual numbers seeded on (θ, ω, u), as the loops were before [`D2`].
     type D3 = Dual<3>;
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
 
     /// The stroke and run-out by the generic event loop alone: what
     /// [`outcome`] computed before its undamped fast path.
