@@ -129,9 +129,7 @@ impl<'a> Counted<'a> {
     pub fn eval_with_gradient(&self, z: &[f64]) -> Option<Differentiated> {
         self.gradient_evaluations
             .set(self.gradient_evaluations.get() + 1);
-        let mut c = vec![0.0; self.m];
-        let mut g = vec![0.0; self.n];
-        let mut jac = vec![0.0; self.m * self.n];
+        let (mut c, mut g, mut jac) = (zeros(self.m), zeros(self.n), zeros(self.m * self.n));
         let f = self
             .nlp
             .eval_with_gradient(z, &mut c, &mut g, &mut jac)
@@ -273,4 +271,13 @@ pub(crate) fn merit(p: &Point, weights: &[f64]) -> f64 {
         .enumerate()
         .map(|(i, c)| weights.get(i).copied().unwrap_or(1.0) * c.abs())
         .sum::<f64>()
+}
+
+/// `n` zeros, allocated by `malloc` and then written: `vec![0.0; n]` asks
+/// for zeroed memory, which glibc's `calloc` serves without its per-thread
+/// cache, at several times the cost for the few words an evaluation needs.
+fn zeros(n: usize) -> Vec<f64> {
+    let mut v = Vec::with_capacity(n);
+    v.resize(n, 0.0);
+    v
 }
