@@ -276,7 +276,7 @@ pub(crate) fn merit(p: &Point, weights: &[f64]) -> f64 {
 /// `n` zeros, allocated by `malloc` and then written: `vec![0.0; n]` asks
 /// for zeroed memory, and the `calloc` that serves it cost ≈ 280
 /// instructions a call for an evaluation's few words (callgrind of Table
-/// II, glibc 2.35), several times `malloc` and the writes.
+/// II, glibc 2.36), several times `malloc` and the writes.
 fn zeros(n: usize) -> Vec<f64> {
     let mut v = Vec::with_capacity(n);
     v.resize(n, 0.0);
