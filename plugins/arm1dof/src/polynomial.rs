@@ -414,8 +414,10 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
     out
 }
 
-/// Slots of [`COMMAND_ROOTS`]: more than the pieces of any recipe's
-/// command, so one evaluation's motions find each other's pieces.
+/// Slots of [`COMMAND_ROOTS`]: more than the pieces of the bundled
+/// recipes' spline commands (17 at most), so one evaluation's motions
+/// find each other's pieces. A longer command gets the same roots,
+/// isolated afresh more often.
 const ROOT_SLOTS: usize = 64;
 
 /// A piece's command and interval, as the bits of `(from, to, u)`, and its
@@ -446,7 +448,7 @@ fn command_roots(u: &[f64], from: f64, to: f64) -> (Points, bool) {
         (h ^ w).wrapping_mul(0x0100_0000_01b3)
     });
     let slot =
-        ((hash ^ (hash >> 31)).wrapping_mul(0xbf58_476d_1ce4_e5b9) >> 58) as usize % ROOT_SLOTS;
+        ((hash ^ (hash >> 31)).wrapping_mul(0xbf58_476d_1ce4_e5b9) >> 32) as usize % ROOT_SLOTS;
     COMMAND_ROOTS.with(|cache| {
         let mut cache = cache.borrow_mut();
         if let Some((k, n, roots, positive)) = &cache[slot] {
