@@ -36,7 +36,9 @@
 //! bracketed and found on values by the Illinois method, evaluating `gᵢ` on
 //! states obtained by re-taking the step with shorter lengths from its start,
 //! to within [`Settings::event_time_tol`]; the earliest event of a step
-//! wins. At the located time `t*` the state `y*` is recomputed in `S` (one
+//! wins. Detection and bracketing need no derivatives, so they run on
+//! [`Events::g_values`] and [`Rhs::rhs_values`] (plain `f64` where a plant
+//! overrides them). At the located time `t*` the state `y*` is recomputed in `S` (one
 //! step of length `t* − tₙ` from the step start), and one dual-number Newton
 //! correction makes the derivatives exact to first order:
 //!
@@ -60,6 +62,26 @@ use equifinal_core::autodiff::Real;
 pub trait Rhs<S: Real, const D: usize> {
     /// `f(t, y)`.
     fn rhs(&self, t: S, y: &[S; D]) -> [S; D];
+    /// `f(t, y)` in values, where the integrator needs no derivatives
+    /// (re-taking a step to locate an event, the starting step). The
+    /// default takes [`Rhs::rhs`] on constants; override it with the same
+    /// expressions in `f64` to skip the dual parts. It must give the values
+    /// of [`Rhs::rhs`] bit for bit, or a run with derivatives would differ
+    /// from one without.
+    #[inline]
+    fn rhs_values(&self, t: f64, y: &[f64; D]) -> [f64; D] {
+        self.rhs(S::cst(t), &y.map(S::cst)).map(Real::re)
+    }
+}
+
+/// A right-hand side in values: [`Rhs::rhs_values`] of the one it wraps.
+struct ValuesOf<'r, R: ?Sized, S>(&'r R, std::marker::PhantomData<fn() -> S>);
+
+impl<S: Real, R: Rhs<S, D> + ?Sized, const D: usize> Rhs<f64, D> for ValuesOf<'_, R, S> {
+    #[inline]
+    fn rhs(&self, t: f64, y: &[f64; D]) -> [f64; D] {
+        self.0.rhs_values(t, y)
+    }
 }
 
 impl<S: Real, const D: usize, F: Fn(S, &[S; D]) -> [S; D]> Rhs<S, D> for F {
@@ -100,6 +122,13 @@ pub trait Events<S: Real, const D: usize, const M: usize> {
     fn directions(&self) -> [Direction; M];
     /// The event functions at time `t` (since the start of the call).
     fn g(&self, t: S, y: &[S; D]) -> [S; M];
+    /// The event functions in values, which is all that detecting and
+    /// bracketing a crossing needs. The default takes [`Events::g`] on
+    /// constants; an override must give its values bit for bit.
+    #[inline]
+    fn g_values(&self, t: f64, y: &[f64; D]) -> [f64; M] {
+        self.g(S::cst(t), &y.map(S::cst)).map(Real::re)
+    }
     /// `ġᵢ = ∂gᵢ/∂t + ∇gᵢ·f` in values, at `(t, y)` with `f = f(t, y)`;
     /// `step` is a time scale (the current step size). The default is a
     /// 4th-order central difference of `g` along the tangent line
@@ -107,8 +136,8 @@ pub trait Events<S: Real, const D: usize, const M: usize> {
     /// exact expression when `g` is not smooth there.
     fn g_dot(&self, t: f64, y: &[f64; D], f: &[f64; D], step: f64) -> [f64; M] {
         let at = |s: f64| {
-            let ys: [S; D] = std::array::from_fn(|i| S::cst(y[i] + s * f[i]));
-            self.g(S::cst(t + s), &ys).map(Real::re)
+            let ys: [f64; D] = std::array::from_fn(|i| y[i] + s * f[i]);
+            self.g_values(t + s, &ys)
         };
         let e = 1e-3 * step;
         let (p1, m1, p2, m2) = (at(e), at(-e), at(2.0 * e), at(-2.0 * e));
@@ -428,9 +457,9 @@ fn initial_step<S: Real, R: Rhs<S, D> + ?Sized, const D: usize>(
         0.01 * d0 / d1
     };
     let h0 = h0.min(t_end).min(s.max_step);
-    let y1: [S; D] = std::array::from_fn(|i| S::cst(y[i].re() + h0 * f0[i].re()));
-    let f1 = rhs.rhs(S::cst(h0), &y1);
-    let d2 = rms(&|i| f1[i].re() - f0[i].re()) / h0;
+    let y1: [f64; D] = std::array::from_fn(|i| y[i].re() + h0 * f0[i].re());
+    let f1 = rhs.rhs_values(h0, &y1);
+    let d2 = rms(&|i| f1[i] - f0[i].re()) / h0;
     let m = d1.max(d2);
     let h1 = if m > 1e-15 {
         (0.01 / m).powf(0.2)
@@ -605,7 +634,7 @@ where
         return Ok(Stop::End);
     }
     let dirs = events.directions();
-    let mut g_prev = events.g(zero, y).map(Real::re);
+    let mut g_prev = events.g_values(0.0, &values(y));
     let mut h = match settings.initial_step {
         Some(h) => h,
         None => initial_step(rhs, y, &k[0], t_end, settings),
@@ -637,12 +666,8 @@ where
             rejected_last = true;
             h = h_val * (0.9 * err.powf(-0.2)).max(0.2);
         } else {
-            let (t1, t1_s) = if last {
-                (t_end, duration)
-            } else {
-                (t + h_val, S::cst(t + h_val))
-            };
-            let g1 = events.g(t1_s, &y1).map(Real::re);
+            let t1 = if last { t_end } else { t + h_val };
+            let g1 = events.g_values(t1, &values(&y1));
             // Earliest firing event: (index, offset from t, g there).
             let mut best: Option<(usize, f64, [f64; M])> = None;
             for i in 0..M {
@@ -653,11 +678,13 @@ where
                 if !dirs[i].fires(g_prev[i], gbv[i]) {
                     continue;
                 }
-                let (y0v, k0v) = (values(y).map(S::cst), k[0].map(|x| S::cst(x.re())));
+                // Re-taken steps need values only.
+                let (y0v, k0v) = (values(y), values(&k[0]));
+                let rhs_v = ValuesOf(rhs, std::marker::PhantomData);
                 let mut eval = |d: f64| {
                     let mut kk = [k0v; 7];
-                    let yd = dp_step(rhs, t, &y0v, &mut kk, S::cst(d), false);
-                    events.g(S::cst(t + d), &yd).map(Real::re)
+                    let yd = dp_step(&rhs_v, t, &y0v, &mut kk, d, false);
+                    events.g_values(t + d, &yd)
                 };
                 let (d, gdv) = locate(&mut eval, i, g_prev[i], b, gbv, settings.event_time_tol);
                 best = Some((i, d, gdv));

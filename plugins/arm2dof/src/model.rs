@@ -78,11 +78,15 @@ impl Model {
         let (w1, w2) = (y[2], y[3]);
         let bs = s2 * self.b;
         let cor = [-(bs * (w1 * w2 * 2.0 + w2 * w2)), bs * w1 * w1];
-        let torque = [0, 1].map(|i| u[i] * law[i].gain - y[2 + i] * law[i].damping);
-        let limit = [0, 1].map(|i| {
+        // Built element by element: `[0, 1].map(…)` over dual numbers
+        // compiles to a loop with copies that showed in profiles.
+        let torque_of = |i: usize| u[i] * law[i].gain - y[2 + i] * law[i].damping;
+        let torque = [torque_of(0), torque_of(1)];
+        let limit_of = |i: usize| {
             let f = &self.friction[i];
             torque[i].abs() * f.torque + f.coulomb
-        });
+        };
+        let limit = [limit_of(0), limit_of(1)];
         // Net torque on a slipping joint: motor − Coriolis − kinetic friction.
         let net = |i: usize, s: i8| {
             let f = &self.friction[i];

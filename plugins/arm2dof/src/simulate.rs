@@ -3,7 +3,9 @@
 
 use equifinal_core::autodiff::{Dual, Real};
 use equifinal_core::{Joints, Outcome, OutcomeGradient, Signal, SimError, State, Task, TorqueLaw};
-use equifinal_ode::{Direction, Events, OdeError, Settings, Stop, integrate, integrate_sampled};
+use equifinal_ode::{
+    Direction, Events, OdeError, Rhs, Settings, Stop, integrate, integrate_sampled,
+};
 
 use crate::model::{JointMode, Model};
 
@@ -40,6 +42,27 @@ struct Phase<'a, S> {
     runaway: [f64; 2],
 }
 
+/// A phase's equations of motion in one mode.
+struct PhaseRhs<'a, 'b, S> {
+    phase: &'b Phase<'a, S>,
+    mode: [JointMode; 2],
+}
+
+impl<S: Real> Rhs<S, 4> for PhaseRhs<'_, '_, S> {
+    #[inline]
+    fn rhs(&self, _t: S, y: &[S; 4]) -> [S; 4] {
+        let p = self.phase;
+        p.model.rhs(p.law, y, &p.u, self.mode)
+    }
+
+    /// The same expressions in values (the integrator's event location).
+    #[inline]
+    fn rhs_values(&self, _t: f64, y: &[f64; 4]) -> [f64; 4] {
+        let p = self.phase;
+        p.model.rhs(p.law, y, &p.u.map(Real::re), self.mode)
+    }
+}
+
 struct PhaseEvents<'a, 'b, S> {
     phase: &'b Phase<'a, S>,
     mode: [JointMode; 2],
@@ -54,9 +77,22 @@ impl<S: Real> Events<S, 4, 8> for PhaseEvents<'_, '_, S> {
     }
 
     fn g(&self, _t: S, y: &[S; 4]) -> [S; 8] {
+        self.g_at(y, &self.phase.u)
+    }
+
+    fn g_values(&self, _t: f64, y: &[f64; 4]) -> [f64; 8] {
+        self.g_at(y, &self.phase.u.map(Real::re))
+    }
+}
+
+impl<S> PhaseEvents<'_, '_, S> {
+    /// The event functions at `y` under commands `u`: in the phase's
+    /// scalars, or in values by the same expressions.
+    #[inline]
+    fn g_at<T: Real>(&self, y: &[T; 4], u: &[T; 2]) -> [T; 8] {
         let p = self.phase;
-        let one = S::cst(1.0);
-        let f = p.model.forces(p.law, y, &p.u, self.mode);
+        let one = T::cst(1.0);
+        let f = p.model.forces(p.law, y, u, self.mode);
         let mut g = [one; 8];
         for i in 0..2 {
             match self.mode[i] {
@@ -146,7 +182,7 @@ fn advance<S: Real>(
             return Ok((PhaseEnd::Rest(elapsed), stops));
         }
         let m = *mode;
-        let rhs = |_t: S, y: &[S; 4]| phase.model.rhs(phase.law, y, &phase.u, m);
+        let rhs = PhaseRhs { phase, mode: m };
         let events = PhaseEvents { phase, mode: m };
         let stop = match sampler.as_deref_mut() {
             None => integrate(&rhs, &events, y, remaining, &settings),
@@ -535,4 +571,73 @@ pub(crate) fn outcome_by_start(
         .flat_map(|j| tangent.0.iter().map(move |col| col[j]))
         .collect();
     Ok((outcome, d))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Arm2Dof;
+    use equifinal_core::{Current, Voltage};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The value-only right-hand side and event functions, which the
+    /// integrator uses to locate events, give the dual numbers' values bit
+    /// for bit: a run with derivatives takes the same steps as one without.
+    #[test]
+    fn values_only_phases_match_the_dual_phases_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let values = Arm2Dof::default().values();
+        let modes = [JointMode::Stuck, JointMode::Slip(1), JointMode::Slip(-1)];
+        let mut checked = 0;
+        for actuator in [
+            &Current::default() as &dyn equifinal_core::Actuator,
+            &Voltage::default(),
+        ] {
+            let model = Arm2Dof::model(&values, actuator).unwrap();
+            for _ in 0..2000 {
+                let y: [f64; 4] = std::array::from_fn(|i| {
+                    let scale = if i < 2 { 3.0 } else { 5.0 };
+                    rng.random_range(-scale..scale)
+                });
+                let u: [f64; 2] = std::array::from_fn(|_| rng.random_range(-2.0..2.0));
+                let runout = rng.random_bool(0.5);
+                let phase = Phase {
+                    model: &model,
+                    law: if runout { &model.runout } else { &model.stroke },
+                    u: [D6::var(u[0], 4), D6::var(u[1], 5)],
+                    through_stops: rng.random_bool(0.3),
+                    runaway: if runout {
+                        [rng.random_range(1.0..50.0); 2]
+                    } else {
+                        [f64::INFINITY; 2]
+                    },
+                };
+                let mode = [modes[rng.random_range(0..3)], modes[rng.random_range(0..3)]];
+                let yd = seeded(&y);
+                let rhs = PhaseRhs {
+                    phase: &phase,
+                    mode,
+                };
+                let events = PhaseEvents {
+                    phase: &phase,
+                    mode,
+                };
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                let t = D6::cst(0.25);
+                assert_eq!(
+                    bits(&rhs.rhs(t, &yd).map(|x| x.v)),
+                    bits(&rhs.rhs_values(0.25, &y)),
+                    "rhs at {y:?}, {u:?}, {mode:?}"
+                );
+                assert_eq!(
+                    bits(&events.g(t, &yd).map(|x| x.v)),
+                    bits(&events.g_values(0.25, &y)),
+                    "events at {y:?}, {u:?}, {mode:?}"
+                );
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 4000);
+    }
 }
