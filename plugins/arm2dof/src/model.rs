@@ -63,7 +63,7 @@ pub struct Forces<S> {
 impl Model {
     /// Accelerations and holding torques in `mode` at state `y = (q1, q2,
     /// q̇1, q̇2)` with commands `u` under torque laws `law`.
-    #[inline]
+    #[inline(always)]
     pub fn forces<S: Real>(
         &self,
         law: &[TorqueLaw; 2],
@@ -138,7 +138,7 @@ impl Model {
     }
 
     /// `(q̇1, q̇2, q̈1, q̈2)` in `mode`: a stuck joint neither moves nor accelerates.
-    #[inline]
+    #[inline(always)]
     pub fn rhs<S: Real>(
         &self,
         law: &[TorqueLaw; 2],
