@@ -19,6 +19,9 @@ pub trait Real:
     + Mul<f64, Output = Self>
     + Div<f64, Output = Self>
 {
+    /// Whether the type is plain `f64`, carrying no derivatives (a
+    /// constant that generic code can branch on at compile time).
+    const PLAIN: bool = false;
     /// A constant (zero derivative).
     fn cst(v: f64) -> Self;
     /// The value, without derivatives.
@@ -54,6 +57,7 @@ pub trait Real:
 }
 
 impl Real for f64 {
+    const PLAIN: bool = true;
     #[inline]
     fn cst(v: f64) -> Self {
         v

@@ -678,13 +678,21 @@ where
                 if !dirs[i].fires(g_prev[i], gbv[i]) {
                     continue;
                 }
-                // Re-taken steps need values only.
+                // Re-taken steps need values only. In plain `f64` they are
+                // the steps themselves (one instantiation, inlined as one).
                 let (y0v, k0v) = (values(y), values(&k[0]));
                 let rhs_v = ValuesOf(rhs, std::marker::PhantomData);
+                let (y0s, k0s) = (y0v.map(S::cst), k0v.map(S::cst));
                 let mut eval = |d: f64| {
-                    let mut kk = [k0v; 7];
-                    let yd = dp_step(&rhs_v, t, &y0v, &mut kk, d, false);
-                    events.g_values(t + d, &yd)
+                    if S::PLAIN {
+                        let mut kk = [k0s; 7];
+                        let yd = dp_step(rhs, t, &y0s, &mut kk, S::cst(d), false);
+                        events.g_values(t + d, &values(&yd))
+                    } else {
+                        let mut kk = [k0v; 7];
+                        let yd = dp_step(&rhs_v, t, &y0v, &mut kk, d, false);
+                        events.g_values(t + d, &yd)
+                    }
                 };
                 let (d, gdv) = locate(&mut eval, i, g_prev[i], b, gbv, settings.event_time_tol);
                 best = Some((i, d, gdv));
