@@ -38,9 +38,10 @@
 //! to within [`Settings::event_time_tol`]; the earliest event of a step
 //! wins. Detection and bracketing need no derivatives, so they run on
 //! [`Events::g_values`] and [`Rhs::rhs_values`] (plain `f64` where a plant
-//! overrides them). At the located time `t*` the state `y*` is recomputed in `S` (one
-//! step of length `t* − tₙ` from the step start), and one dual-number Newton
-//! correction makes the derivatives exact to first order:
+//! overrides them). At the located time `t*` the state `y*` is recomputed
+//! in `S` (one step of length `t* − tₙ` from the step start), and one
+//! dual-number Newton correction makes the derivatives exact to first
+//! order:
 //!
 //! ```text
 //! Δ    = −(gᵢ(t*, y*) − value of gᵢ(t*, y*)) / ġᵢ     (value 0, derivatives only)
