@@ -4,43 +4,13 @@
 //! (integrated, 10 segments per joint).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use equifinal::arm1dof::{Arm1Dof, Current};
-use equifinal::arm2dof::Arm2Dof;
-use equifinal::core::{PiecewiseConstant, Problem, Rms, Spline, Task};
 use std::hint::black_box;
 
-/// A feasible-looking profile with a reversal and a stop in it.
-const PROFILE: [f64; 10] = [1.5, 0.8, -0.3, 0.5, 1.0, -1.2, 0.4, -0.6, 0.2, -0.1];
-
-/// Shoulder then elbow, 10 set points each: pushes, reversals and stops.
-const TWO_LINK_PROFILE: [f64; 20] = [
-    1.2, 0.8, 0.3, -0.2, -0.6, -0.9, 0.4, -0.3, 0.2, -0.1, //
-    0.6, 0.4, -0.2, 0.3, -0.5, 0.2, -0.3, 0.1, 0.0, -0.1,
-];
-
-fn two_link() -> Problem {
-    Problem::new(
-        Arm2Dof::default_task(),
-        Box::new(Arm2Dof::default()),
-        Box::new(Current::default()),
-        Box::new(PiecewiseConstant { segments: 10 }),
-        Box::new(Rms::default()),
-        &["coulomb_friction_1"],
-    )
-    .expect("valid problem")
-}
-
-fn problem() -> Problem {
-    Problem::new(
-        Task::default(),
-        Box::new(Arm1Dof::default()),
-        Box::new(Current::default()),
-        Box::new(PiecewiseConstant { segments: 10 }),
-        Box::new(Rms::default()),
-        &["coulomb_friction"],
-    )
-    .expect("valid problem")
-}
+mod profiles;
+use profiles::{
+    PROFILE, SPLINE_FINE_PROFILE, SPLINE_PROFILE, TWO_LINK_PROFILE, problem, spline_problem,
+    two_link,
+};
 
 fn bench(c: &mut Criterion) {
     let p = problem();
@@ -60,29 +30,6 @@ fn bench(c: &mut Criterion) {
                 .unwrap()
         })
     });
-}
-
-/// Ten control points of a clamped cubic B-spline (7 intervals, the
-/// parameterisation of `experiments/table2-spline.toml`): a push, a
-/// reversal and a stop, as in `PROFILE`.
-const SPLINE_PROFILE: [f64; 10] = [1.5, 1.2, -0.4, 0.6, 1.1, -1.3, 0.5, -0.7, 0.3, -0.1];
-
-/// Twenty control points (17 intervals, `experiments/table2-spline-fine.toml`).
-const SPLINE_FINE_PROFILE: [f64; 20] = [
-    1.5, 1.4, 0.9, -0.3, -0.5, 0.4, 0.9, 1.0, -0.6, -1.3, //
-    -0.8, 0.5, 0.4, -0.2, -0.7, 0.2, 0.3, -0.1, 0.05, -0.1,
-];
-
-fn spline_problem(knots: usize) -> Problem {
-    Problem::new(
-        Task::default(),
-        Box::new(Arm1Dof::default()),
-        Box::new(Current::default()),
-        Box::new(Spline { knots, degree: 3 }),
-        Box::new(Rms::default()),
-        &["coulomb_friction"],
-    )
-    .expect("valid problem")
 }
 
 fn bench_spline(c: &mut Criterion) {

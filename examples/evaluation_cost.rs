@@ -18,69 +18,27 @@
 //! between two counts (say 10000 and 20000 evaluations) divided by the
 //! difference in evaluations is the cost of one.
 
-use equifinal::arm1dof::{Arm1Dof, Current};
-use equifinal::arm2dof::Arm2Dof;
-use equifinal::core::{Parameterisation, PiecewiseConstant, Problem, Rms, Spline, Task};
 use std::hint::black_box;
 
-/// The profile of `benches/simulate.rs`: a reversal and a stop in it.
-const PROFILE: [f64; 10] = [1.5, 0.8, -0.3, 0.5, 1.0, -1.2, 0.4, -0.6, 0.2, -0.1];
-
-/// The spline profile of `benches/simulate.rs` (7 intervals).
-const SPLINE_PROFILE: [f64; 10] = [1.5, 1.2, -0.4, 0.6, 1.1, -1.3, 0.5, -0.7, 0.3, -0.1];
-
-/// The fine spline profile of `benches/simulate.rs` (17 intervals).
-const SPLINE_FINE_PROFILE: [f64; 20] = [
-    1.5, 1.4, 0.9, -0.3, -0.5, 0.4, 0.9, 1.0, -0.6, -1.3, //
-    -0.8, 0.5, 0.4, -0.2, -0.7, 0.2, 0.3, -0.1, 0.05, -0.1,
-];
-
-/// The two-link profile of `benches/simulate.rs`: shoulder, then elbow.
-const TWO_LINK_PROFILE: [f64; 20] = [
-    1.2, 0.8, 0.3, -0.2, -0.6, -0.9, 0.4, -0.3, 0.2, -0.1, //
-    0.6, 0.4, -0.2, 0.3, -0.5, 0.2, -0.3, 0.1, 0.0, -0.1,
-];
-
-fn two_link() -> Problem {
-    Problem::new(
-        Arm2Dof::default_task(),
-        Box::new(Arm2Dof::default()),
-        Box::new(Current::default()),
-        Box::new(PiecewiseConstant { segments: 10 }),
-        Box::new(Rms::default()),
-        &["coulomb_friction_1"],
-    )
-    .expect("valid problem")
-}
-
-fn problem(parameterisation: Box<dyn Parameterisation>) -> Problem {
-    Problem::new(
-        Task::default(),
-        Box::new(Arm1Dof::default()),
-        Box::new(Current::default()),
-        parameterisation,
-        Box::new(Rms::default()),
-        &["coulomb_friction"],
-    )
-    .expect("valid problem")
-}
+#[path = "../benches/profiles/mod.rs"]
+mod profiles;
+use profiles::{
+    PROFILE, SPLINE_FINE_PROFILE, SPLINE_PROFILE, TWO_LINK_PROFILE, problem, spline_problem,
+    two_link,
+};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let mode = args.next().unwrap_or_else(|| "value".into());
     let count: usize = args.next().and_then(|n| n.parse().ok()).unwrap_or(10_000);
-    let spline = |knots| Box::new(Spline { knots, degree: 3 });
-    let (p, z): (Problem, &[f64]) = if mode.starts_with("two-link") {
+    let (p, z): (equifinal::core::Problem, &[f64]) = if mode.starts_with("two-link") {
         (two_link(), &TWO_LINK_PROFILE)
     } else if mode.starts_with("fine-spline") {
-        (problem(spline(17)), &SPLINE_FINE_PROFILE)
+        (spline_problem(17), &SPLINE_FINE_PROFILE)
     } else if mode.starts_with("spline") {
-        (problem(spline(7)), &SPLINE_PROFILE)
+        (spline_problem(7), &SPLINE_PROFILE)
     } else {
-        (
-            problem(Box::new(PiecewiseConstant { segments: 10 })),
-            &PROFILE,
-        )
+        (problem(), &PROFILE)
     };
     let mut sum = 0.0;
     for _ in 0..count {
