@@ -2,14 +2,17 @@
 //! control and a Fig. 8 sweep, rerun now, equal the results files that the
 //! commit before the n-joint change wrote (results format 1, kept in
 //! `tests/data/format1/`), in every case's decision vector, objective,
-//! variants, nominal end state and per-start statistics. Only timings and
-//! what format 1 did not record may differ.
+//! variants, nominal end state and per-start statistics. Only timings,
+//! what format 1 did not record and how the evaluations split between
+//! values and gradients (see `common::take_evaluation_counts`) may differ.
 
 use std::path::Path;
 
 use equifinal::arm1dof as _;
 use equifinal::recipe::{LoadedRecipe, Results};
 use equifinal::solvers as _;
+
+mod common;
 
 fn rerun_and_compare(recipe: &str, stored: &str) {
     let old = Results::read(Path::new(stored)).expect("the format-1 file reads");
@@ -44,9 +47,10 @@ fn rerun_and_compare(recipe: &str, stored: &str) {
         );
         let (ns, os) = (&n.solver, &o.solver);
         assert_eq!(ns.best_start, os.best_start, "{c}: best start");
-        assert_eq!(ns.value_evaluations, os.value_evaluations, "{c}");
-        assert_eq!(ns.gradient_evaluations, os.gradient_evaluations, "{c}");
-        assert_eq!(ns.starts, os.starts, "{c}: per-start statistics");
+        let json = |x| serde_json::to_value(x).expect("statistics serialise");
+        let (mut nsv, mut osv) = (json(ns), json(os));
+        common::take_evaluation_counts(&mut nsv, &mut osv, c);
+        assert_eq!(nsv["starts"], osv["starts"], "{c}: per-start statistics");
         assert_eq!(os.simulations, None, "format 1 did not count them");
         let sims = ns.simulations.expect("format 2 counts them");
         let models = 1 + n.variants.len() as u64;

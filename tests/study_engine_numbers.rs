@@ -3,7 +3,9 @@
 //! results files that the commit before it (60156a1) wrote, kept in
 //! `tests/data/before-12/`: every field of every case (decision vector,
 //! objective, variants, nominal state, holding command, per-start
-//! statistics, counters) and the summary tables, timing aside.
+//! statistics, counters) and the summary tables, timing aside, and the
+//! split of the evaluations between values and gradients, which changed
+//! later (see `common::take_evaluation_counts`).
 
 use std::path::Path;
 
@@ -11,6 +13,8 @@ use equifinal::arm1dof as _;
 use equifinal::recipe::{LoadedRecipe, Results};
 use equifinal::solvers as _;
 use serde_json::Value;
+
+mod common;
 
 /// The results as JSON without what may differ between runs: wall times,
 /// thread count and where the recipe was read from.
@@ -40,7 +44,8 @@ fn rerun_and_compare(name: &str) {
         "experiments/{name}.toml changed since {stored} was written"
     );
     let new = loaded.run(2, None, &()).expect("recipe runs");
-    let (new, old) = (comparable(&new), comparable(&old));
+    let (mut new, mut old) = (comparable(&new), comparable(&old));
+    common::take_evaluation_counts(&mut new, &mut old, name);
     let (nc, oc) = (
         new["cases"].as_array().unwrap(),
         old["cases"].as_array().unwrap(),

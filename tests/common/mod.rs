@@ -1,4 +1,5 @@
-//! Helpers shared by the end-to-end tests.
+//! Helpers shared by the end-to-end tests (each test uses some of them).
+#![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 
@@ -26,5 +27,58 @@ impl std::ops::Deref for TempDir {
 impl Drop for TempDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Checks and then removes, wherever `new` and `old` (results as JSON, the
+/// same shape) count a solver's evaluations, the split between value and
+/// gradient evaluations, and the simulations behind them.
+///
+/// Since the SQP's line search evaluates a shorter trial step on values
+/// first and differentiates it only once it passes the Armijo test (the
+/// same trial points and the same bits), a run makes every evaluation it
+/// made before, with derivatives only where they were taken: no more
+/// gradient evaluations than before, and at least as many evaluations in
+/// all. What is left must then be equal.
+pub fn take_evaluation_counts(new: &mut serde_json::Value, old: &mut serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (new, old) {
+        (Value::Object(n), Value::Object(o)) => {
+            if n.contains_key("gradient_evaluations") {
+                let count = |m: &serde_json::Map<String, Value>, k: &str| {
+                    m.get(k)
+                        .and_then(Value::as_u64)
+                        .unwrap_or_else(|| panic!("{at}: {k}"))
+                };
+                let (nv, ng) = (
+                    count(n, "value_evaluations"),
+                    count(n, "gradient_evaluations"),
+                );
+                let (ov, og) = (
+                    count(o, "value_evaluations"),
+                    count(o, "gradient_evaluations"),
+                );
+                assert!(
+                    ng <= og && nv + ng >= ov + og,
+                    "{at}: {nv} value and {ng} gradient evaluations, against {ov} and {og}"
+                );
+                for m in [&mut *n, &mut *o] {
+                    for k in ["value_evaluations", "gradient_evaluations", "simulations"] {
+                        m.remove(k);
+                    }
+                }
+            }
+            for (k, v) in n.iter_mut() {
+                if let Some(w) = o.get_mut(k) {
+                    take_evaluation_counts(v, w, &format!("{at}/{k}"));
+                }
+            }
+        }
+        (Value::Array(n), Value::Array(o)) => {
+            for (i, (v, w)) in n.iter_mut().zip(o.iter_mut()).enumerate() {
+                take_evaluation_counts(v, w, &format!("{at}[{i}]"));
+            }
+        }
+        _ => {}
     }
 }

@@ -28,7 +28,9 @@ use kkt::{qp_stationarity, stationarity};
 /// by default (at a kink of a piecewise-smooth `f` it steps across, so BFGS
 /// learns the kink's curvature), or Armijo backtracking; a rejected full
 /// step gets a second-order correction, and a point that cannot be
-/// evaluated counts as `+∞`. The run stops when the projected Lagrangian
+/// evaluated counts as `+∞`. A trial that will likely fail the Armijo test
+/// (a backtrack before any trial passed, a correction) is evaluated on
+/// values first and differentiated only once it passes. The run stops when the projected Lagrangian
 /// gradient and `max |c_i|` are both below tolerance ([`Status::Converged`]),
 /// when the merit stops falling ([`Status::Stalled`]), or at the iteration
 /// limit. A converged run returns its KKT point; any other returns the best

@@ -35,28 +35,14 @@ impl Run<'_, '_> {
         let mut alpha = 1.0;
         for k in 0..self.s.max_backtracks {
             let trial = self.trial(z, d, alpha, &step.side);
-            if k == 0 {
-                // The full step usually succeeds: evaluate it with derivatives.
-                let Some(t) = self.cn.eval_with_gradient(&trial) else {
-                    alpha *= self.s.backtrack;
-                    continue;
-                };
-                self.offer(&t.point);
-                if accept(self.phi(&t.point), 1.0) {
-                    return Some(t);
-                }
-                if let Some(t) = self.corrected(at, &t.point, &step.side) {
-                    self.offer(&t.point);
-                    if accept(self.phi(&t.point), 1.0) {
+            match self.try_step(&trial, k == 0, alpha, &accept) {
+                Some(Ok(t)) => return Some(t),
+                Some(Err(full)) if k == 0 => {
+                    if let Some(Ok(t)) = self.try_correction(at, &full, &step.side, &accept) {
                         return Some(t);
                     }
                 }
-            } else if let Some(p) = self.cn.eval(&trial) {
-                self.offer(&p);
-                if accept(self.phi(&p), alpha) {
-                    let t = self.cn.eval_with_gradient(&p.z)?;
-                    return Some(t);
-                }
+                _ => {}
             }
             alpha *= self.s.backtrack;
         }
@@ -82,39 +68,39 @@ impl Run<'_, '_> {
         let mut fallback: Option<Differentiated> = None;
         for k in 0..self.s.max_backtracks {
             let trial = self.trial(&at.point.z, d, alpha, &step.side);
-            let evaluated = self.cn.eval_with_gradient(&trial);
-            let Some(t) = evaluated else {
+            // Differentiated at once: the full step, and the trials
+            // between a step that passed the Armijo test and one that
+            // failed it (most pass); before then most fail (two thirds
+            // in Table II), so they are evaluated on values first.
+            let at_once = k == 0 || fallback.is_some();
+            let Some(tried) = self.try_step(&trial, at_once, alpha, accept) else {
                 hi = alpha;
                 alpha = 0.5 * (lo + hi);
                 continue;
             };
-            self.offer(&t.point);
-            if accept(self.phi(&t.point), alpha) {
-                let gd: f64 = t.g.iter().zip(d).map(|(g, d)| g * d).sum();
-                let cd: f64 = (0..m)
-                    .map(|r| {
-                        let jd: f64 = (0..n).map(|j| t.jac[r * n + j] * d[j]).sum();
-                        self.mu[r] * t.point.c[r].signum() * jd
-                    })
-                    .sum();
-                if alpha >= 1.0 || gd + cd >= self.s.wolfe * slope {
-                    return Some(t);
+            match tried {
+                Ok(t) => {
+                    let gd: f64 = t.g.iter().zip(d).map(|(g, d)| g * d).sum();
+                    let cd: f64 = (0..m)
+                        .map(|r| {
+                            let jd: f64 = (0..n).map(|j| t.jac[r * n + j] * d[j]).sum();
+                            self.mu[r] * t.point.c[r].signum() * jd
+                        })
+                        .sum();
+                    if alpha >= 1.0 || gd + cd >= self.s.wolfe * slope {
+                        return Some(t);
+                    }
+                    lo = alpha;
+                    fallback = Some(t);
                 }
-                lo = alpha;
-                fallback = Some(t);
-            } else {
-                let corrected = if k == 0 {
-                    self.corrected(at, &t.point, &step.side)
-                } else {
-                    None
-                };
-                if let Some(c) = corrected {
-                    self.offer(&c.point);
-                    if accept(self.phi(&c.point), 1.0) {
+                Err(full) => {
+                    if k == 0
+                        && let Some(Ok(c)) = self.try_correction(at, &full, &step.side, accept)
+                    {
                         return Some(c);
                     }
+                    hi = alpha;
                 }
-                hi = alpha;
             }
             alpha = if fallback.is_some() {
                 0.5 * (lo + hi)
@@ -126,6 +112,42 @@ impl Run<'_, '_> {
             }
         }
         fallback
+    }
+
+    /// Evaluates a trial and offers it as the best point: `Ok` with
+    /// derivatives if it passes the Armijo test, `Err` with its values if it
+    /// fails, `None` if it cannot be evaluated. A trial that will likely
+    /// pass (the full step: three in four in Table II) is differentiated
+    /// `at_once`; one that will likely fail is evaluated on values first
+    /// and differentiated only once it passes, which saves the derivatives
+    /// of every failed trial for the price of one more value evaluation
+    /// per passed one (a value evaluation of Table II's costs 0.39 of one
+    /// with derivatives, a 20-point spline's 0.69). Either way the numbers
+    /// are the same: a plant's values give the bits of the value part of
+    /// its derivatives.
+    fn try_step(
+        &mut self,
+        z: &[f64],
+        at_once: bool,
+        alpha: f64,
+        accept: &dyn Fn(f64, f64) -> bool,
+    ) -> Option<Result<Differentiated, Point>> {
+        if at_once {
+            let t = self.cn.eval_with_gradient(z)?;
+            self.offer(&t.point);
+            return Some(if accept(self.phi(&t.point), alpha) {
+                Ok(t)
+            } else {
+                Err(t.point)
+            });
+        }
+        let p = self.cn.eval(z)?;
+        self.offer(&p);
+        if accept(self.phi(&p), alpha) {
+            self.cn.eval_with_gradient(z).map(Ok)
+        } else {
+            Some(Err(p))
+        }
     }
 
     /// `z + α d` in the bounds, exactly on the bound where the QP held `d`
@@ -143,8 +165,17 @@ impl Run<'_, '_> {
     }
 
     /// The full step plus a least-norm correction of `c(z + d)` on the free
-    /// variables, using the Jacobian at `z` (a second-order correction).
-    fn corrected(&self, at: &Differentiated, full: &Point, side: &[i8]) -> Option<Differentiated> {
+    /// variables, using the Jacobian at `z` (a second-order correction),
+    /// tried as a full step that was not taken: see [`Run::try_step`].
+    /// `None` without constraints, without the correction, or if it cannot
+    /// be computed or evaluated.
+    fn try_correction(
+        &mut self,
+        at: &Differentiated,
+        full: &Point,
+        side: &[i8],
+        accept: &dyn Fn(f64, f64) -> bool,
+    ) -> Option<Result<Differentiated, Point>> {
         let cn = self.cn;
         if !self.s.second_order_correction || cn.m == 0 {
             return None;
@@ -156,6 +187,6 @@ impl Run<'_, '_> {
         for (k, &i) in free.iter().enumerate() {
             z[i] += x[k];
         }
-        cn.eval_with_gradient(&cn.clip(&z))
+        self.try_step(&cn.clip(&z), false, 1.0, accept)
     }
 }
