@@ -197,3 +197,51 @@ fn clarabel_alone_and_armijo_backtracking_reach_the_same_optima() {
         }
     }
 }
+
+/// The line search differentiates only the trials it may take: the full
+/// step, and a shorter one once it passes the Armijo test. On `f = z⁴`
+/// from `z = 2` the first QP step (`B = I`) is `d = −32`. The full step to
+/// −30 (differentiated at once) and the backtracks to −14, −6 and −2
+/// (values only) fail the Armijo test; `z = 0` passes, is differentiated,
+/// and the run converges there.
+#[test]
+fn failed_backtracks_cost_no_derivatives() {
+    struct Quartic;
+    impl Nlp for Quartic {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn constraint_count(&self) -> usize {
+            0
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            (vec![-100.0], vec![100.0])
+        }
+        fn eval(&self, z: &[f64], _: &mut [f64]) -> Result<f64, equifinal_core::NlpError> {
+            Ok(z[0].powi(4))
+        }
+        fn eval_with_gradient(
+            &self,
+            z: &[f64],
+            c: &mut [f64],
+            g: &mut [f64],
+            _: &mut [f64],
+        ) -> Result<f64, equifinal_core::NlpError> {
+            g[0] = 4.0 * z[0].powi(3);
+            self.eval(z, c)
+        }
+    }
+    for s in [
+        Sqp::default(),
+        Sqp {
+            wolfe: 0.0,
+            ..Sqp::default()
+        },
+    ] {
+        let r = s.minimise(&Quartic, &[2.0], 0);
+        assert!(r.converged() && r.z == [0.0], "{r:?}");
+        // The start, the full step and z = 0 with derivatives; the three
+        // failed backtracks and z = 0 on values.
+        assert_eq!((r.evaluations, r.gradient_evaluations), (4, 3), "{r:?}");
+    }
+}
