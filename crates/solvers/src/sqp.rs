@@ -13,7 +13,7 @@ mod kkt;
 mod line_search;
 
 use bfgs::identity;
-use kkt::{qp_stationarity, stationarity};
+use kkt::{qp_stationarity, stationary};
 
 /// Damped-BFGS SQP (Powell damping) for `min f(z)` s.t. `c(z) = 0`, `lb ≤ z ≤ ub`.
 ///
@@ -328,7 +328,7 @@ impl<'s, 'a> Run<'s, 'a> {
             // least-squares fit only where the point is feasible enough).
             let scale = max_abs(&at.g).max(1.0);
             if at.point.residual() <= self.s.feasibility_tolerance
-                && stationarity(self.cn, &at) <= self.s.optimality_tolerance * scale
+                && stationary(self.cn, &at, self.s.optimality_tolerance * scale)
             {
                 return (Status::Converged, iteration, Some(at.point));
             }
