@@ -122,9 +122,9 @@ impl Run<'_, '_> {
     /// and differentiated only once it passes, which saves the derivatives
     /// of every failed trial for the price of one more value evaluation
     /// per passed one (a value evaluation of Table II's costs 0.39 of one
-    /// with derivatives, a 20-point spline's 0.69). Either way the numbers
-    /// are the same: a plant's values give the bits of the value part of
-    /// its derivatives.
+    /// with derivatives, a 20-point spline's 0.69). Either way the search
+    /// takes the same path where a value evaluation gives the bits of the
+    /// values of one with derivatives, as the plants of this workspace do.
     fn try_step(
         &mut self,
         z: &[f64],
