@@ -126,40 +126,13 @@ fn projected(cn: &Counted, at: &Differentiated, lambda: &[f64]) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use equifinal_core::{Nlp, NlpError, Unlimited};
+    use equifinal_core::Unlimited;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
     use crate::counted::Point;
-
-    /// `n` variables in `[−1, 1]` and `m` constraints: only the sizes and
-    /// bounds are read.
-    struct Shape(usize, usize);
-
-    impl Nlp for Shape {
-        fn dim(&self) -> usize {
-            self.0
-        }
-        fn constraint_count(&self) -> usize {
-            self.1
-        }
-        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-            (vec![-1.0; self.0], vec![1.0; self.0])
-        }
-        fn eval(&self, _: &[f64], _: &mut [f64]) -> Result<f64, NlpError> {
-            Ok(0.0)
-        }
-        fn eval_with_gradient(
-            &self,
-            _: &[f64],
-            _: &mut [f64],
-            _: &mut [f64],
-            _: &mut [f64],
-        ) -> Result<f64, NlpError> {
-            Ok(0.0)
-        }
-    }
+    use crate::testing;
 
     /// The cheap test says "above the limit" only where the measure is: on
     /// random points with bounds held, near-singular Jacobians, gradients
@@ -171,7 +144,20 @@ mod tests {
         for _ in 0..20000 {
             let n = rng.random_range(1..=12);
             let m = rng.random_range(0..=n.min(3));
-            let shape = Shape(n, m);
+            // `n` variables in `[−1, 1]` and `m` constraints: only the
+            // sizes and bounds are read.
+            let shape = testing::problem(
+                "shape",
+                (vec![-1.0; n], vec![1.0; n]),
+                &vec![0.0; n],
+                0.0,
+                &vec![0.0; n],
+                m,
+                |_| 0.0,
+                |_, _| {},
+                |_, _| {},
+                |_, _| {},
+            );
             let cn = Counted::new(&shape, &Unlimited);
             let z: Vec<f64> = (0..n)
                 .map(|_| match rng.random_range(0..4) {

@@ -70,8 +70,8 @@ impl Run<'_, '_> {
             let trial = self.trial(&at.point.z, d, alpha, &step.side);
             // Differentiated at once: the full step, and the trials
             // between a step that passed the Armijo test and one that
-            // failed it (most pass); before then most fail (two thirds
-            // in Table II), so they are evaluated on values first.
+            // failed it (most pass); before then most fail (three in
+            // four in Table II), so they are evaluated on values first.
             let at_once = k == 0 || fallback.is_some();
             let Some(tried) = self.try_step(&trial, at_once, alpha, accept) else {
                 hi = alpha;

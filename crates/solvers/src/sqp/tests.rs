@@ -206,31 +206,18 @@ fn clarabel_alone_and_armijo_backtracking_reach_the_same_optima() {
 /// and the run converges there.
 #[test]
 fn failed_backtracks_cost_no_derivatives() {
-    struct Quartic;
-    impl Nlp for Quartic {
-        fn dim(&self) -> usize {
-            1
-        }
-        fn constraint_count(&self) -> usize {
-            0
-        }
-        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-            (vec![-100.0], vec![100.0])
-        }
-        fn eval(&self, z: &[f64], _: &mut [f64]) -> Result<f64, equifinal_core::NlpError> {
-            Ok(z[0].powi(4))
-        }
-        fn eval_with_gradient(
-            &self,
-            z: &[f64],
-            c: &mut [f64],
-            g: &mut [f64],
-            _: &mut [f64],
-        ) -> Result<f64, equifinal_core::NlpError> {
-            g[0] = 4.0 * z[0].powi(3);
-            self.eval(z, c)
-        }
-    }
+    let quartic = testing::problem(
+        "z⁴",
+        (vec![-100.0], vec![100.0]),
+        &[2.0],
+        0.0,
+        &[0.0],
+        0,
+        |z| z[0].powi(4),
+        |z, g| g[0] = 4.0 * z[0].powi(3),
+        |_, _| {},
+        |_, _| {},
+    );
     for s in [
         Sqp::default(),
         Sqp {
@@ -238,7 +225,7 @@ fn failed_backtracks_cost_no_derivatives() {
             ..Sqp::default()
         },
     ] {
-        let r = s.minimise(&Quartic, &[2.0], 0);
+        let r = s.minimise(&quartic, &quartic.x0, 0);
         assert!(r.converged() && r.z == [0.0], "{r:?}");
         // The start, the full step and z = 0 with derivatives; the three
         // failed backtracks and z = 0 on values.
