@@ -173,3 +173,22 @@ fn a_task_must_have_one_value_per_joint() {
         "{err}"
     );
 }
+
+/// The tutorial plugin's release profile is the framework's, per-crate table
+/// included: cargo reuses a compiled dependency only for the same settings,
+/// so a plugin built into the framework's `target` folder (as the book and
+/// CI do) would otherwise compile every dependency a second time.
+#[test]
+fn the_tutorial_plugin_builds_with_the_frameworks_release_profile() {
+    let profile = |path: &str| -> toml::Value {
+        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(path))
+            .unwrap_or_else(|e| panic!("{path}: {e}"));
+        let manifest: toml::Table = toml::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"));
+        manifest["profile"]["release"].clone()
+    };
+    assert_eq!(
+        profile("examples/tutorial-plugin/Cargo.toml"),
+        profile("Cargo.toml"),
+        "examples/tutorial-plugin/Cargo.toml: [profile.release] differs from the framework's"
+    );
+}
