@@ -10,9 +10,7 @@ use crate::qp::Step;
 pub(super) fn stationarity(cn: &Counted, at: &Differentiated) -> f64 {
     let (n, m) = (cn.n, cn.m);
     let z = &at.point.z;
-    let free: Vec<usize> = (0..n)
-        .filter(|&i| z[i] > cn.lb[i] && z[i] < cn.ub[i])
-        .collect();
+    let free: Vec<usize> = (0..n).filter(|&i| is_free(cn, z, i)).collect();
     let gf: Vec<f64> = free.iter().map(|&i| at.g[i]).collect();
     let lambda = least_squares_multipliers(&columns(&at.jac, m, n, &free), &gf)
         .unwrap_or_else(|| vec![0.0; m]);
@@ -50,16 +48,12 @@ fn clearly_above(cn: &Counted, at: &Differentiated, limit: f64) -> bool {
         return false;
     }
     let z = &at.point.z;
-    let free = |i: &usize| z[*i] > cn.lb[*i] && z[*i] < cn.ub[*i];
-    let nf = (0..n).filter(free).count();
-    if nf <= m {
-        return false;
-    }
     let row = |k: usize| &at.jac[k * n..(k + 1) * n];
     let mut gram = [[0.0; MAX_ROWS]; MAX_ROWS];
     let mut h = [0.0; MAX_ROWS];
-    let mut gg = 0.0;
-    for i in (0..n).filter(free) {
+    let (mut gg, mut nf) = (0.0, 0);
+    for i in (0..n).filter(|&i| is_free(cn, z, i)) {
+        nf += 1;
         gg += at.g[i] * at.g[i];
         for a in 0..m {
             h[a] += row(a)[i] * at.g[i];
@@ -67,6 +61,9 @@ fn clearly_above(cn: &Counted, at: &Differentiated, limit: f64) -> bool {
                 gram[a][b] += row(a)[i] * row(b)[i];
             }
         }
+    }
+    if nf <= m {
+        return false;
     }
     let largest = (0..m).map(|a| gram[a][a]).fold(0.0, f64::max);
     if !(largest.is_finite() && gg.is_finite()) || (m > 0 && largest <= 0.0) {
@@ -100,6 +97,13 @@ fn clearly_above(cn: &Counted, at: &Differentiated, limit: f64) -> bool {
     }
     let rho2 = gg - projected;
     rho2 >= 1e-8 * gg && rho2 > 4.0 * limit * limit * nf as f64
+}
+
+/// Whether variable `i` lies strictly inside its bounds at `z`: the set on
+/// which [`stationarity`] fits its multipliers and [`clearly_above`] bounds
+/// them (the bound holds only for the same set).
+fn is_free(cn: &Counted, z: &[f64], i: usize) -> bool {
+    z[i] > cn.lb[i] && z[i] < cn.ub[i]
 }
 
 /// The projected Lagrangian gradient for the multipliers of the QP at `at`.
