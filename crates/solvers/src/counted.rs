@@ -83,13 +83,17 @@ impl<'a> Counted<'a> {
 
     /// `z` clipped to the bounds (NaN entries go to the nearest finite bound or 0).
     pub fn clip(&self, z: &[f64]) -> Vec<f64> {
-        z.iter()
-            .zip(self.lb.iter().zip(&self.ub))
-            .map(|(&v, (&l, &u))| {
-                let v = if v.is_nan() { 0.0 } else { v };
-                v.max(l).min(u)
-            })
-            .collect()
+        let mut z = z.to_vec();
+        self.clip_in_place(&mut z);
+        z
+    }
+
+    /// [`Counted::clip`] without a new vector.
+    pub fn clip_in_place(&self, z: &mut [f64]) {
+        for (v, (&l, &u)) in z.iter_mut().zip(self.lb.iter().zip(&self.ub)) {
+            let x = if v.is_nan() { 0.0 } else { *v };
+            *v = x.max(l).min(u);
+        }
     }
 
     /// `z0` clipped, then `retries` points each halfway closer to the centre
@@ -115,32 +119,35 @@ impl<'a> Counted<'a> {
 
     /// Evaluates `f` and `c` at `z`.
     pub fn eval(&self, z: &[f64]) -> Option<Point> {
+        self.eval_owned(z.to_vec())
+    }
+
+    /// [`Counted::eval`] at a vector the point then keeps (no copy).
+    pub fn eval_owned(&self, z: Vec<f64>) -> Option<Point> {
         self.evaluations.set(self.evaluations.get() + 1);
         let mut c = vec![0.0; self.m];
-        let f = self.nlp.eval(z, &mut c).ok()?;
-        finite(f, &c).then(|| Point {
-            z: z.to_vec(),
-            f,
-            c,
-        })
+        let f = self.nlp.eval(&z, &mut c).ok()?;
+        finite(f, &c).then_some(Point { z, f, c })
     }
 
     /// Evaluates `f`, `c` and their derivatives at `z`.
     pub fn eval_with_gradient(&self, z: &[f64]) -> Option<Differentiated> {
+        self.eval_with_gradient_owned(z.to_vec())
+    }
+
+    /// [`Counted::eval_with_gradient`] at a vector the point then keeps
+    /// (no copy).
+    pub fn eval_with_gradient_owned(&self, z: Vec<f64>) -> Option<Differentiated> {
         self.gradient_evaluations
             .set(self.gradient_evaluations.get() + 1);
         let (mut c, mut g, mut jac) = (zeros(self.m), zeros(self.n), zeros(self.m * self.n));
         let f = self
             .nlp
-            .eval_with_gradient(z, &mut c, &mut g, &mut jac)
+            .eval_with_gradient(&z, &mut c, &mut g, &mut jac)
             .ok()?;
         let ok = finite(f, &c) && g.iter().chain(&jac).all(|v| v.is_finite());
-        ok.then(|| Differentiated {
-            point: Point {
-                z: z.to_vec(),
-                f,
-                c,
-            },
+        ok.then_some(Differentiated {
+            point: Point { z, f, c },
             g,
             jac,
         })
@@ -265,8 +272,12 @@ impl Best {
 
 /// `f + Σ w_i |c_i|`; a missing weight counts as 1.
 pub(crate) fn merit(p: &Point, weights: &[f64]) -> f64 {
-    p.f + p
-        .c
+    merit_of(p.f, &p.c, weights)
+}
+
+/// [`merit`] of the values `f` and `c`.
+pub(crate) fn merit_of(f: f64, c: &[f64], weights: &[f64]) -> f64 {
+    f + c
         .iter()
         .enumerate()
         .map(|(i, c)| weights.get(i).copied().unwrap_or(1.0) * c.abs())

@@ -4,7 +4,7 @@
 use equifinal_core::{Control, Nlp, SolveReport, Solver, Status};
 use serde::{Deserialize, Serialize};
 
-use crate::counted::{Best, Counted, Differentiated, Point, max_abs, merit};
+use crate::counted::{Best, Counted, Differentiated, Point, max_abs, merit, merit_of};
 use crate::polish::Polish;
 use crate::qp::{QpOptions, Step, Subproblem};
 
@@ -261,8 +261,9 @@ struct Run<'s, 'a> {
     mu: Vec<f64>,
     /// The last QP's active set (empty before the first).
     side: Vec<i8>,
-    /// The accepted iterates.
-    history: Vec<Point>,
+    /// `f` and `c` of the accepted iterates, one after the other
+    /// (`1 + m` numbers each): what the stall test's merit needs of them.
+    history: Vec<f64>,
     best: Best,
     /// A buffer the BFGS update writes the next Hessian into.
     spare: Vec<f64>,
@@ -297,12 +298,15 @@ impl<'s, 'a> Run<'s, 'a> {
     /// `stall_iterations` iterates.
     fn stalled(&mut self, p: &Point) -> bool {
         let k = self.s.stall_iterations;
-        self.history.push(p.clone());
-        if k == 0 || self.history.len() <= k {
+        let stride = 1 + self.cn.m;
+        self.history.push(p.f);
+        self.history.extend_from_slice(&p.c);
+        let len = self.history.len() / stride;
+        if k == 0 || len <= k {
             return false;
         }
-        let old = &self.history[self.history.len() - 1 - k];
-        let progress = self.phi(old) - self.phi(p);
+        let old = &self.history[(len - 1 - k) * stride..(len - k) * stride];
+        let progress = merit_of(old[0], &old[1..], &self.mu) - self.phi(p);
         progress <= self.s.stall_tolerance * p.f.abs()
     }
 

@@ -35,7 +35,7 @@ impl Run<'_, '_> {
         let mut alpha = 1.0;
         for k in 0..self.s.max_backtracks {
             let trial = self.trial(z, d, alpha, &step.side);
-            match self.try_step(&trial, k == 0, alpha, &accept) {
+            match self.try_step(trial, k == 0, alpha, &accept) {
                 Some(Ok(t)) => return Some(t),
                 Some(Err(full)) if k == 0 => {
                     if let Some(Ok(t)) = self.try_correction(at, &full, &step.side, &accept) {
@@ -73,7 +73,7 @@ impl Run<'_, '_> {
             // failed it (most pass); before then most fail (three in
             // four in Table II), so they are evaluated on values first.
             let at_once = k == 0 || fallback.is_some();
-            let Some(tried) = self.try_step(&trial, at_once, alpha, accept) else {
+            let Some(tried) = self.try_step(trial, at_once, alpha, accept) else {
                 hi = alpha;
                 alpha = 0.5 * (lo + hi);
                 continue;
@@ -127,13 +127,13 @@ impl Run<'_, '_> {
     /// values of one with derivatives, as the plants of this workspace do.
     fn try_step(
         &mut self,
-        z: &[f64],
+        z: Vec<f64>,
         at_once: bool,
         alpha: f64,
         accept: &dyn Fn(f64, f64) -> bool,
     ) -> Option<Result<Differentiated, Point>> {
         if at_once {
-            let t = self.cn.eval_with_gradient(z)?;
+            let t = self.cn.eval_with_gradient_owned(z)?;
             self.offer(&t.point);
             return Some(if accept(self.phi(&t.point), alpha) {
                 Ok(t)
@@ -141,10 +141,10 @@ impl Run<'_, '_> {
                 Err(t.point)
             });
         }
-        let p = self.cn.eval(z)?;
+        let p = self.cn.eval_owned(z)?;
         self.offer(&p);
         if accept(self.phi(&p), alpha) {
-            self.cn.eval_with_gradient(z).map(Ok)
+            self.cn.eval_with_gradient_owned(p.z).map(Ok)
         } else {
             Some(Err(p))
         }
@@ -154,14 +154,15 @@ impl Run<'_, '_> {
     /// there and the step is full.
     fn trial(&self, z: &[f64], d: &[f64], alpha: f64, side: &[i8]) -> Vec<f64> {
         let cn = self.cn;
-        let t: Vec<f64> = (0..cn.n)
+        let mut t: Vec<f64> = (0..cn.n)
             .map(|i| match side[i] {
                 1 if alpha == 1.0 => cn.ub[i],
                 -1 if alpha == 1.0 => cn.lb[i],
                 _ => z[i] + alpha * d[i],
             })
             .collect();
-        cn.clip(&t)
+        cn.clip_in_place(&mut t);
+        t
     }
 
     /// The full step plus a least-norm correction of `c(z + d)` on the free
@@ -187,6 +188,7 @@ impl Run<'_, '_> {
         for (k, &i) in free.iter().enumerate() {
             z[i] += x[k];
         }
-        self.try_step(&cn.clip(&z), false, 1.0, accept)
+        cn.clip_in_place(&mut z);
+        self.try_step(z, false, 1.0, accept)
     }
 }
