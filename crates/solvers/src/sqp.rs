@@ -349,7 +349,7 @@ impl<'s, 'a> Run<'s, 'a> {
                 }
                 Err(e) => return (Status::NumericalError(e), iteration, Some(at.point)),
             };
-            self.side = step.side.clone();
+            self.side.clone_from(&step.side);
             self.update_weights(&step.lambda);
             let dnorm = max_abs(&step.d);
             if dnorm <= 1e-15 * (1.0 + max_abs(&at.point.z)) {
