@@ -32,5 +32,6 @@ mod study;
 pub use contract::{Contracting, contraction, contraction_of};
 pub use cycle::{Cycle, DIFFERENCE_STEP, MapPoint, Run, matmul, negated, spectral_radius};
 pub use study::{
-    Behaviour, Cycles, CyclesResults, ModelCycles, Profile, ProfileResult, ProfileSource,
+    Behaviour, CANCELS, CONVERGING, Cycles, CyclesResults, KIND, MAX_CYCLES, ModelCycles, NEUTRAL,
+    Profile, ProfileResult, ProfileSource, SETTLED, SMOOTH,
 };

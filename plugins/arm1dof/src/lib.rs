@@ -2,21 +2,23 @@
 //! simulation, and the DC-motor drives that move it.
 //!
 //! Between events the dynamics are linear in ω and solved in closed form
-//! (see [`dynamics`](crate::dynamics) for the formulas); the events are the
-//! speed reaching zero (then the arm sticks or reverses, by eq. 3's tie rule
-//! `|T| ≤ μc + μt|T|` sticks), breakaway from rest, and — with the voltage
-//! drive — the torque crossing zero. Sticking is a state with ω exactly 0.
+//! (the book's chapter *The exact simulation* gives the formulas); the
+//! events are the speed reaching zero (then the arm sticks or reverses, by
+//! eq. 3's tie rule `|T| ≤ μc + μt|T|` sticks), breakaway from rest, and —
+//! with the voltage drive — the torque crossing zero. Sticking is a state
+//! with ω exactly 0.
 //!
 //! Piecewise-constant signals take that path; under the current drive (no
 //! electrical damping, so the torque's sign is the command's) values take a
-//! leaner copy of the event loop that a test holds bit for bit against it. Piecewise-polynomial signals
-//! (splines, degree ≤ 5, any drive) take an equally exact one: the forcing
-//! is a polynomial, the closed form uses `φ_k`, and the events become a
-//! polynomial root (breakaway, and the torque sign with a current drive) or
-//! a zero of the closed form bracketed between roots of a polynomial
-//! (the speed reaching zero, the torque sign with a voltage drive), refined
-//! to machine precision; see [`polynomial`](crate::polynomial). Both paths
-//! give exact derivatives from dual numbers, event times included.
+//! leaner copy of the event loop that a test holds bit for bit against it.
+//! Piecewise-polynomial signals (splines, degree ≤ 5, any drive) take an
+//! equally exact one: the forcing is a polynomial, the closed form uses
+//! `φ_k`, and the events become a polynomial root (breakaway, and the
+//! torque sign with a current drive) or a zero of the closed form bracketed
+//! between roots of a polynomial (the speed reaching zero, the torque sign
+//! with a voltage drive), refined to machine precision (that chapter's
+//! section on polynomial commands). Both paths give exact derivatives from
+//! dual numbers, event times included.
 #![warn(missing_docs)]
 
 mod cycles;
