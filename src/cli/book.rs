@@ -1,7 +1,7 @@
 //! `equifinal book`: run the book's recipes, regenerate every figure and
 //! table of the guide from their results, and build it with mdBook.
 
-use super::out::outln;
+use super::out::{errln, outln};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -71,7 +71,7 @@ pub fn run(
     let cancel = super::interrupt::flag()?;
     for name in RECIPES {
         let recipe = LoadedRecipe::load(&experiments.join(format!("{name}.toml")))?;
-        eprintln!("running {name}");
+        errln!("running {name}");
         let bar = Bar::new();
         let exec = Executor::new()
             .with_cancel(cancel.clone())
@@ -80,7 +80,7 @@ pub fn run(
         bar.finish();
         let r = match r {
             Err(e @ RecipeError::Interrupted { .. }) => {
-                eprintln!("{e}");
+                errln!("{e}");
                 return Ok(ExitCode::from(super::interrupt::EXIT_INTERRUPTED));
             }
             other => other?,
@@ -185,7 +185,7 @@ pub fn run(
 /// Table IV on the emulated rig: runs `experiments/table4.toml`, and copies
 /// its table and Figs. 6 and 7 into the book.
 fn hardware(experiments: &Path, results: &Path, generated: &Path) -> anyhow::Result<()> {
-    eprintln!("running table4 on the emulated rig");
+    errln!("running table4 on the emulated rig");
     super::rig::table4(&experiments.join("table4.toml"), results)?;
     let res = equifinal_rig::grid::Table4Results::read(&results.join("table4.json"))?;
     let table = equifinal_rig::grid::render_table(&res);
@@ -213,7 +213,7 @@ fn monte_carlo(
     threads: usize,
 ) -> anyhow::Result<()> {
     for name in MONTE_CARLO {
-        eprintln!("running {name}");
+        errln!("running {name}");
         let recipe = LoadedRecipe::load(&experiments.join(format!("{name}.toml")))?;
         let crate::recipe::StudyResults::Other(output) =
             recipe.run_study(threads, None, &Executor::new(), &(), None, results)?

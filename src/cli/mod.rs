@@ -30,7 +30,7 @@ mod table;
 
 use std::path::PathBuf;
 
-use out::outln;
+use out::{errln, outln};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -168,14 +168,14 @@ enum Command {
 /// do not change it: a sweep expects some); 1 ([`EXIT_FAILED`]) a study
 /// failed while it ran; 2 ([`EXIT_BAD_INPUT`]) bad input or usage, refused
 /// before any work; 130 interrupted by Ctrl-C or SIGTERM (the checkpoint is
-/// kept: the same command resumes). A closed stdout (`| head`) is not an
-/// error.
+/// kept: the same command resumes). A closed stdout or stderr (`| head`)
+/// is not an error.
 pub fn main() -> ExitCode {
     crate::link_plugins();
     let duplicates = duplicate_types();
     if !duplicates.is_empty() {
         for d in &duplicates {
-            eprintln!("error: {d}");
+            errln!("error: {d}");
         }
         return ExitCode::from(2);
     }
@@ -184,7 +184,7 @@ pub fn main() -> ExitCode {
         // A reader that closed our stdout (`| head`) wants no more output.
         Err(err) if out::is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {}", message(&err));
+            errln!("error: {}", message(&err));
             let failed = err
                 .downcast_ref::<crate::recipe::RecipeError>()
                 .is_some_and(|e| matches!(e, crate::recipe::RecipeError::Study { .. }));

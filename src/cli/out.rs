@@ -1,5 +1,6 @@
-//! Standard output that survives a closed pipe: `equifinal run … | head`
-//! must neither panic nor lose the run's results file.
+//! Standard output and error that survive a closed pipe: `equifinal run …
+//! | head` (or `2>&1 | head`) must neither panic nor lose the run's results
+//! file.
 
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -19,6 +20,14 @@ pub fn print(text: &str) {
     {
         CLOSED.store(true, Ordering::Relaxed);
     }
+}
+
+/// Writes `text` to stderr. A diagnostic that cannot be written (a closed
+/// pipe, a full disk) is dropped: the work goes on, files are still
+/// written, and the exit code says how it ended.
+pub fn eprint(text: &str) {
+    let mut err = std::io::stderr().lock();
+    let _ = err.write_all(text.as_bytes()).and_then(|()| err.flush());
 }
 
 /// Whether `err` (or a cause) is a broken pipe on stdout.
@@ -46,4 +55,11 @@ macro_rules! outln {
     };
 }
 
-pub(crate) use {out, outln};
+/// `eprintln!` to stderr through [`eprint`].
+macro_rules! errln {
+    ($($arg:tt)*) => {
+        $crate::cli::out::eprint(&format!("{}\n", format!($($arg)*)))
+    };
+}
+
+pub(crate) use {errln, out, outln};

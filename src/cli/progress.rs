@@ -2,6 +2,7 @@
 //! line per finished case otherwise (a log file, a batch job), so a long run
 //! shows how far it got as it goes.
 
+use super::out::errln;
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -54,7 +55,7 @@ impl Bar {
         if self.terminal {
             return;
         }
-        eprintln!(
+        errln!(
             "[{done}/{}] {} {how}: E = {:.6}{}, {:.3} s",
             self.cases.load(Ordering::Relaxed),
             result.name,
@@ -90,7 +91,7 @@ impl Progress for Bar {
         self.bar.set_message(what.to_string());
         // Plain lines: about twenty over the study, and the last.
         if !self.terminal && (done == total || done % total.div_ceil(20).max(1) == 0) {
-            eprintln!("[{done}/{total}] {what}");
+            errln!("[{done}/{total}] {what}");
         }
     }
 }

@@ -1,7 +1,7 @@
 //! `equifinal replay`, `equifinal rig emulate` and `equifinal rig table4`:
 //! the hardware side, through the rig plugin.
 
-use super::out::outln;
+use super::out::{errln, outln};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -140,7 +140,7 @@ pub fn replay(
         );
     }
     if !stored.feasible {
-        eprintln!(
+        errln!(
             "warning: case `{case}` is not feasible (nominal residual {:.2e}): the nominal motion does not end at the goal at rest",
             stored.nominal.max_residual
         );

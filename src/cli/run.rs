@@ -1,6 +1,6 @@
 //! `equifinal run` and `equifinal merge`.
 
-use super::out::{out, outln};
+use super::out::{errln, out, outln};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -62,11 +62,11 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
         let (c, opened) = Checkpoint::open(&dir, &loaded, shard, &format!("{budget:?}"))?;
         match opened {
             Opened::Fresh => {}
-            Opened::Resumed => eprintln!(
+            Opened::Resumed => errln!(
                 "resuming from {}: its finished cases are reused",
                 dir.display()
             ),
-            Opened::Replaced(why) => eprintln!(
+            Opened::Replaced(why) => errln!(
                 "starting afresh: the checkpoint in {} was removed, {why}",
                 dir.display()
             ),
@@ -90,9 +90,9 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
     }
     let results = match results {
         Err(e @ RecipeError::Interrupted { .. }) => {
-            eprintln!("{e}");
+            errln!("{e}");
             if let Some(c) = &checkpoint {
-                eprintln!(
+                errln!(
                     "what had finished is kept in {}: run the same command again to resume",
                     c.dir().display()
                 );

@@ -1,6 +1,6 @@
 //! `equifinal simulate`: re-simulate a stored case from its recipe.
 
-use super::out::outln;
+use super::out::{errln, outln};
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -75,7 +75,7 @@ pub fn run(results: &Path, case: &str) -> anyhow::Result<ExitCode> {
     Ok(if worst <= 1e-12 {
         ExitCode::SUCCESS
     } else {
-        eprintln!("re-simulation differs from the stored results by {worst:.3e}");
+        errln!("re-simulation differs from the stored results by {worst:.3e}");
         ExitCode::from(1)
     })
 }

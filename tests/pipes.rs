@@ -1,0 +1,67 @@
+//! The command line under closed pipes: `equifinal run … 2>&1 | head` must
+//! neither panic nor lose the results file, and a refused input keeps its
+//! exit code when nobody reads the message.
+
+use std::process::{Command, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_equifinal");
+
+mod common;
+
+use common::TempDir;
+
+/// Table II with 2 starts per case and nothing refined: ten cases, each
+/// printing a progress line, in well under a second.
+fn small_table2(dir: &TempDir) -> std::path::PathBuf {
+    let recipe = std::fs::read_to_string("experiments/table2.toml").unwrap();
+    assert!(recipe.contains("\nstarts = 150") && recipe.contains("\nrefine = 4"));
+    let recipe = recipe
+        .replace("\nstarts = 150", "\nstarts = 2")
+        .replace("\nrefine = 4", "\nrefine = 0");
+    let path = dir.0.join("table2.toml");
+    std::fs::write(&path, recipe).unwrap();
+    path
+}
+
+/// Runs `args` with stdout and stderr piped to readers that close them at
+/// once (before the program writes anything).
+fn run_unread(args: &[&std::ffi::OsStr]) -> std::process::ExitStatus {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    drop(child.stderr.take());
+    child.wait().unwrap()
+}
+
+#[test]
+fn a_run_whose_output_nobody_reads_still_writes_its_results() {
+    let dir = TempDir::new("pipes-run");
+    let recipe = small_table2(&dir);
+    let out = dir.0.join("results");
+    let status = run_unread(&[
+        "run".as_ref(),
+        recipe.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_eq!(status.code(), Some(0), "{status:?}");
+    let text = std::fs::read_to_string(out.join("table2.json")).expect("the results file");
+    let results: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(results["cases"].as_array().map(Vec::len), Some(10));
+}
+
+#[test]
+fn a_refused_recipe_exits_with_2_when_nobody_reads_the_message() {
+    let dir = TempDir::new("pipes-refused");
+    let recipe = small_table2(&dir);
+    let text = std::fs::read_to_string(&recipe)
+        .unwrap()
+        .replace("\nstarts = 2", "\nstarts = 0");
+    std::fs::write(&recipe, text).unwrap();
+    let status = run_unread(&["check".as_ref(), recipe.as_os_str()]);
+    assert_eq!(status.code(), Some(2), "{status:?}");
+}
