@@ -1,6 +1,7 @@
-//! The command line under closed pipes: `equifinal run … 2>&1 | head` must
-//! neither panic nor lose the results file, and a refused input keeps its
-//! exit code when nobody reads the message.
+//! The command line under closed pipes and in the wrong place: `equifinal
+//! run … 2>&1 | head` must neither panic nor lose the results file, a
+//! refused input keeps its exit code when nobody reads the message, and
+//! `equifinal book` outside the repository writes nothing.
 
 use std::process::{Command, Stdio};
 
@@ -64,4 +65,19 @@ fn a_refused_recipe_exits_with_2_when_nobody_reads_the_message() {
     std::fs::write(&recipe, text).unwrap();
     let status = run_unread(&["check".as_ref(), recipe.as_os_str()]);
     assert_eq!(status.code(), Some(2), "{status:?}");
+}
+
+#[test]
+fn book_outside_the_repository_is_refused_before_it_writes_anything() {
+    let dir = TempDir::new("book-outside");
+    let output = Command::new(BIN)
+        .current_dir(&dir.0)
+        .args(["book", "--skip-build"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("not the guide's directory"), "{stderr}");
+    let left: Vec<_> = std::fs::read_dir(&dir.0).unwrap().collect();
+    assert!(left.is_empty(), "it wrote {left:?}");
 }

@@ -49,6 +49,17 @@ pub fn run(
     threads: usize,
     skip_build: bool,
 ) -> anyhow::Result<ExitCode> {
+    // Before anything is written: `book/src/generated` would otherwise be
+    // created wherever the command was run.
+    let experiments = book.join("../experiments");
+    anyhow::ensure!(
+        book.join("book.toml").is_file() && experiments.is_dir(),
+        "--book {}: not the guide's directory (it needs {} and {}); run `equifinal book` \
+         from the repository's root, or pass --book with the guide's directory",
+        book.display(),
+        book.join("book.toml").display(),
+        experiments.display()
+    );
     if !skip_build {
         // Before minutes of experiments, not after them.
         let found = Command::new("mdbook")
@@ -63,7 +74,6 @@ pub fn run(
              and stage the chapters only"
         );
     }
-    let experiments = book.join("../experiments");
     let generated = book.join("src/generated");
     std::fs::create_dir_all(&generated)
         .with_context(|| format!("creating {}", generated.display()))?;
