@@ -56,6 +56,25 @@ fn two_amperes_bring_e_but_not_every_corner_within_the_allowance_and_four_do() {
     }
     // With 4 A more set points help: N = 30 has less than half the error of N = 10.
     assert!(four.cases[2].objective < 0.5 * four.cases[0].objective);
+    // A sweep of minimisations alone has no factor of improvement for
+    // Fig. 8: plotting it draws nothing, and ends (it once spun for good in
+    // plotters' search for ticks on an empty axis).
+    // In a thread, so that a relapse fails here instead of hanging the suite.
+    let dir = std::env::temp_dir().join(format!("equifinal-all-frictions-{}", std::process::id()));
+    let (tx, rx) = std::sync::mpsc::channel();
+    let d = dir.clone();
+    std::thread::spawn(move || {
+        let _ = tx.send(equifinal_plot::draw_all(
+            &two,
+            &d,
+            &[equifinal_plot::Format::Svg],
+        ));
+    });
+    let drawn = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("plotting a minimisations-only sweep ends");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(drawn.unwrap().is_empty());
 }
 
 /// The two-link arm's runs take minutes, so the book keeps their results in

@@ -60,6 +60,39 @@ fn panel(letter: char, sweep: &SweepTable) -> Panel {
     }
 }
 
+/// The x axis of a panel with the swept values `xs`: their span, padded by
+/// 5 % (by 5 % of the value, or 0.05, where they are one value). A panel
+/// with no value at all gets `[0, 1]`: plotters finds no end of ticks on an
+/// empty or infinite range.
+fn x_range(xs: &[f64]) -> (f64, f64) {
+    let (lo, hi) = xs
+        .iter()
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    if lo > hi {
+        return (0.0, 1.0);
+    }
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.05 * lo.abs().max(1.0)
+    };
+    (lo - pad, hi + pad)
+}
+
+/// Whether `sweep` has anything for Fig. 8 to show: a factor of
+/// improvement, or an infeasible point. A sweep of minimisations alone
+/// (`e_max` and `f` absent, as in the all-frictions recipes) has none.
+pub(crate) fn has_data(sweep: &SweepTable) -> bool {
+    sweep
+        .points
+        .iter()
+        .flat_map(|p| &p.table)
+        .any(|r| r.f.is_some() || !r.feasible)
+}
+
 /// A readable axis label for a swept field.
 fn axis_label(field: &str) -> String {
     match field {
@@ -86,18 +119,13 @@ impl Figure for Fig8 {
                 .flat_map(|(_, pts)| pts.iter().map(|q| q.0))
                 .chain(p.infeasible.iter().copied())
                 .collect();
-            let (lo, hi) = xs
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                    (a.min(x), b.max(x))
-                });
-            let pad = 0.05 * (hi - lo).max(1e-9);
+            let (lo, hi) = x_range(&xs);
             let mut chart = ChartBuilder::on(area)
                 .caption(&p.title, font(LABEL))
                 .margin(8)
                 .x_label_area_size(40)
                 .y_label_area_size(48)
-                .build_cartesian_2d(lo - pad..hi + pad, -0.05f64..1.05)
+                .build_cartesian_2d(lo..hi, -0.05f64..1.05)
                 .drawn()?;
             chart
                 .configure_mesh()
@@ -160,4 +188,21 @@ pub fn fig8(sweeps: &[&Results], out: &Path, format: Format) -> Result<PathBuf, 
         panels.push(panel((b'a' + i as u8) as char, sweep));
     }
     render::render(&Fig8 { panels }, out, format)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::x_range;
+
+    #[test]
+    fn the_x_axis_is_finite_and_open_whatever_the_values() {
+        assert_eq!(x_range(&[]), (0.0, 1.0));
+        assert_eq!(x_range(&[f64::NAN, f64::INFINITY]), (0.0, 1.0));
+        let (lo, hi) = x_range(&[10.0, 40.0, 20.0]);
+        assert!((lo - 8.5).abs() < 1e-12 && (hi - 41.5).abs() < 1e-12);
+        let (lo, hi) = x_range(&[20.0]);
+        assert!((lo - 19.0).abs() < 1e-12 && (hi - 21.0).abs() < 1e-12);
+        let (lo, hi) = x_range(&[0.0]);
+        assert!(lo < 0.0 && hi > 0.0);
+    }
 }

@@ -150,7 +150,8 @@ pub fn fig4_size(rows: usize) -> (u32, u32) {
 /// table, Fig. 5 both cases of [`DEFAULT_PARAMETER`]; a figure whose data is
 /// absent is skipped (a results file without a Coulomb friction case draws
 /// Fig. 4 only). A whole sweep's results draw Fig. 8's panel of that sweep
-/// (`fig8`; the book's Fig. 8 puts four sweeps side by side). Files are
+/// (`fig8`; the book's Fig. 8 puts four sweeps side by side), unless it has
+/// no factor of improvement and no infeasible point to show. Files are
 /// named `fig3`, `fig4`, `fig5` and `fig8` with the format's extension.
 ///
 /// # Errors
@@ -184,7 +185,7 @@ pub fn draw_all(
             written.push(render::render(&fig, &out_dir.join("fig5"), format)?);
         }
     }
-    if results.sweep.is_some() && results.shard.is_none() {
+    if results.sweep.as_ref().is_some_and(fig8::has_data) && results.shard.is_none() {
         // One sweep: Fig. 8's panel of that sweep.
         for &format in formats {
             written.push(fig8::fig8(&[results], &out_dir.join("fig8"), format)?);
