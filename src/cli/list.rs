@@ -74,12 +74,18 @@ pub fn duplicate_types() -> Vec<String> {
     out
 }
 
-/// The study kind a results file names in its `study` field, if it is
-/// not a min_max run's (those have no such field).
+/// The study kind a results file names in its `study` field (a grid
+/// study's, which has none, by its `rig_version`), if it is not a min_max
+/// run's (those have neither).
 fn other_study(path: &Path) -> Option<String> {
     let text = std::fs::read_to_string(path).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    v.get("study")?.as_str().map(str::to_string)
+    match v.get("study") {
+        Some(kind) => kind.as_str().map(str::to_string),
+        // A grid study's results (Table IV on the rig) carry the rig
+        // plugin's version instead.
+        None => v.get("rig_version").map(|_| "grid".to_string()),
+    }
 }
 
 /// Reads a results file and checks that this binary has every plugin type

@@ -1,7 +1,8 @@
-//! The command line under closed pipes and in the wrong place: `equifinal
-//! run … 2>&1 | head` must neither panic nor lose the results file, a
-//! refused input keeps its exit code when nobody reads the message, and
-//! `equifinal book` outside the repository writes nothing.
+//! The command line at its edges: `equifinal run … 2>&1 | head` must
+//! neither panic nor lose the results file, a refused input keeps its exit
+//! code when nobody reads the message, `equifinal book` outside the
+//! repository writes nothing, and `simulate` on another study's results
+//! says whose they are.
 
 use std::process::{Command, Stdio};
 
@@ -80,4 +81,31 @@ fn book_outside_the_repository_is_refused_before_it_writes_anything() {
     assert!(stderr.contains("not the guide's directory"), "{stderr}");
     let left: Vec<_> = std::fs::read_dir(&dir.0).unwrap().collect();
     assert!(left.is_empty(), "it wrote {left:?}");
+}
+
+#[test]
+fn simulate_names_the_study_whose_results_it_is_given() {
+    let dir = TempDir::new("other-study");
+    for (file, kind) in [
+        (
+            r#"{"format": 1, "rig_version": "0.1.0", "recipe_name": "table4"}"#,
+            "grid",
+        ),
+        (r#"{"format": 1, "study": "monte_carlo"}"#, "monte_carlo"),
+    ] {
+        let path = dir.0.join(format!("{kind}.json"));
+        std::fs::write(&path, file).unwrap();
+        let output = Command::new(BIN)
+            .arg("simulate")
+            .arg(&path)
+            .args(["--case", "any"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(&format!("it holds the results of a `{kind}` study")),
+            "{stderr}"
+        );
+    }
 }
