@@ -1,8 +1,8 @@
 //! The command line at its edges: `equifinal run … 2>&1 | head` must
 //! neither panic nor lose the results file, a refused input keeps its exit
 //! code when nobody reads the message, `equifinal book` outside the
-//! repository writes nothing, and `simulate` on another study's results
-//! says whose they are.
+//! repository writes nothing, `simulate` on another study's results says
+//! whose they are, and an absurd `--threads` is refused.
 
 use std::process::{Command, Stdio};
 
@@ -108,4 +108,25 @@ fn simulate_names_the_study_whose_results_it_is_given() {
             "{stderr}"
         );
     }
+}
+
+#[test]
+fn a_thread_count_beyond_any_machine_is_refused_before_any_work() {
+    let dir = TempDir::new("threads");
+    let recipe = small_table2(&dir);
+    let output = Command::new(BIN)
+        .arg("run")
+        .arg(&recipe)
+        .arg("--out")
+        .arg(&dir.0)
+        .args(["--threads", "100000"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--threads 100000: at most 1024"),
+        "{stderr}"
+    );
+    assert!(!dir.0.join("table2.json").exists());
 }

@@ -54,7 +54,7 @@ enum Command {
         /// Directory for the results file.
         #[arg(long, default_value = "results")]
         out: PathBuf,
-        /// Worker threads (default: all cores).
+        /// Worker threads, at most 1024 (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
         /// Run only shard K of N (0 ≤ K < N) and write DIR/NAME.shard-K-of-N.json.
@@ -99,7 +99,7 @@ enum Command {
         /// Where the book's results files go.
         #[arg(long, default_value = "results/book")]
         results: PathBuf,
-        /// Worker threads (default: all cores).
+        /// Worker threads, at most 1024 (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
         /// Regenerate and stage only; do not run mdbook.

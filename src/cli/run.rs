@@ -183,10 +183,19 @@ fn budget(opts: &RunOptions) -> anyhow::Result<Budget> {
 pub fn threads(threads: Option<usize>) -> anyhow::Result<usize> {
     Ok(match threads {
         Some(0) => anyhow::bail!("--threads 0: need at least one thread"),
+        // Far beyond any machine's cores: the system would refuse some of
+        // the threads' stacks halfway through starting them.
+        Some(n) if n > MAX_THREADS => anyhow::bail!(
+            "--threads {n}: at most {MAX_THREADS} (this machine has {} cores)",
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        ),
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     })
 }
+
+/// The most worker threads `--threads` accepts.
+pub const MAX_THREADS: usize = 1024;
 
 fn write(results: &Results, path: &Path) -> anyhow::Result<ExitCode> {
     results
