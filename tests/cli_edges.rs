@@ -2,7 +2,7 @@
 //! neither panic nor lose the results file, a refused input keeps its exit
 //! code when nobody reads the message, `equifinal book` outside the
 //! repository writes nothing, `simulate` on another study's results says
-//! whose they are, and an absurd `--threads` is refused.
+//! whose they are, and an absurd `--threads` or seed is refused.
 
 use std::process::{Command, Stdio};
 
@@ -129,4 +129,65 @@ fn a_thread_count_beyond_any_machine_is_refused_before_any_work() {
         "{stderr}"
     );
     assert!(!dir.0.join("table2.json").exists());
+}
+
+#[test]
+fn a_seed_beyond_toml_integers_is_refused_in_a_recipe_and_on_the_command_line() {
+    let dir = TempDir::new("seed");
+    let recipe = small_table2(&dir);
+    let run = |extra: &[&str]| {
+        Command::new(BIN)
+            .arg("run")
+            .arg(&recipe)
+            .arg("--out")
+            .arg(&dir.0)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let output = run(&["--seed", "18446744073709551615"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--seed 18446744073709551615: at most 9223372036854775807"),
+        "{stderr}"
+    );
+    let text = std::fs::read_to_string(&recipe).unwrap();
+    assert!(text.contains("\nseed = 2014\n"));
+    std::fs::write(
+        &recipe,
+        text.replace("\nseed = 2014\n", "\nseed = 9223372036854775808\n"),
+    )
+    .unwrap();
+    let output = run(&[]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("seed: 9223372036854775808 must be at most"),
+        "{stderr}"
+    );
+    assert!(!dir.0.join("table2.json").exists() && !dir.0.join("table2.checkpoint").exists());
+}
+
+#[test]
+fn an_integer_beyond_toml_in_a_component_is_refused_with_its_line() {
+    let dir = TempDir::new("component-seed");
+    let text = std::fs::read_to_string("experiments/expected-error.toml").unwrap();
+    assert!(
+        text.contains("\nseed = 1\n"),
+        "the recipe's objective seed changed"
+    );
+    let path = dir.0.join("expected-error.toml");
+    std::fs::write(
+        &path,
+        text.replace("\nseed = 1\n", "\nseed = 18446744073709551615\n"),
+    )
+    .unwrap();
+    let output = Command::new(BIN).arg("check").arg(&path).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("line 25") && stderr.contains("u64 value was too large"),
+        "{stderr}"
+    );
 }

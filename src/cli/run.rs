@@ -40,6 +40,11 @@ pub struct RunOptions {
 pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitCode> {
     let mut loaded = LoadedRecipe::load(recipe)?;
     if let Some(seed) = opts.seed {
+        anyhow::ensure!(
+            i64::try_from(seed).is_ok(),
+            "--seed {seed}: at most {} (a recipe's seed is a TOML integer, signed 64-bit)",
+            i64::MAX
+        );
         loaded = loaded.with_seed(seed)?;
     }
     let threads = self::threads(opts.threads)?;

@@ -206,6 +206,15 @@ impl LoadedRecipe {
             text,
         };
         loaded.validate()?;
+        // Every integer must also be a TOML one (signed 64-bit), as the
+        // text is re-read as a table (`plugin_types`, the results' copy):
+        // a settings field of type u64 takes larger ones.
+        if let Err(e) = toml::from_str::<toml::Table>(&loaded.text) {
+            return Err(RecipeError::Parse {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            });
+        }
         Ok(loaded)
     }
 
@@ -229,6 +238,18 @@ impl LoadedRecipe {
     /// The first problem found, naming the file and field.
     pub fn validate(&self) -> Result<(), RecipeError> {
         let r = &self.recipe;
+        // TOML integers are signed 64-bit: a larger seed would not survive
+        // the recipe's text, which the results embed and runs re-read.
+        if r.seed > i64::MAX as u64 {
+            return Err(self.invalid(
+                "seed",
+                format!(
+                    "{} must be at most {} (TOML integers are signed 64-bit)",
+                    r.seed,
+                    i64::MAX
+                ),
+            ));
+        }
         if r.name.trim().is_empty() || r.name.contains(['/', '\\']) {
             return Err(self.invalid(
                 "name",
