@@ -186,8 +186,11 @@ fn an_integer_beyond_toml_in_a_component_is_refused_with_its_line() {
     let output = Command::new(BIN).arg("check").arg(&path).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
+    let line = 1 + text[..text.find("\nseed = 1\n").unwrap() + 1]
+        .matches('\n')
+        .count();
     assert!(
-        stderr.contains("line 25") && stderr.contains("u64 value was too large"),
-        "{stderr}"
+        stderr.contains(&format!("line {line},")) && stderr.contains("u64 value was too large"),
+        "line {line}: {stderr}"
     );
 }
