@@ -2,7 +2,8 @@
 //! neither panic nor lose the results file, a refused input keeps its exit
 //! code when nobody reads the message, `equifinal book` outside the
 //! repository writes nothing, `simulate` on another study's results says
-//! whose they are, and an absurd `--threads` or seed is refused.
+//! whose they are, an absurd `--threads` or seed is refused, and `merge
+//! --out` takes a directory as `run --out` does.
 
 use std::process::{Command, Stdio};
 
@@ -193,4 +194,51 @@ fn an_integer_beyond_toml_in_a_component_is_refused_with_its_line() {
         stderr.contains(&format!("line {line},")) && stderr.contains("u64 value was too large"),
         "line {line}: {stderr}"
     );
+}
+
+#[test]
+fn merge_writes_into_a_directory_as_run_does_or_to_a_file() {
+    let dir = TempDir::new("merge-out");
+    let recipe = small_table2(&dir);
+    let parts = dir.0.join("parts");
+    for shard in ["0/2", "1/2"] {
+        let status = Command::new(BIN)
+            .arg("run")
+            .arg(&recipe)
+            .arg("--out")
+            .arg(&parts)
+            .args(["--shard", shard])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success());
+    }
+    let merge = |out: &std::path::Path| {
+        Command::new(BIN)
+            .arg("merge")
+            .arg(parts.join("table2.shard-0-of-2.json"))
+            .arg(parts.join("table2.shard-1-of-2.json"))
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    // An existing directory, a new one named with a trailing `/`, a file.
+    let existing = dir.0.join("existing");
+    std::fs::create_dir(&existing).unwrap();
+    let fresh = dir.0.join("fresh/");
+    let file = dir.0.join("merged.json");
+    for (out, written) in [
+        (existing.clone(), existing.join("table2.json")),
+        (fresh.clone(), fresh.join("table2.json")),
+        (file.clone(), file.clone()),
+    ] {
+        let output = merge(&out);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "{}: {stderr}", out.display());
+        let text = std::fs::read_to_string(&written).expect("the merged file");
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["cases"].as_array().map(Vec::len), Some(10));
+    }
 }

@@ -111,7 +111,8 @@ enum Command {
         /// The partial results files, one per shard.
         #[arg(required = true)]
         parts: Vec<PathBuf>,
-        /// The merged results file.
+        /// The merged results file, or a directory (one that exists, or a
+        /// path ending in `/`) to write it into as NAME.json.
         #[arg(long)]
         out: PathBuf,
     },

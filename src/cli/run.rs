@@ -210,13 +210,23 @@ fn write(results: &Results, path: &Path) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Merges shard files into `out`.
+/// Merges shard files into `out`: that file, or `out/NAME.json` where
+/// `out` is a directory (one that exists, or a path ending in `/`), as
+/// `run --out` writes.
 pub fn merge(parts: &[PathBuf], out: &Path) -> anyhow::Result<ExitCode> {
     let read = parts
         .iter()
         .map(|p| super::open_results(p).map(|r| (p.clone(), r)))
         .collect::<Result<Vec<_>, _>>()?;
     let merged = merge_parts(&read)?;
+    let into_dir = out.is_dir() || out.as_os_str().to_string_lossy().ends_with('/');
+    let path = if into_dir {
+        std::fs::create_dir_all(out)
+            .with_context(|| format!("creating --out {}", out.display()))?;
+        out.join(format!("{}.json", merged.recipe_name))
+    } else {
+        out.to_path_buf()
+    };
     out!("{}", table::render(&merged));
-    write(&merged, out)
+    write(&merged, &path)
 }
