@@ -2,8 +2,9 @@
 //! neither panic nor lose the results file, a refused input keeps its exit
 //! code when nobody reads the message, `equifinal book` outside the
 //! repository writes nothing, `simulate` on another study's results says
-//! whose they are, an absurd `--threads` or seed is refused, and `merge
-//! --out` takes a directory as `run --out` does.
+//! whose they are, an absurd `--threads` or seed is refused, `merge --out`
+//! takes a directory as `run --out` does, and `replay` refuses what the
+//! one-motor rig cannot run.
 
 use std::process::{Command, Stdio};
 
@@ -241,4 +242,23 @@ fn merge_writes_into_a_directory_as_run_does_or_to_a_file() {
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(v["cases"].as_array().map(Vec::len), Some(10));
     }
+}
+
+#[test]
+fn replay_refuses_a_two_joint_case_instead_of_panicking() {
+    // The book keeps the two-link arm's results (their runs take minutes).
+    let results = "book/src/data/all-frictions-arm2dof-2a.json";
+    let text = std::fs::read_to_string(results).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let case = v["cases"][0]["name"].as_str().unwrap();
+    let output = Command::new(BIN)
+        .args(["replay", results, "--case", case, "--dry-run"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("drives 2 joints (shoulder, elbow)"),
+        "{stderr}"
+    );
 }

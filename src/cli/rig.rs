@@ -116,6 +116,19 @@ pub fn replay(
 ) -> anyhow::Result<ExitCode> {
     let (stored, plan, planned) = super::simulate::load_case(results, case)?;
     let r = &plan.recipes[planned.recipe].recipe;
+    let joints = r.plant.joints();
+    if joints.len() != 1 {
+        bail!(
+            "{}: case `{case}` drives {} joints ({}); the rig has one motor, so only one-joint cases can be replayed",
+            results.display(),
+            joints.len(),
+            joints
+                .iter()
+                .map(|j| j.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let kind = type_tag(serde_json::to_value(&r.parameterisation).ok());
     if kind != "piecewise_constant" {
         bail!(
