@@ -60,10 +60,10 @@ fn panel(letter: char, sweep: &SweepTable) -> Panel {
     }
 }
 
-/// The x axis of a panel with the swept values `xs`: their span, padded by
-/// 5 % (by 5 % of the value, or 0.05, where they are one value). A panel
-/// with no value at all gets `[0, 1]`: plotters finds no end of ticks on an
-/// empty or infinite range.
+/// The x axis of a panel with the swept values `xs`: their span padded by
+/// 5 % of it on each side (where they are one value, by 5 % of its
+/// magnitude, at least 0.05). A panel with no finite value gets `[0, 1]`:
+/// plotters finds no end of ticks on an empty or infinite range.
 fn x_range(xs: &[f64]) -> (f64, f64) {
     let (lo, hi) = xs
         .iter()
