@@ -7,6 +7,10 @@ use std::path::Path;
 
 use equifinal::recipe::{CaseResult, LoadedRecipe, Results};
 
+mod common;
+
+use common::TempDir;
+
 /// The paper's allowable final-position error, rad.
 const ALLOWANCE: f64 = 0.025;
 
@@ -60,9 +64,9 @@ fn two_amperes_bring_e_but_not_every_corner_within_the_allowance_and_four_do() {
     // Fig. 8: plotting it draws nothing, and ends (it once spun for good in
     // plotters' search for ticks on an empty axis).
     // In a thread, so that a relapse fails here instead of hanging the suite.
-    let dir = std::env::temp_dir().join(format!("equifinal-all-frictions-{}", std::process::id()));
+    let dir = TempDir::new("all-frictions-plot");
     let (tx, rx) = std::sync::mpsc::channel();
-    let d = dir.clone();
+    let d = dir.0.clone();
     std::thread::spawn(move || {
         let _ = tx.send(equifinal_plot::draw_all(
             &two,
@@ -73,7 +77,6 @@ fn two_amperes_bring_e_but_not_every_corner_within_the_allowance_and_four_do() {
     let drawn = rx
         .recv_timeout(std::time::Duration::from_secs(60))
         .expect("plotting a minimisations-only sweep ends");
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(drawn.unwrap().is_empty());
 }
 

@@ -41,6 +41,14 @@ fn run_unread(args: &[&std::ffi::OsStr]) -> std::process::ExitStatus {
     child.wait().unwrap()
 }
 
+/// Asserts that `output` is a refusal: exit code 2, and `needle` in its
+/// message.
+fn refused(output: &std::process::Output, needle: &str) {
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains(needle), "{stderr}");
+}
+
 #[test]
 fn a_run_whose_output_nobody_reads_still_writes_its_results() {
     let dir = TempDir::new("pipes-run");
@@ -78,9 +86,7 @@ fn book_outside_the_repository_is_refused_before_it_writes_anything() {
         .args(["book", "--skip-build"])
         .output()
         .unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("not the guide's directory"), "{stderr}");
+    refused(&output, "not the guide's directory");
     let left: Vec<_> = std::fs::read_dir(&dir.0).unwrap().collect();
     assert!(left.is_empty(), "it wrote {left:?}");
 }
@@ -103,11 +109,9 @@ fn simulate_names_the_study_whose_results_it_is_given() {
             .args(["--case", "any"])
             .output()
             .unwrap();
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{stderr}");
-        assert!(
-            stderr.contains(&format!("it holds the results of a `{kind}` study")),
-            "{stderr}"
+        refused(
+            &output,
+            &format!("it holds the results of a `{kind}` study"),
         );
     }
 }
@@ -124,12 +128,7 @@ fn a_thread_count_beyond_any_machine_is_refused_before_any_work() {
         .args(["--threads", "100000"])
         .output()
         .unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("--threads 100000: at most 1024"),
-        "{stderr}"
-    );
+    refused(&output, "--threads 100000: at most 1024");
     assert!(!dir.0.join("table2.json").exists());
 }
 
@@ -147,12 +146,9 @@ fn a_seed_beyond_toml_integers_is_refused_in_a_recipe_and_on_the_command_line() 
             .output()
             .unwrap()
     };
-    let output = run(&["--seed", "18446744073709551615"]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("--seed 18446744073709551615: at most 9223372036854775807"),
-        "{stderr}"
+    refused(
+        &run(&["--seed", "18446744073709551615"]),
+        "--seed 18446744073709551615: at most 9223372036854775807",
     );
     let text = std::fs::read_to_string(&recipe).unwrap();
     assert!(text.contains("\nseed = 2014\n"));
@@ -161,13 +157,7 @@ fn a_seed_beyond_toml_integers_is_refused_in_a_recipe_and_on_the_command_line() 
         text.replace("\nseed = 2014\n", "\nseed = 9223372036854775808\n"),
     )
     .unwrap();
-    let output = run(&[]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("seed: 9223372036854775808 must be at most"),
-        "{stderr}"
-    );
+    refused(&run(&[]), "seed: 9223372036854775808 must be at most");
     assert!(!dir.0.join("table2.json").exists() && !dir.0.join("table2.checkpoint").exists());
 }
 
@@ -255,10 +245,5 @@ fn replay_refuses_a_two_joint_case_instead_of_panicking() {
         .args(["replay", results, "--case", case, "--dry-run"])
         .output()
         .unwrap();
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("drives 2 joints (shoulder, elbow)"),
-        "{stderr}"
-    );
+    refused(&output, "drives 2 joints (shoulder, elbow)");
 }
