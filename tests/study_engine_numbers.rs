@@ -57,13 +57,78 @@ fn rerun_and_compare(name: &str) {
     assert_eq!(new, old, "{name}: summary");
 }
 
+/// The lines `experiments/table2.toml` gained after the stored file was
+/// written: the starts' race (see [`table2_is_unchanged`]).
+const TABLE2_PRUNE: &str = "# Race the starts: at iteration 80 only the 75 with the lowest f go on.
+# The same Table II bit for bit, 15 % fewer evaluations (book: Performance).
+prune = { after = 80, keep = 75 }
+";
+
+/// Table II, without the starts' race, is the stored file in every field;
+/// with it (the recipe as it is), every case is the same bit for bit
+/// (decision vector, objective, variants, nominal state, holding command,
+/// the winning start) and so is every start that was not pruned; each
+/// pruned start stopped at the race's iteration 80.
 #[test]
 #[cfg_attr(
     debug_assertions,
     ignore = "a minute unoptimised: cargo test --release --test study_engine_numbers"
 )]
 fn table2_is_unchanged() {
-    rerun_and_compare("table2");
+    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let path = Path::new("experiments/table2.toml");
+    let raced = LoadedRecipe::load(path).expect("recipe loads");
+    let stored = Path::new("tests/data/before-12/table2.json");
+    let old = Results::read(stored).expect("the stored file reads");
+    let unraced = raced.text.replacen(TABLE2_PRUNE, "", 1);
+    assert_eq!(
+        unraced, old.recipe_text,
+        "experiments/table2.toml changed since {stored:?} was written, besides its race"
+    );
+    let plain = LoadedRecipe::from_text(path, unraced).expect("loads");
+    let (mut new, mut old_json) = (
+        comparable(&plain.run(2, None, &()).expect("runs")),
+        comparable(&old),
+    );
+    common::take_evaluation_counts(&mut new, &mut old_json, "table2 unraced");
+    assert_eq!(new, old_json, "table2 without the race");
+
+    let new = comparable(&raced.run(2, None, &()).expect("runs"));
+    let old_json = comparable(&old);
+    let (nc, oc) = (
+        new["cases"].as_array().unwrap(),
+        old_json["cases"].as_array().unwrap(),
+    );
+    assert_eq!(nc.len(), oc.len());
+    let mut pruned = 0;
+    for (n, o) in nc.iter().zip(oc) {
+        let name = &o["name"];
+        for (key, value) in o.as_object().unwrap() {
+            if key != "solver" {
+                assert_eq!(&n[key], value, "raced table2, {name}: {key}");
+            }
+        }
+        let (ns, os) = (&n["solver"], &o["solver"]);
+        assert_eq!(ns["best_start"], os["best_start"], "{name}: the winner");
+        let (nstarts, ostarts) = (
+            ns["starts"].as_array().unwrap(),
+            os["starts"].as_array().unwrap(),
+        );
+        assert_eq!(nstarts.len(), ostarts.len());
+        for (k, (a, b)) in nstarts.iter().zip(ostarts).enumerate() {
+            if a["status"] == "pruned" {
+                pruned += 1;
+                assert_eq!(a["iterations"], 80, "{name}: start {k} pruned at 80");
+                assert!(b["iterations"].as_u64().unwrap() > 80, "{name}: start {k}");
+            } else {
+                let (mut a, mut b) = (a.clone(), b.clone());
+                common::take_evaluation_counts(&mut a, &mut b, "a start");
+                assert_eq!(a, b, "{name}: start {k}, not pruned");
+            }
+        }
+    }
+    // 236 of the 1500 (most maximisations end before iteration 80).
+    assert!(pruned >= 200, "only {pruned} starts pruned");
 }
 
 #[test]

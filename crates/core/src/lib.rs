@@ -108,6 +108,8 @@ pub use problem::{
 };
 pub use search::{Search, SearchReport, StartRecord};
 pub use signal::Signal;
-pub use solver::{Control, Iterate, Nlp, NlpError, SolveReport, Solver, Status, Stop, Unlimited};
+pub use solver::{
+    Control, Iterate, Nlp, NlpError, Paused, SolveReport, Solver, Status, Stop, Unlimited,
+};
 pub use task::{Runout, Task};
 pub use validation::ValidationError;

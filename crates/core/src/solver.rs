@@ -108,6 +108,9 @@ pub enum Status {
     Interrupted,
     /// The executor's budget (evaluations or wall time) ran out.
     BudgetExhausted,
+    /// Ended by its search between two iterations, other starts being
+    /// further ahead (a search's `prune`): the best point it had reached.
+    Pruned,
 }
 
 /// What one solver run produced.
@@ -227,6 +230,39 @@ pub trait Solver: Debug + Send + Sync + dyn_clone::DynClone {
     }
     /// Checks every setting; the error names the field and gives its value.
     fn validate(&self) -> Result<(), ValidationError>;
+
+    /// [`Solver::solve`] as a run that can stop between two iterations and
+    /// go on later, for a search that races its starts; `None` (the
+    /// default) if this solver cannot pause, and the search then calls
+    /// [`Solver::solve`].
+    ///
+    /// A run advanced to its end reports what [`Solver::solve`] would, bit
+    /// for bit, however its advances were split.
+    fn begin<'a>(
+        &'a self,
+        nlp: &'a dyn Nlp,
+        z0: &[f64],
+        seed: u64,
+        control: &'a dyn Control,
+    ) -> Option<Box<dyn Paused + 'a>> {
+        let _ = (nlp, z0, seed, control);
+        None
+    }
+}
+
+/// A solver run between two iterations (from [`Solver::begin`]).
+pub trait Paused: Send {
+    /// Runs on until `iterations` main-loop iterations are done in all or
+    /// the run ends; false once it has ended.
+    fn advance(&mut self, iterations: usize) -> bool;
+
+    /// `f` and `max |c_i|` of the current iterate (of the last one, once
+    /// the run has ended).
+    fn current(&self) -> (f64, f64);
+
+    /// The run's report; a run that has not ended ends here with
+    /// [`Status::Pruned`] and the best point it reached.
+    fn report(self: Box<Self>) -> SolveReport;
 }
 
 // `Box<dyn Solver>: Clone`, through each type's own `Clone`.

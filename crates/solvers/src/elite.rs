@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::multi_start::{better, not_run, validate_common};
+use crate::multi_start::{Prune, better, not_run, validate_common};
 use crate::{BasinHopping, MultiStart, Sqp};
 
 /// A search (`[search] type = "elite"`): a [`MultiStart`] whose `keep` best starts (distinct, feasible first,
@@ -62,6 +62,8 @@ pub struct Elite {
     pub initial_guess: Option<Vec<f64>>,
     /// `max |c_i|` for a run to count as feasible (default `1e-9`).
     pub feasibility_tolerance: f64,
+    /// Race the first phase's starts (default: none; see [`Prune`]).
+    pub prune: Option<Prune>,
 }
 
 impl Default for Elite {
@@ -79,6 +81,7 @@ impl Default for Elite {
             }),
             initial_guess: None,
             feasibility_tolerance: 1e-9,
+            prune: None,
         }
     }
 }
@@ -100,6 +103,7 @@ impl Elite {
             starts: self.starts,
             initial_guess: None,
             feasibility_tolerance: self.feasibility_tolerance,
+            prune: self.prune,
         }
     }
 
@@ -203,6 +207,9 @@ impl Search for Elite {
                 "starts",
                 "0 must be at least 1",
             ));
+        }
+        if let Some(prune) = &self.prune {
+            prune.validate(self.starts)?;
         }
         validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)?;
         self.refine.validate().map_err(|e| e.within("refine"))

@@ -84,7 +84,7 @@ pub use augmented::AugmentedLagrangian;
 pub use basin_hopping::BasinHopping;
 pub use cma_es::CmaEs;
 pub use elite::Elite;
-pub use multi_start::MultiStart;
+pub use multi_start::{MultiStart, Prune};
 pub use nelder_mead::NelderMead;
 pub use newton::Newton;
 pub use polish::Polish;

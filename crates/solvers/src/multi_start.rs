@@ -1,6 +1,8 @@
 //! Seeded multi-start: the recipe's solver from many starts, in parallel.
 
-use equifinal_core::{CaseRun, Nlp, Search, SearchReport, SolveReport, Solver, StartRecord};
+use equifinal_core::{
+    CaseRun, Nlp, Paused, Search, SearchReport, SolveReport, Solver, StartRecord,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -18,6 +20,8 @@ use crate::sqp::positive;
 /// of threads. The best start has the smallest `f` among those with
 /// `max |c_i| ≤ feasibility_tolerance` (the smallest residual if none
 /// has), ties going to the lower start index.
+///
+/// With [`MultiStart::prune`] the starts race: see [`Prune`].
 ///
 /// ```
 /// # use equifinal_core::{Nlp, NlpError, Solver};
@@ -56,6 +60,8 @@ pub struct MultiStart {
     /// `max |c_i|` for a start to count as feasible, in the constraints'
     /// units (default `1e-9`).
     pub feasibility_tolerance: f64,
+    /// Race the starts: end the ones behind at an iteration (default: none).
+    pub prune: Option<Prune>,
 }
 
 impl Default for MultiStart {
@@ -64,7 +70,50 @@ impl Default for MultiStart {
             starts: 16,
             initial_guess: None,
             feasibility_tolerance: 1e-9,
+            prune: None,
         }
+    }
+}
+
+/// Racing the starts (`[search] prune = { after = 80, keep = 75 }`): once
+/// every start has done `after` iterations or ended, only the `keep` whose
+/// current iterate has the lowest `f` (ties to the lower start index) go
+/// on; the others end with status `pruned` and the best point each had
+/// reached.
+///
+/// The starts that go on run exactly as they would have without pruning,
+/// so the result is the same whenever the starts that would have won are
+/// among them. The ranking is deterministic, on any number of threads.
+/// Only a solver that can pause between iterations ([`Solver::begin`]:
+/// `sqp`) is raced; the starts of any other run to their end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Prune {
+    /// The iteration at which the starts are ranked (at least 1).
+    pub after: usize,
+    /// How many go on (at least 1, fewer than the starts).
+    pub keep: usize,
+}
+
+impl Prune {
+    /// Checks `after ≥ 1` and `1 ≤ keep < starts`.
+    pub(crate) fn validate(&self, starts: usize) -> Result<(), equifinal_core::ValidationError> {
+        if self.after == 0 {
+            return Err(equifinal_core::ValidationError::new(
+                "prune.after",
+                "0 must be at least 1",
+            ));
+        }
+        if self.keep == 0 || self.keep >= starts {
+            return Err(equifinal_core::ValidationError::new(
+                "prune.keep",
+                format!(
+                    "{} must be at least 1 and fewer than the {starts} starts",
+                    self.keep
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -111,6 +160,9 @@ impl MultiStart {
         seed: u64,
         case: &CaseRun<'_>,
     ) -> Vec<SolveReport> {
+        if let Some(prune) = self.prune {
+            return self.raced(nlp, solver, z0, seed, case, prune);
+        }
         (0..self.starts.max(1))
             .into_par_iter()
             .map(|k| {
@@ -121,6 +173,66 @@ impl MultiStart {
                 };
                 case.finished(k, &r);
                 r
+            })
+            .collect()
+    }
+
+    /// [`Self::reports`] with the starts raced (see [`Prune`]): every
+    /// start is run to `prune.after` iterations, then only the best
+    /// `prune.keep` go on.
+    fn raced(
+        &self,
+        nlp: &dyn Nlp,
+        solver: &dyn Solver,
+        z0: &[f64],
+        seed: u64,
+        case: &CaseRun<'_>,
+        prune: Prune,
+    ) -> Vec<SolveReport> {
+        let n = self.starts.max(1);
+        let controls: Vec<_> = (0..n).map(|k| case.control(k)).collect();
+        // A start that cannot pause (or is not run) is done at once.
+        let first: Vec<Result<Box<dyn Paused + '_>, SolveReport>> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let (z, inner_seed) = self.start(nlp, z0, seed, k);
+                if let Some(stop) = case.stopped() {
+                    return Err(not_run(z, stop.into()));
+                }
+                match solver.begin(nlp, &z, inner_seed, &controls[k]) {
+                    Some(mut run) => {
+                        run.advance(prune.after);
+                        Ok(run)
+                    }
+                    None => Err(solver.solve(nlp, &z, inner_seed, &controls[k])),
+                }
+            })
+            .collect();
+        let f = |r: &Result<Box<dyn Paused + '_>, SolveReport>| match r {
+            Ok(run) => run.current().0,
+            Err(report) => report.f,
+        };
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| f(&first[a]).total_cmp(&f(&first[b])).then(a.cmp(&b)));
+        let mut goes_on = vec![false; n];
+        for &k in order.iter().take(prune.keep) {
+            goes_on[k] = true;
+        }
+        first
+            .into_par_iter()
+            .enumerate()
+            .map(|(k, r)| {
+                let report = match r {
+                    Ok(mut run) => {
+                        if goes_on[k] {
+                            run.advance(usize::MAX);
+                        }
+                        run.report()
+                    }
+                    Err(report) => report,
+                };
+                case.finished(k, &report);
+                report
             })
             .collect()
     }
@@ -227,6 +339,9 @@ impl Search for MultiStart {
                 "0 must be at least 1",
             ));
         }
+        if let Some(prune) = &self.prune {
+            prune.validate(self.starts)?;
+        }
         validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)
     }
 }
@@ -273,6 +388,57 @@ mod tests {
             let bits = |r: &SearchReport| r.best.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&one), bits(&two));
         }
+    }
+
+    /// Racing the starts ends the ones behind at `after` and leaves every
+    /// other start's report as it was; the same bits on one and two threads.
+    #[test]
+    fn a_race_prunes_the_starts_behind_and_changes_no_other() {
+        let p = testing::rosenbrock_circle();
+        let plain = MultiStart {
+            starts: 12,
+            ..MultiStart::default()
+        };
+        let raced = MultiStart {
+            prune: Some(Prune { after: 3, keep: 4 }),
+            ..plain.clone()
+        };
+        let all = plain.run(&p, &Sqp::default(), &p.x0, 5);
+        let one = on_threads(1, || raced.run(&p, &Sqp::default(), &p.x0, 5));
+        let two = on_threads(2, || raced.run(&p, &Sqp::default(), &p.x0, 5));
+        assert_eq!(one, two);
+        let mut pruned = 0;
+        for (a, r) in all.starts.iter().zip(&one.starts) {
+            if r.status == Status::Pruned {
+                pruned += 1;
+                assert_eq!(r.iterations, 3);
+                assert!(a.iterations > 3);
+            } else {
+                assert_eq!(a, r);
+            }
+        }
+        assert!(pruned >= 1, "{:?}", one.starts);
+        assert!(one.starts.iter().filter(|r| r.iterations > 3).count() <= 4);
+        // A solver that cannot pause runs every start to its end.
+        let nm = raced.run(&p, &NelderMead::default(), &p.x0, 5);
+        assert_eq!(nm, plain.run(&p, &NelderMead::default(), &p.x0, 5));
+    }
+
+    #[test]
+    fn a_race_is_checked() {
+        let at = |after, keep| {
+            MultiStart {
+                starts: 10,
+                prune: Some(Prune { after, keep }),
+                ..MultiStart::default()
+            }
+            .validate()
+            .map_err(|e| e.to_string())
+        };
+        assert!(at(5, 3).is_ok());
+        assert!(at(0, 3).unwrap_err().contains("prune.after"));
+        assert!(at(5, 0).unwrap_err().contains("prune.keep"));
+        assert!(at(5, 10).unwrap_err().contains("fewer than the 10 starts"));
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Sequential quadratic programming with a damped-BFGS Hessian, QP steps by
 //! clarabel, an ℓ1 merit line search and a KKT stopping test.
 
-use equifinal_core::{Control, Nlp, SolveReport, Solver, Status};
+use equifinal_core::{Control, Nlp, Paused, SolveReport, Solver, Status};
 use serde::{Deserialize, Serialize};
 
 use crate::counted::{Best, Counted, Differentiated, Point, max_abs, merit, merit_of};
@@ -175,27 +175,20 @@ equifinal_core::register!(solver "sqp");
 
 #[typetag::serde(name = "sqp")]
 impl Solver for Sqp {
-    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], _seed: u64, control: &dyn Control) -> SolveReport {
-        let cn = Counted::new(nlp, control);
-        let mut run = Run::new(self, &cn);
-        let (status, iterations, last) = run.iterate(z0);
-        let mut best = run.best;
-        if status == Status::Converged {
-            // The KKT point itself, not a nearby trial with a lower f.
-            let last = last.expect("a converged run has a point");
-            return cn.report(Some(&last), z0, status, iterations);
-        }
-        if matches!(status, Status::Interrupted | Status::BudgetExhausted) {
-            return cn.report(best.get(), z0, status, iterations);
-        }
-        if let Some(p) = best
-            .get()
-            .filter(|p| p.residual() > self.feasibility_tolerance)
-        {
-            let polished = self.polish.run(&cn, &p.clone());
-            best.offer(&polished, &run.mu);
-        }
-        cn.report(best.get(), z0, status, iterations)
+    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64, control: &dyn Control) -> SolveReport {
+        let mut run = SqpRun::new(self, nlp, z0, seed, control);
+        run.advance(self.max_iterations);
+        run.finish()
+    }
+
+    fn begin<'a>(
+        &'a self,
+        nlp: &'a dyn Nlp,
+        z0: &[f64],
+        seed: u64,
+        control: &'a dyn Control,
+    ) -> Option<Box<dyn Paused + 'a>> {
+        Some(Box::new(SqpRun::new(self, nlp, z0, seed, control)))
     }
 
     fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
@@ -249,10 +242,131 @@ impl Solver for Sqp {
     }
 }
 
+/// An SQP run that can pause between iterations (see [`Solver::begin`]).
+struct SqpRun<'a> {
+    run: Run<'a, 'a>,
+    z0: Vec<f64>,
+    state: State,
+}
+
+/// Where an [`SqpRun`] is.
+enum State {
+    /// At `at`, with `iteration` iterations done.
+    Going {
+        at: Differentiated,
+        iteration: usize,
+    },
+    /// Ended after `iterations` iterations, at `last` (none if even the
+    /// start could not be evaluated).
+    Ended {
+        status: Status,
+        iterations: usize,
+        last: Option<Point>,
+    },
+}
+
+impl<'a> SqpRun<'a> {
+    fn new(s: &'a Sqp, nlp: &'a dyn Nlp, z0: &[f64], _seed: u64, control: &'a dyn Control) -> Self {
+        let mut run = Run::new(s, Counted::new(nlp, control));
+        let state = match run.start(z0) {
+            Some(at) => {
+                run.offer(&at.point);
+                State::Going { at, iteration: 0 }
+            }
+            None => State::Ended {
+                status: Status::EvaluationFailed,
+                iterations: 0,
+                last: None,
+            },
+        };
+        SqpRun {
+            run,
+            z0: z0.to_vec(),
+            state,
+        }
+    }
+
+    /// The report of the run as it stands (see [`Paused::report`]).
+    fn finish(self) -> SolveReport {
+        let SqpRun { run, z0, state } = self;
+        let (status, iterations, last) = match state {
+            State::Going { iteration, .. } => {
+                return run
+                    .cn
+                    .report(run.best.get(), &z0, Status::Pruned, iteration);
+            }
+            State::Ended {
+                status,
+                iterations,
+                last,
+            } => (status, iterations, last),
+        };
+        if status == Status::Converged {
+            // The KKT point itself, not a nearby trial with a lower f.
+            let last = last.expect("a converged run has a point");
+            return run.cn.report(Some(&last), &z0, status, iterations);
+        }
+        if matches!(status, Status::Interrupted | Status::BudgetExhausted) {
+            return run.cn.report(run.best.get(), &z0, status, iterations);
+        }
+        let mut best = run.best;
+        if let Some(p) = best
+            .get()
+            .filter(|p| p.residual() > run.s.feasibility_tolerance)
+        {
+            let polished = run.s.polish.run(&run.cn, &p.clone());
+            best.offer(&polished, &run.mu);
+        }
+        run.cn.report(best.get(), &z0, status, iterations)
+    }
+}
+
+impl Paused for SqpRun<'_> {
+    fn advance(&mut self, iterations: usize) -> bool {
+        let SqpRun { run, state, .. } = self;
+        while let State::Going { at, iteration } = state {
+            let k = *iteration;
+            let end = if k >= run.s.max_iterations {
+                Some((Status::MaxIterations, run.s.max_iterations))
+            } else if k >= iterations {
+                return true;
+            } else {
+                *iteration += 1;
+                run.iteration(at, k)
+            };
+            if let Some((status, iterations)) = end {
+                let ended = State::Ended {
+                    status,
+                    iterations,
+                    last: None,
+                };
+                if let State::Going { at, .. } = std::mem::replace(state, ended) {
+                    if let State::Ended { last, .. } = state {
+                        *last = Some(at.point);
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    fn current(&self) -> (f64, f64) {
+        match &self.state {
+            State::Going { at, .. } => (at.point.f, at.point.residual()),
+            State::Ended { last: Some(p), .. } => (p.f, p.residual()),
+            State::Ended { last: None, .. } => (f64::INFINITY, f64::INFINITY),
+        }
+    }
+
+    fn report(self: Box<Self>) -> SolveReport {
+        self.finish()
+    }
+}
+
 /// The state of one SQP run.
 struct Run<'s, 'a> {
     s: &'s Sqp,
-    cn: &'s Counted<'a>,
+    cn: Counted<'a>,
     /// The BFGS approximation of the Lagrangian's Hessian, row-major.
     hessian: Vec<f64>,
     /// Whether `hessian` is still the identity (the first update rescales it).
@@ -270,17 +384,17 @@ struct Run<'s, 'a> {
 }
 
 impl<'s, 'a> Run<'s, 'a> {
-    fn new(s: &'s Sqp, cn: &'s Counted<'a>) -> Self {
+    fn new(s: &'s Sqp, cn: Counted<'a>) -> Self {
         Run {
             s,
-            cn,
             hessian: identity(cn.n),
             fresh: true,
             mu: vec![0.0; cn.m],
+            best: Best::new(s.feasibility_tolerance),
             side: Vec::new(),
             history: Vec::new(),
             spare: Vec::new(),
-            best: Best::new(s.feasibility_tolerance),
+            cn,
         }
     }
 
@@ -321,66 +435,61 @@ impl<'s, 'a> Run<'s, 'a> {
         self.best.offer(p, &self.mu);
     }
 
-    /// The main loop; returns how it ended, the iteration count and the last iterate.
-    fn iterate(&mut self, z0: &[f64]) -> (Status, usize, Option<Point>) {
-        let Some(mut at) = self.start(z0) else {
-            return (Status::EvaluationFailed, 0, None);
-        };
-        self.offer(&at.point);
-        for iteration in 0..self.s.max_iterations {
-            // Termination test at the current point (the multipliers'
-            // least-squares fit only where the point is feasible enough).
-            let scale = max_abs(&at.g).max(1.0);
-            if at.point.residual() <= self.s.feasibility_tolerance
-                && stationary(self.cn, &at, self.s.optimality_tolerance * scale)
-            {
-                return (Status::Converged, iteration, Some(at.point));
-            }
-            if let Some(stop) = self.cn.iteration(iteration, &at.point) {
-                return (stop, iteration, Some(at.point));
-            }
-            // The QP step.
-            let step = match self.subproblem(&at) {
-                Ok(step) => step,
-                Err(_) if !self.fresh => {
-                    // An ill-conditioned B (after a kink, say): start it afresh.
-                    self.reset();
-                    continue;
-                }
-                Err(e) => return (Status::NumericalError(e), iteration, Some(at.point)),
-            };
-            self.side.clone_from(&step.side);
-            self.update_weights(&step.lambda);
-            let dnorm = max_abs(&step.d);
-            if dnorm <= 1e-15 * (1.0 + max_abs(&at.point.z)) {
-                let qp_kkt = qp_stationarity(self.cn, &at, &step);
-                let done = at.point.residual() <= self.s.feasibility_tolerance
-                    && qp_kkt <= self.s.optimality_tolerance * scale;
-                let status = if done {
-                    Status::Converged
-                } else {
-                    Status::Stalled
-                };
-                return (status, iteration + 1, Some(at.point));
-            }
-            // The line search; on failure retry once from a reset Hessian.
-            match self.line_search(&at, &step) {
-                Some(next) => {
-                    self.bfgs(&at, &next, &step.lambda);
-                    at = next;
-                    if self.stalled(&at.point) {
-                        return (Status::Stalled, iteration + 1, Some(at.point));
-                    }
-                }
-                None if !self.fresh => self.reset(),
-                None => return (Status::Stalled, iteration + 1, Some(at.point)),
-            }
+    /// One iteration of the main loop from `at`, the `iteration`-th:
+    /// `Some` of how the run ended and its iteration count, `None` to go on.
+    fn iteration(&mut self, at: &mut Differentiated, iteration: usize) -> Option<(Status, usize)> {
+        // Termination test at the current point (the multipliers'
+        // least-squares fit only where the point is feasible enough).
+        let scale = max_abs(&at.g).max(1.0);
+        if at.point.residual() <= self.s.feasibility_tolerance
+            && stationary(&self.cn, at, self.s.optimality_tolerance * scale)
+        {
+            return Some((Status::Converged, iteration));
         }
-        (Status::MaxIterations, self.s.max_iterations, Some(at.point))
+        if let Some(stop) = self.cn.iteration(iteration, &at.point) {
+            return Some((stop, iteration));
+        }
+        // The QP step.
+        let step = match self.subproblem(at) {
+            Ok(step) => step,
+            Err(_) if !self.fresh => {
+                // An ill-conditioned B (after a kink, say): start it afresh.
+                self.reset();
+                return None;
+            }
+            Err(e) => return Some((Status::NumericalError(e), iteration)),
+        };
+        self.side.clone_from(&step.side);
+        self.update_weights(&step.lambda);
+        let dnorm = max_abs(&step.d);
+        if dnorm <= 1e-15 * (1.0 + max_abs(&at.point.z)) {
+            let qp_kkt = qp_stationarity(&self.cn, at, &step);
+            let done = at.point.residual() <= self.s.feasibility_tolerance
+                && qp_kkt <= self.s.optimality_tolerance * scale;
+            let status = if done {
+                Status::Converged
+            } else {
+                Status::Stalled
+            };
+            return Some((status, iteration + 1));
+        }
+        // The line search; on failure retry once from a reset Hessian.
+        match self.line_search(at, &step) {
+            Some(next) => {
+                self.bfgs(at, &next, &step.lambda);
+                *at = next;
+                if self.stalled(&at.point) {
+                    return Some((Status::Stalled, iteration + 1));
+                }
+            }
+            None if !self.fresh => self.reset(),
+            None => return Some((Status::Stalled, iteration + 1)),
+        }
+        None
     }
 
     fn subproblem(&self, at: &Differentiated) -> Result<Step, String> {
-        let cn = self.cn;
+        let cn = &self.cn;
         let lower: Vec<f64> = cn.lb.iter().zip(&at.point.z).map(|(l, z)| l - z).collect();
         let upper: Vec<f64> = cn.ub.iter().zip(&at.point.z).map(|(u, z)| u - z).collect();
         let sp = Subproblem {

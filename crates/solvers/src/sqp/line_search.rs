@@ -153,7 +153,7 @@ impl Run<'_, '_> {
     /// `z + α d` in the bounds, exactly on the bound where the QP held `d`
     /// there and the step is full.
     fn trial(&self, z: &[f64], d: &[f64], alpha: f64, side: &[i8]) -> Vec<f64> {
-        let cn = self.cn;
+        let cn = &self.cn;
         let mut t: Vec<f64> = (0..cn.n)
             .map(|i| match side[i] {
                 1 if alpha == 1.0 => cn.ub[i],
@@ -177,7 +177,7 @@ impl Run<'_, '_> {
         side: &[i8],
         accept: &dyn Fn(f64, f64) -> bool,
     ) -> Option<Result<Differentiated, Point>> {
-        let cn = self.cn;
+        let cn = &self.cn;
         if !self.s.second_order_correction || cn.m == 0 {
             return None;
         }

@@ -1,5 +1,6 @@
 use super::*;
 use crate::testing::{self, TestNlp};
+use equifinal_core::Unlimited;
 
 fn solve(p: &TestNlp) -> SolveReport {
     Sqp::default().minimise(p, &p.x0, 0)
@@ -230,5 +231,33 @@ fn failed_backtracks_cost_no_derivatives() {
         // The start, the full step and z = 0 with derivatives; the three
         // failed backtracks and z = 0 on values.
         assert_eq!((r.evaluations, r.gradient_evaluations), (4, 3), "{r:?}");
+    }
+}
+
+/// A run paused and resumed at any iterations reports what one `solve`
+/// reports, bit for bit; a run stopped short reports `pruned`.
+#[test]
+fn a_paused_run_resumes_to_the_same_bits() {
+    let sqp = Sqp::default();
+    let mut problems = testing::hock_schittkowski();
+    problems.push(testing::rosenbrock_circle());
+    for p in &problems {
+        let whole = sqp.minimise(p, &p.x0, 0);
+        for splits in [&[1][..], &[2, 3], &[5, 5, 9], &[0, 40]] {
+            let mut run = sqp.begin(p, &p.x0, 0, &Unlimited).expect("SQP pauses");
+            for &k in splits {
+                run.advance(k);
+            }
+            while run.advance(usize::MAX) {}
+            assert_eq!(run.report(), whole, "{} split at {splits:?}", p.name);
+        }
+        if whole.iterations > 2 {
+            let mut run = sqp.begin(p, &p.x0, 0, &Unlimited).expect("SQP pauses");
+            assert!(run.advance(2), "{}: not ended at 2", p.name);
+            assert!(run.current().0.is_finite());
+            let r = run.report();
+            assert_eq!((r.status, r.iterations), (Status::Pruned, 2), "{}", p.name);
+            assert!(r.f.is_finite(), "{}", p.name);
+        }
     }
 }
