@@ -61,7 +61,7 @@ fn rerun_and_compare(name: &str) {
 /// written: the starts' race (see [`table2_is_unchanged`]).
 const TABLE2_PRUNE: &str = "# Race the starts: at iteration 80 only the 75 with the lowest f go on.
 # The same Table II bit for bit, 15 % fewer evaluations (book: Performance).
-prune = { after = 80, keep = 75 }
+prune = [{ after = 80, keep = 75 }]
 ";
 
 /// Table II, without the starts' race, is the stored file in every field;

@@ -62,8 +62,8 @@ pub struct Elite {
     pub initial_guess: Option<Vec<f64>>,
     /// `max |c_i|` for a run to count as feasible (default `1e-9`).
     pub feasibility_tolerance: f64,
-    /// Race the first phase's starts (default: none; see [`Prune`]).
-    pub prune: Option<Prune>,
+    /// Race the first phase's starts (default: no race; see [`Prune`]).
+    pub prune: Vec<Prune>,
 }
 
 impl Default for Elite {
@@ -81,7 +81,7 @@ impl Default for Elite {
             }),
             initial_guess: None,
             feasibility_tolerance: 1e-9,
-            prune: None,
+            prune: Vec::new(),
         }
     }
 }
@@ -103,7 +103,7 @@ impl Elite {
             starts: self.starts,
             initial_guess: None,
             feasibility_tolerance: self.feasibility_tolerance,
-            prune: self.prune,
+            prune: self.prune.clone(),
         }
     }
 
@@ -208,9 +208,7 @@ impl Search for Elite {
                 "0 must be at least 1",
             ));
         }
-        if let Some(prune) = &self.prune {
-            prune.validate(self.starts)?;
-        }
+        Prune::validate(&self.prune)?;
         validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)?;
         self.refine.validate().map_err(|e| e.within("refine"))
     }

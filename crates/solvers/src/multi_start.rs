@@ -60,8 +60,9 @@ pub struct MultiStart {
     /// `max |c_i|` for a start to count as feasible, in the constraints'
     /// units (default `1e-9`).
     pub feasibility_tolerance: f64,
-    /// Race the starts: end the ones behind at an iteration (default: none).
-    pub prune: Option<Prune>,
+    /// Race the starts: end the ones behind at given iterations (default:
+    /// no race).
+    pub prune: Vec<Prune>,
 }
 
 impl Default for MultiStart {
@@ -70,16 +71,18 @@ impl Default for MultiStart {
             starts: 16,
             initial_guess: None,
             feasibility_tolerance: 1e-9,
-            prune: None,
+            prune: Vec::new(),
         }
     }
 }
 
-/// Racing the starts (`[search] prune = { after = 80, keep = 75 }`): once
-/// every start has done `after` iterations or ended, only the `keep` whose
-/// current iterate has the lowest `f` (ties to the lower start index) go
-/// on; the others end with status `pruned` and the best point each had
-/// reached.
+/// One round of racing the starts (`[search] prune = [{ after = 80, keep
+/// = 75 }]`): once every start still in the race has done `after`
+/// iterations or ended, only the `keep` whose current iterate has the
+/// lowest `f` (ties to the lower start index) go on; the others end with
+/// status `pruned` and the best point each had reached. Rounds follow one
+/// another, `after` growing and `keep` shrinking; a round that keeps at
+/// least as many starts as are left prunes none.
 ///
 /// The starts that go on run exactly as they would have without pruning,
 /// so the result is the same whenever the starts that would have won are
@@ -96,22 +99,32 @@ pub struct Prune {
 }
 
 impl Prune {
-    /// Checks `after ≥ 1` and `1 ≤ keep < starts`.
-    pub(crate) fn validate(&self, starts: usize) -> Result<(), equifinal_core::ValidationError> {
-        if self.after == 0 {
-            return Err(equifinal_core::ValidationError::new(
-                "prune.after",
-                "0 must be at least 1",
-            ));
-        }
-        if self.keep == 0 || self.keep >= starts {
-            return Err(equifinal_core::ValidationError::new(
-                "prune.keep",
-                format!(
-                    "{} must be at least 1 and fewer than the {starts} starts",
-                    self.keep
-                ),
-            ));
+    /// Checks the rounds of a race: `after` at least 1 and growing, `keep`
+    /// at least 1 and shrinking. A round that keeps at least as many
+    /// starts as are left (a recipe cut to few starts) prunes none.
+    pub(crate) fn validate(rounds: &[Prune]) -> Result<(), equifinal_core::ValidationError> {
+        let (mut after, mut keep) = (0, usize::MAX);
+        for (i, round) in rounds.iter().enumerate() {
+            if round.after <= after {
+                return Err(equifinal_core::ValidationError::new(
+                    format!("prune[{i}].after"),
+                    format!("{} must be at least {}", round.after, after + 1),
+                ));
+            }
+            if round.keep == 0 || round.keep >= keep {
+                return Err(equifinal_core::ValidationError::new(
+                    format!("prune[{i}].keep"),
+                    if i == 0 {
+                        "0 must be at least 1".to_string()
+                    } else {
+                        format!(
+                            "{} must be at least 1 and fewer than the round before's {keep}",
+                            round.keep
+                        )
+                    },
+                ));
+            }
+            (after, keep) = (round.after, round.keep);
         }
         Ok(())
     }
@@ -160,8 +173,8 @@ impl MultiStart {
         seed: u64,
         case: &CaseRun<'_>,
     ) -> Vec<SolveReport> {
-        if let Some(prune) = self.prune {
-            return self.raced(nlp, solver, z0, seed, case, prune);
+        if !self.prune.is_empty() {
+            return self.raced(nlp, solver, z0, seed, case);
         }
         (0..self.starts.max(1))
             .into_par_iter()
@@ -177,9 +190,9 @@ impl MultiStart {
             .collect()
     }
 
-    /// [`Self::reports`] with the starts raced (see [`Prune`]): every
-    /// start is run to `prune.after` iterations, then only the best
-    /// `prune.keep` go on.
+    /// [`Self::reports`] with the starts raced (see [`Prune`]): the
+    /// starts still in the race are run to each round's `after`, then only
+    /// its `keep` best stay in.
     fn raced(
         &self,
         nlp: &dyn Nlp,
@@ -187,44 +200,49 @@ impl MultiStart {
         z0: &[f64],
         seed: u64,
         case: &CaseRun<'_>,
-        prune: Prune,
     ) -> Vec<SolveReport> {
         let n = self.starts.max(1);
         let controls: Vec<_> = (0..n).map(|k| case.control(k)).collect();
         // A start that cannot pause (or is not run) is done at once.
-        let first: Vec<Result<Box<dyn Paused + '_>, SolveReport>> = (0..n)
+        let mut runs: Vec<Result<Box<dyn Paused + '_>, SolveReport>> = (0..n)
             .into_par_iter()
             .map(|k| {
                 let (z, inner_seed) = self.start(nlp, z0, seed, k);
                 if let Some(stop) = case.stopped() {
                     return Err(not_run(z, stop.into()));
                 }
-                match solver.begin(nlp, &z, inner_seed, &controls[k]) {
-                    Some(mut run) => {
-                        run.advance(prune.after);
-                        Ok(run)
-                    }
-                    None => Err(solver.solve(nlp, &z, inner_seed, &controls[k])),
-                }
+                solver
+                    .begin(nlp, &z, inner_seed, &controls[k])
+                    .ok_or_else(|| solver.solve(nlp, &z, inner_seed, &controls[k]))
             })
             .collect();
-        let f = |r: &Result<Box<dyn Paused + '_>, SolveReport>| match r {
-            Ok(run) => run.current().0,
-            Err(report) => report.f,
-        };
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| f(&first[a]).total_cmp(&f(&first[b])).then(a.cmp(&b)));
-        let mut goes_on = vec![false; n];
-        for &k in order.iter().take(prune.keep) {
-            goes_on[k] = true;
+        let mut racing = vec![true; n];
+        for round in &self.prune {
+            runs.par_iter_mut()
+                .zip(&racing)
+                .filter(|(_, racing)| **racing)
+                .for_each(|(run, _)| {
+                    if let Ok(run) = run {
+                        run.advance(round.after);
+                    }
+                });
+            let f = |k: usize| match &runs[k] {
+                Ok(run) => run.current().0,
+                Err(report) => report.f,
+            };
+            let mut order: Vec<usize> = (0..n).filter(|&k| racing[k]).collect();
+            order.sort_by(|&a, &b| f(a).total_cmp(&f(b)).then(a.cmp(&b)));
+            for &k in order.iter().skip(round.keep) {
+                racing[k] = false;
+            }
         }
-        first
-            .into_par_iter()
+        runs.into_par_iter()
+            .zip(racing)
             .enumerate()
-            .map(|(k, r)| {
-                let report = match r {
+            .map(|(k, (run, racing))| {
+                let report = match run {
                     Ok(mut run) => {
-                        if goes_on[k] {
+                        if racing {
                             run.advance(usize::MAX);
                         }
                         run.report()
@@ -339,9 +357,7 @@ impl Search for MultiStart {
                 "0 must be at least 1",
             ));
         }
-        if let Some(prune) = &self.prune {
-            prune.validate(self.starts)?;
-        }
+        Prune::validate(&self.prune)?;
         validate_common(self.initial_guess.as_deref(), self.feasibility_tolerance)
     }
 }
@@ -400,7 +416,7 @@ mod tests {
             ..MultiStart::default()
         };
         let raced = MultiStart {
-            prune: Some(Prune { after: 3, keep: 4 }),
+            prune: vec![Prune { after: 3, keep: 4 }],
             ..plain.clone()
         };
         let all = plain.run(&p, &Sqp::default(), &p.x0, 5);
@@ -426,19 +442,34 @@ mod tests {
 
     #[test]
     fn a_race_is_checked() {
-        let at = |after, keep| {
+        let at = |rounds: &[(usize, usize)]| {
             MultiStart {
                 starts: 10,
-                prune: Some(Prune { after, keep }),
+                prune: rounds
+                    .iter()
+                    .map(|&(after, keep)| Prune { after, keep })
+                    .collect(),
                 ..MultiStart::default()
             }
             .validate()
             .map_err(|e| e.to_string())
         };
-        assert!(at(5, 3).is_ok());
-        assert!(at(0, 3).unwrap_err().contains("prune.after"));
-        assert!(at(5, 0).unwrap_err().contains("prune.keep"));
-        assert!(at(5, 10).unwrap_err().contains("fewer than the 10 starts"));
+        assert!(at(&[(5, 3)]).is_ok());
+        assert!(at(&[(2, 8), (5, 3)]).is_ok());
+        // More kept than there are starts: a round that prunes none.
+        assert!(at(&[(5, 75)]).is_ok());
+        assert!(at(&[(0, 3)]).unwrap_err().contains("prune[0].after"));
+        assert!(at(&[(5, 0)]).unwrap_err().contains("prune[0].keep"));
+        let e = at(&[(5, 6), (5, 3)]).unwrap_err();
+        assert!(
+            e.contains("prune[1].after") && e.contains("at least 6"),
+            "{e}"
+        );
+        let e = at(&[(5, 6), (9, 6)]).unwrap_err();
+        assert!(
+            e.contains("prune[1].keep") && e.contains("the round before's 6"),
+            "{e}"
+        );
     }
 
     #[test]
