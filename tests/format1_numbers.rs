@@ -17,7 +17,9 @@ mod common;
 fn rerun_and_compare(recipe: &str, stored: &str) {
     let old = Results::read(Path::new(stored)).expect("the format-1 file reads");
     assert_eq!(old.format, 2, "read files are upgraded to format 2");
-    let loaded = LoadedRecipe::load(Path::new(recipe)).expect("recipe loads");
+    // The starts' race ends some starts early and changes no case; it is
+    // checked against the stored file in tests/study_engine_numbers.rs.
+    let loaded = common::without_race(&LoadedRecipe::load(Path::new(recipe)).expect("loads"));
     assert_eq!(
         loaded.text, old.recipe_text,
         "{recipe} changed since {stored} was written"

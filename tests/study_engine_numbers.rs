@@ -57,13 +57,6 @@ fn rerun_and_compare(name: &str) {
     assert_eq!(new, old, "{name}: summary");
 }
 
-/// The lines `experiments/table2.toml` gained after the stored file was
-/// written: the starts' race (see [`table2_is_unchanged`]).
-const TABLE2_PRUNE: &str = "# Race the starts: at iteration 80 only the 75 with the lowest f go on.
-# The same Table II bit for bit, 15 % fewer evaluations (book: Performance).
-prune = [{ after = 80, keep = 75 }]
-";
-
 /// Table II, without the starts' race, is the stored file in every field;
 /// with it (the recipe as it is), every case is the same bit for bit
 /// (decision vector, objective, variants, nominal state, holding command,
@@ -80,12 +73,11 @@ fn table2_is_unchanged() {
     let raced = LoadedRecipe::load(path).expect("recipe loads");
     let stored = Path::new("tests/data/before-12/table2.json");
     let old = Results::read(stored).expect("the stored file reads");
-    let unraced = raced.text.replacen(TABLE2_PRUNE, "", 1);
+    let plain = common::without_race(&raced);
     assert_eq!(
-        unraced, old.recipe_text,
+        plain.text, old.recipe_text,
         "experiments/table2.toml changed since {stored:?} was written, besides its race"
     );
-    let plain = LoadedRecipe::from_text(path, unraced).expect("loads");
     let (mut new, mut old_json) = (
         comparable(&plain.run(2, None, &()).expect("runs")),
         comparable(&old),

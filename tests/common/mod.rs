@@ -82,3 +82,18 @@ pub fn take_evaluation_counts(new: &mut serde_json::Value, old: &mut serde_json:
         _ => {}
     }
 }
+
+/// The lines `experiments/table2.toml` gained after the stored results
+/// files were written: the starts' race, which changes no case (see
+/// `tests/study_engine_numbers.rs`) but ends some starts early.
+pub const TABLE2_RACE: &str =
+    "# Race the starts: at iteration 80 only the 75 with the lowest f go on.
+# The same Table II bit for bit, 15 % fewer evaluations (book: Performance).
+prune = [{ after = 80, keep = 75 }]
+";
+
+/// `recipe` without [`TABLE2_RACE`] (the same recipe if it has none).
+pub fn without_race(recipe: &equifinal::recipe::LoadedRecipe) -> equifinal::recipe::LoadedRecipe {
+    let text = recipe.text.replacen(TABLE2_RACE, "", 1);
+    equifinal::recipe::LoadedRecipe::from_text(&recipe.path, text).expect("the recipe loads")
+}

@@ -204,53 +204,60 @@ impl MultiStart {
         let n = self.starts.max(1);
         let controls: Vec<_> = (0..n).map(|k| case.control(k)).collect();
         // A start that cannot pause (or is not run) is done at once.
-        let mut runs: Vec<Result<Box<dyn Paused + '_>, SolveReport>> = (0..n)
+        let mut slots: Vec<Slot<'_>> = (0..n)
             .into_par_iter()
             .map(|k| {
                 let (z, inner_seed) = self.start(nlp, z0, seed, k);
-                if let Some(stop) = case.stopped() {
-                    return Err(not_run(z, stop.into()));
+                let report = match case.stopped() {
+                    Some(stop) => not_run(z, stop.into()),
+                    None => match solver.begin(nlp, &z, inner_seed, &controls[k]) {
+                        Some(run) => return Slot::Running(run),
+                        None => solver.solve(nlp, &z, inner_seed, &controls[k]),
+                    },
+                };
+                case.finished(k, &report);
+                Slot::Done {
+                    f: report.f,
+                    report,
                 }
-                solver
-                    .begin(nlp, &z, inner_seed, &controls[k])
-                    .ok_or_else(|| solver.solve(nlp, &z, inner_seed, &controls[k]))
             })
             .collect();
         let mut racing = vec![true; n];
         for round in &self.prune {
-            runs.par_iter_mut()
-                .zip(&racing)
-                .filter(|(_, racing)| **racing)
-                .for_each(|(run, _)| {
-                    if let Ok(run) = run {
-                        run.advance(round.after);
+            slots
+                .par_iter_mut()
+                .enumerate()
+                .filter(|(k, _)| racing[*k])
+                .for_each(|(k, slot)| {
+                    if let Slot::Running(run) = slot {
+                        if !run.advance(round.after) {
+                            slot.finish(k, case);
+                        }
                     }
                 });
-            let f = |k: usize| match &runs[k] {
-                Ok(run) => run.current().0,
-                Err(report) => report.f,
-            };
             let mut order: Vec<usize> = (0..n).filter(|&k| racing[k]).collect();
-            order.sort_by(|&a, &b| f(a).total_cmp(&f(b)).then(a.cmp(&b)));
+            order.sort_by(|&a, &b| slots[a].f().total_cmp(&slots[b].f()).then(a.cmp(&b)));
             for &k in order.iter().skip(round.keep) {
                 racing[k] = false;
             }
+            slots
+                .par_iter_mut()
+                .enumerate()
+                .filter(|(k, _)| !racing[*k])
+                .for_each(|(k, slot)| slot.finish(k, case));
         }
-        runs.into_par_iter()
-            .zip(racing)
+        slots
+            .into_par_iter()
             .enumerate()
-            .map(|(k, (run, racing))| {
-                let report = match run {
-                    Ok(mut run) => {
-                        if racing {
-                            run.advance(usize::MAX);
-                        }
-                        run.report()
-                    }
-                    Err(report) => report,
-                };
-                case.finished(k, &report);
-                report
+            .map(|(k, mut slot)| {
+                if let Slot::Running(run) = &mut slot {
+                    run.advance(usize::MAX);
+                }
+                slot.finish(k, case);
+                match slot {
+                    Slot::Done { report, .. } => report,
+                    Slot::Running(_) => unreachable!("finished above"),
+                }
             })
             .collect()
     }
@@ -264,6 +271,40 @@ impl MultiStart {
             }
         }
         best
+    }
+}
+
+/// A start in a race: its run, or once done its report and the `f` it is
+/// ranked by (its current iterate's when it ended, as for a running start).
+enum Slot<'a> {
+    Running(Box<dyn Paused + 'a>),
+    Done { report: SolveReport, f: f64 },
+}
+
+impl Slot<'_> {
+    fn f(&self) -> f64 {
+        match self {
+            Slot::Running(run) => run.current().0,
+            Slot::Done { f, .. } => *f,
+        }
+    }
+
+    /// Ends a running start here (pruned, if its run had not ended) and
+    /// tells the case it finished; a start already done stays as it is.
+    fn finish(&mut self, start: usize, case: &CaseRun<'_>) {
+        if !matches!(self, Slot::Running(_)) {
+            return;
+        }
+        let placeholder = Slot::Done {
+            report: not_run(Vec::new(), equifinal_core::Status::Pruned),
+            f: f64::INFINITY,
+        };
+        if let Slot::Running(run) = std::mem::replace(self, placeholder) {
+            let f = run.current().0;
+            let report = run.report();
+            case.finished(start, &report);
+            *self = Slot::Done { report, f };
+        }
     }
 }
 
