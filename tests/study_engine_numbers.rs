@@ -235,3 +235,49 @@ fn table4_is_unchanged() {
         }
     }
 }
+
+/// The other recipes that race Table II's search give every case as
+/// without their race, bit for bit (the race is one line, `prune = …`).
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "a minute unoptimised: cargo test --release --test study_engine_numbers"
+)]
+fn the_raced_recipes_keep_every_case() {
+    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    for name in [
+        "rms-ranges-05",
+        "rms-ranges-20",
+        "rms-ranges-40",
+        "table2-spline",
+    ] {
+        let path = format!("experiments/{name}.toml");
+        let raced = LoadedRecipe::load(Path::new(&path)).expect("loads");
+        let text: String = raced
+            .text
+            .lines()
+            .filter(|l| !l.starts_with("prune = "))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(text, raced.text, "{name} races its starts");
+        let plain = LoadedRecipe::from_text(Path::new(&path), text).expect("loads");
+        let (a, b) = (
+            comparable(&raced.run(2, None, &()).expect("runs")),
+            comparable(&plain.run(2, None, &()).expect("runs")),
+        );
+        let (ac, bc) = (
+            a["cases"].as_array().unwrap(),
+            b["cases"].as_array().unwrap(),
+        );
+        assert_eq!(ac.len(), bc.len());
+        for (x, y) in ac.iter().zip(bc) {
+            for (key, value) in y.as_object().unwrap() {
+                if key != "solver" {
+                    assert_eq!(&x[key], value, "{name} {}: {key}", y["name"]);
+                }
+            }
+            assert_eq!(x["solver"]["best_start"], y["solver"]["best_start"]);
+        }
+        assert_eq!(a["table"], b["table"], "{name}: the table");
+    }
+}
