@@ -94,7 +94,8 @@ impl Default for MultiStart {
 pub struct Prune {
     /// The iteration at which the starts are ranked (at least 1).
     pub after: usize,
-    /// How many go on (at least 1, fewer than the starts).
+    /// How many go on (at least 1; as many as are left or more prunes
+    /// none).
     pub keep: usize,
 }
 
