@@ -29,6 +29,28 @@ fn comparable(r: &Results) -> Value {
     v
 }
 
+/// Every case of `new` equals the one of `old` in every field but the
+/// solver's statistics, and has the same winning start.
+fn assert_same_cases(new: &Value, old: &Value, name: &str) {
+    let (nc, oc) = (
+        new["cases"].as_array().unwrap(),
+        old["cases"].as_array().unwrap(),
+    );
+    assert_eq!(nc.len(), oc.len(), "{name}: case count");
+    for (n, o) in nc.iter().zip(oc) {
+        for (key, value) in o.as_object().unwrap() {
+            if key != "solver" {
+                assert_eq!(&n[key], value, "{name} {}: {key}", o["name"]);
+            }
+        }
+        assert_eq!(
+            n["solver"]["best_start"], o["solver"]["best_start"],
+            "{name} {}: the winner",
+            o["name"]
+        );
+    }
+}
+
 /// The tests here run one at a time: Table IV's emulated rig is timed by
 /// the host, and two busy neighbours make it stall.
 static ALONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -87,24 +109,17 @@ fn table2_is_unchanged() {
 
     let new = comparable(&raced.run(2, None, &()).expect("runs"));
     let old_json = comparable(&old);
+    assert_same_cases(&new, &old_json, "raced table2");
     let (nc, oc) = (
         new["cases"].as_array().unwrap(),
         old_json["cases"].as_array().unwrap(),
     );
-    assert_eq!(nc.len(), oc.len());
     let mut pruned = 0;
     for (n, o) in nc.iter().zip(oc) {
         let name = &o["name"];
-        for (key, value) in o.as_object().unwrap() {
-            if key != "solver" {
-                assert_eq!(&n[key], value, "raced table2, {name}: {key}");
-            }
-        }
-        let (ns, os) = (&n["solver"], &o["solver"]);
-        assert_eq!(ns["best_start"], os["best_start"], "{name}: the winner");
         let (nstarts, ostarts) = (
-            ns["starts"].as_array().unwrap(),
-            os["starts"].as_array().unwrap(),
+            n["solver"]["starts"].as_array().unwrap(),
+            o["solver"]["starts"].as_array().unwrap(),
         );
         assert_eq!(nstarts.len(), ostarts.len());
         for (k, (a, b)) in nstarts.iter().zip(ostarts).enumerate() {
@@ -237,7 +252,7 @@ fn table4_is_unchanged() {
 }
 
 /// The other recipes that race Table II's search give every case as
-/// without their race, bit for bit (the race is one line, `prune = …`).
+/// without their race, bit for bit.
 #[test]
 #[cfg_attr(
     debug_assertions,
@@ -253,31 +268,13 @@ fn the_raced_recipes_keep_every_case() {
     ] {
         let path = format!("experiments/{name}.toml");
         let raced = LoadedRecipe::load(Path::new(&path)).expect("loads");
-        let text: String = raced
-            .text
-            .lines()
-            .filter(|l| !l.starts_with("prune = "))
-            .map(|l| format!("{l}\n"))
-            .collect();
-        assert_ne!(text, raced.text, "{name} races its starts");
-        let plain = LoadedRecipe::from_text(Path::new(&path), text).expect("loads");
+        let plain = common::without_race(&raced);
+        assert_ne!(plain.text, raced.text, "{name} races its starts");
         let (a, b) = (
             comparable(&raced.run(2, None, &()).expect("runs")),
             comparable(&plain.run(2, None, &()).expect("runs")),
         );
-        let (ac, bc) = (
-            a["cases"].as_array().unwrap(),
-            b["cases"].as_array().unwrap(),
-        );
-        assert_eq!(ac.len(), bc.len());
-        for (x, y) in ac.iter().zip(bc) {
-            for (key, value) in y.as_object().unwrap() {
-                if key != "solver" {
-                    assert_eq!(&x[key], value, "{name} {}: {key}", y["name"]);
-                }
-            }
-            assert_eq!(x["solver"]["best_start"], y["solver"]["best_start"]);
-        }
+        assert_same_cases(&a, &b, name);
         assert_eq!(a["table"], b["table"], "{name}: the table");
     }
 }

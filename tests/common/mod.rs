@@ -83,17 +83,19 @@ pub fn take_evaluation_counts(new: &mut serde_json::Value, old: &mut serde_json:
     }
 }
 
-/// The lines `experiments/table2.toml` gained after the stored results
-/// files were written: the starts' race, which changes no case (see
-/// `tests/study_engine_numbers.rs`) but ends some starts early.
-pub const TABLE2_RACE: &str =
-    "# Race the starts: at iteration 80 only the 75 with the lowest f go on.
-# The same Table II bit for bit, 15 % fewer evaluations (book: Performance).
-prune = [{ after = 80, keep = 75 }]
-";
-
-/// `recipe` without [`TABLE2_RACE`] (the same recipe if it has none).
+/// `recipe` without its race: the lines from `# Race the starts` to the
+/// `prune = …` line, which the recipes gained after the stored results
+/// files were written (the same recipe if it has none). A race changes no
+/// case (see `tests/study_engine_numbers.rs`) but ends some starts early.
 pub fn without_race(recipe: &equifinal::recipe::LoadedRecipe) -> equifinal::recipe::LoadedRecipe {
-    let text = recipe.text.replacen(TABLE2_RACE, "", 1);
+    let mut in_race = false;
+    let mut text = String::new();
+    for line in recipe.text.split_inclusive('\n') {
+        in_race |= line.starts_with("# Race the starts");
+        if !in_race {
+            text.push_str(line);
+        }
+        in_race &= !line.starts_with("prune = ");
+    }
     equifinal::recipe::LoadedRecipe::from_text(&recipe.path, text).expect("the recipe loads")
 }

@@ -256,9 +256,9 @@ pub trait Paused: Send {
     /// the run ends; false once it has ended.
     fn advance(&mut self, iterations: usize) -> bool;
 
-    /// `f` and `max |c_i|` of the current iterate (of the last one, once
-    /// the run has ended).
-    fn current(&self) -> (f64, f64);
+    /// `f` of the current iterate (of the last one, once the run has
+    /// ended), which a race ranks the runs by.
+    fn current(&self) -> f64;
 
     /// The run's report; a run that has not ended ends here with
     /// [`Status::Pruned`] and the best point it reached.

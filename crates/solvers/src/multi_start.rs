@@ -285,7 +285,7 @@ enum Slot<'a> {
 impl Slot<'_> {
     fn f(&self) -> f64 {
         match self {
-            Slot::Running(run) => run.current().0,
+            Slot::Running(run) => run.current(),
             Slot::Done { f, .. } => *f,
         }
     }
@@ -300,12 +300,13 @@ impl Slot<'_> {
             report: not_run(Vec::new(), equifinal_core::Status::Pruned),
             f: f64::INFINITY,
         };
-        if let Slot::Running(run) = std::mem::replace(self, placeholder) {
-            let f = run.current().0;
-            let report = run.report();
-            case.finished(start, &report);
-            *self = Slot::Done { report, f };
-        }
+        let Slot::Running(run) = std::mem::replace(self, placeholder) else {
+            unreachable!("checked above");
+        };
+        let f = run.current();
+        let report = run.report();
+        case.finished(start, &report);
+        *self = Slot::Done { report, f };
     }
 }
 

@@ -175,8 +175,8 @@ equifinal_core::register!(solver "sqp");
 
 #[typetag::serde(name = "sqp")]
 impl Solver for Sqp {
-    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], seed: u64, control: &dyn Control) -> SolveReport {
-        let mut run = SqpRun::new(self, nlp, z0, seed, control);
+    fn solve(&self, nlp: &dyn Nlp, z0: &[f64], _seed: u64, control: &dyn Control) -> SolveReport {
+        let mut run = SqpRun::new(self, nlp, z0, control);
         run.advance(self.max_iterations);
         run.finish()
     }
@@ -185,10 +185,10 @@ impl Solver for Sqp {
         &'a self,
         nlp: &'a dyn Nlp,
         z0: &[f64],
-        seed: u64,
+        _seed: u64,
         control: &'a dyn Control,
     ) -> Option<Box<dyn Paused + 'a>> {
-        Some(Box::new(SqpRun::new(self, nlp, z0, seed, control)))
+        Some(Box::new(SqpRun::new(self, nlp, z0, control)))
     }
 
     fn validate(&self) -> Result<(), equifinal_core::ValidationError> {
@@ -266,7 +266,7 @@ enum State {
 }
 
 impl<'a> SqpRun<'a> {
-    fn new(s: &'a Sqp, nlp: &'a dyn Nlp, z0: &[f64], _seed: u64, control: &'a dyn Control) -> Self {
+    fn new(s: &'a Sqp, nlp: &'a dyn Nlp, z0: &[f64], control: &'a dyn Control) -> Self {
         let mut run = Run::new(s, Counted::new(nlp, control));
         let state = match run.start(z0) {
             Some(at) => {
@@ -350,11 +350,11 @@ impl Paused for SqpRun<'_> {
         false
     }
 
-    fn current(&self) -> (f64, f64) {
+    fn current(&self) -> f64 {
         match &self.state {
-            State::Going { at, .. } => (at.point.f, at.point.residual()),
-            State::Ended { last: Some(p), .. } => (p.f, p.residual()),
-            State::Ended { last: None, .. } => (f64::INFINITY, f64::INFINITY),
+            State::Going { at, .. } => at.point.f,
+            State::Ended { last: Some(p), .. } => p.f,
+            State::Ended { last: None, .. } => f64::INFINITY,
         }
     }
 

@@ -254,7 +254,7 @@ fn a_paused_run_resumes_to_the_same_bits() {
         if whole.iterations > 2 {
             let mut run = sqp.begin(p, &p.x0, 0, &Unlimited).expect("SQP pauses");
             assert!(run.advance(2), "{}: not ended at 2", p.name);
-            assert!(run.current().0.is_finite());
+            assert!(run.current().is_finite());
             let r = run.report();
             assert_eq!((r.status, r.iterations), (Status::Pruned, 2), "{}", p.name);
             assert!(r.f.is_finite(), "{}", p.name);
