@@ -55,10 +55,16 @@ fn sigint_ends_a_run_within_a_second_with_exit_code_130_and_no_results() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(130), "{stderr}");
     assert!(took < Duration::from_secs(1), "took {took:?} to stop");
+    // As many cases run at a time as there are threads: the first ones
+    // are stopped, none had finished.
+    let stopped = [
+        "during case coulomb_friction/minimise, after",
+        "during cases coulomb_friction/minimise and coulomb_friction/maximise, after",
+        "during cases coulomb_friction/minimise, coulomb_friction/maximise, ",
+    ];
     assert!(
-        stderr.contains(
-            "interrupted during case coulomb_friction/minimise, after 0 of 10 cases had finished"
-        ),
+        stopped.iter().any(|s| stderr.contains(s))
+            && stderr.contains(" after 0 of 10 cases had finished"),
         "{stderr}"
     );
     assert!(stderr.contains("no results written"), "{stderr}");

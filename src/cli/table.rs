@@ -117,7 +117,8 @@ fn render_rows(table: &[TableRow], unit: &str) -> String {
     s
 }
 
-/// Per-case timing and work: wall time, evaluations, best start.
+/// Per-case timing and work: wall time (each case's own, start to end;
+/// cases overlap), evaluations, best start.
 pub fn timing(results: &Results) -> String {
     let mut s = String::new();
     let w = results
@@ -150,11 +151,13 @@ pub fn timing(results: &Results) -> String {
         );
     }
     let sum = |f: fn(&crate::recipe::CaseResult) -> u64| results.cases.iter().map(f).sum::<u64>();
+    // Cases run side by side, so their wall times overlap: the run's own
+    // is on the line below.
     let _ = writeln!(
         s,
-        "{:<w$}  {:>9.3}  {:>11}  {:>14}  {:>11}",
+        "{:<w$}  {:>9}  {:>11}  {:>14}  {:>11}",
         "all cases",
-        results.cases.iter().map(|c| c.wall_time_s).sum::<f64>(),
+        "",
         sum(|c| c.solver.value_evaluations as u64),
         sum(|c| c.solver.gradient_evaluations as u64),
         sum(|c| c.solver.simulations.unwrap_or(0)),

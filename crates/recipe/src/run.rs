@@ -2,6 +2,8 @@
 //! directions), run this shard's share of them, assemble the results.
 
 use std::path::Path;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use equifinal_core::{Direction, Executor, Problem};
@@ -259,14 +261,20 @@ impl LoadedRecipe {
     }
 
     /// Runs this shard's cases (all cases without a shard) on `threads`
-    /// worker threads, case after case, each through `exec` (its budget,
-    /// cancellation and observers).
+    /// worker threads, each through `exec` (its budget, cancellation and
+    /// observers). Cases run side by side and their starts share the
+    /// threads; the results come in the plan's order and do not depend on
+    /// the thread count or on which case finished first. A case's
+    /// `wall_time_s` is its own start to finish, so the cases' times
+    /// overlap and add up to more than the run's.
     ///
     /// # Errors
-    /// If the plan or a case fails, or the thread pool cannot be built; if
+    /// If the plan or a case fails (the first in the plan's order; the
+    /// cases running beside it still finish, no other begins), or the
+    /// thread pool cannot be built; if
     /// `exec` is cancelled, [`RecipeError::Interrupted`] saying how many
     /// cases had finished (their results are dropped: a results file is
-    /// whole or not written).
+    /// whole or not written) and which it stopped.
     pub fn execute(
         &self,
         threads: usize,
@@ -309,41 +317,54 @@ impl LoadedRecipe {
             .map(|(_, c)| c)
             .collect();
         progress.begin(mine.len(), self.recipe.search.planned_starts());
-        let results = pool.install(|| {
-            let mut results = Vec::with_capacity(mine.len());
-            for (done, pc) in mine.iter().enumerate() {
-                if let Some(r) = checkpoint.and_then(|c| c.load(done, &pc.case.name)) {
-                    progress.case_restored(&r);
-                    results.push(r);
-                    continue;
-                }
-                progress.case_started(&pc.case);
-                let value = pc.point.as_ref().map(|p| p.value);
-                let r = plan.recipes[pc.recipe]
-                    .run_case(&pc.case, value, exec)
-                    .map_err(|e| match e {
-                        RecipeError::Interrupted {
-                            path,
-                            current,
-                            unit,
-                            ..
-                        } => RecipeError::Interrupted {
-                            path,
-                            done,
-                            total: mine.len(),
-                            unit,
-                            current,
-                        },
-                        other => other,
-                    })?;
-                if let Some(c) = checkpoint {
-                    c.save(done, &r)?;
-                }
-                progress.case_finished(&r);
-                results.push(r);
+        // Cases run side by side, as many at a time as there are threads,
+        // their starts sharing the threads: each case's result depends on
+        // its own seed only, so this changes nothing but the idle time at
+        // the end of each case (its last few starts).
+        // Once a case fails or is interrupted no other case begins, as
+        // when they ran one after the other.
+        let next = AtomicUsize::new(0);
+        let failed = AtomicBool::new(false);
+        let outcomes: Vec<Mutex<Option<Result<CaseResult, RecipeError>>>> =
+            mine.iter().map(|_| Mutex::new(None)).collect();
+        let run = |index: usize| -> Result<CaseResult, RecipeError> {
+            let pc = mine[index];
+            if let Some(r) = checkpoint.and_then(|c| c.load(index, &pc.case.name)) {
+                progress.case_restored(&r);
+                return Ok(r);
             }
-            Ok::<_, RecipeError>(results)
-        })?;
+            progress.case_started(&pc.case);
+            let value = pc.point.as_ref().map(|p| p.value);
+            let r = plan.recipes[pc.recipe].run_case(&pc.case, value, exec)?;
+            if let Some(c) = checkpoint {
+                c.save(index, &r)?;
+            }
+            progress.case_finished(&r);
+            Ok(r)
+        };
+        pool.scope(|scope| {
+            for _ in 0..pool.current_num_threads().min(mine.len()) {
+                scope.spawn(|_| {
+                    while !failed.load(Ordering::Relaxed) {
+                        let index = next.fetch_add(1, Ordering::Relaxed);
+                        if index >= mine.len() {
+                            break;
+                        }
+                        let outcome = run(index);
+                        if outcome.is_err() {
+                            failed.store(true, Ordering::Relaxed);
+                        }
+                        *outcomes[index].lock().unwrap_or_else(|e| e.into_inner()) = Some(outcome);
+                    }
+                });
+            }
+        });
+        let outcomes = outcomes
+            .into_iter()
+            .map(|o| o.into_inner().unwrap_or_else(|e| e.into_inner()))
+            .collect();
+        let names: Vec<&str> = mine.iter().map(|pc| pc.case.name.as_str()).collect();
+        let results = gather(outcomes, &names)?;
         let timing = Timing {
             total_wall_s: started.elapsed().as_secs_f64(),
             threads: pool.current_num_threads(),
@@ -543,4 +564,92 @@ pub fn merge(parts: &[(std::path::PathBuf, Results)]) -> Result<Results, RecipeE
             .unwrap_or(1),
     };
     Ok(recipe.assemble(&plan, cases, None, timing))
+}
+
+/// The cases' results in order (`None`: a case that never began, after
+/// another failed); else the first case's error in the plan's order that
+/// is not an interruption; else, the run having been interrupted,
+/// [`RecipeError::Interrupted`] with the number of cases that had finished
+/// (and were saved) and the names of those it stopped.
+fn gather(
+    outcomes: Vec<Option<Result<CaseResult, RecipeError>>>,
+    names: &[&str],
+) -> Result<Vec<CaseResult>, RecipeError> {
+    let total = outcomes.len();
+    let done = outcomes.iter().filter(|o| matches!(o, Some(Ok(_)))).count();
+    let mut stopped: Vec<&str> = Vec::new();
+    let mut interrupted = None;
+    let mut results = Vec::with_capacity(total);
+    for (outcome, name) in outcomes.into_iter().zip(names) {
+        match outcome {
+            Some(Ok(r)) => results.push(r),
+            Some(Err(RecipeError::Interrupted { path, unit, .. })) => {
+                stopped.push(name);
+                interrupted.get_or_insert((path, unit));
+            }
+            Some(Err(other)) => return Err(other),
+            None => {}
+        }
+    }
+    match interrupted {
+        Some((path, unit)) => Err(RecipeError::Interrupted {
+            path,
+            done,
+            total,
+            unit,
+            current: match stopped.as_slice() {
+                [one] => format!("case {one}"),
+                [first @ .., last] => format!("cases {} and {last}", first.join(", ")),
+                [] => unreachable!("an interrupted case"),
+            },
+        }),
+        None => Ok(results),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn interrupted() -> Option<Result<CaseResult, RecipeError>> {
+        Some(Err(RecipeError::Interrupted {
+            path: "r.toml".into(),
+            done: 0,
+            total: 0,
+            unit: "cases",
+            current: String::new(),
+        }))
+    }
+
+    fn message(outcomes: Vec<Option<Result<CaseResult, RecipeError>>>) -> String {
+        let names = ["a/minimise", "a/maximise", "b/minimise"];
+        gather(outcomes, &names[..3]).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn an_interrupted_run_names_the_cases_it_stopped() {
+        assert_eq!(
+            message(vec![interrupted(), None, None]),
+            "r.toml: interrupted during case a/minimise, after 0 of 3 cases had finished; \
+             no results written"
+        );
+        assert_eq!(
+            message(vec![interrupted(), interrupted(), None]),
+            "r.toml: interrupted during cases a/minimise and a/maximise, after 0 of 3 cases \
+             had finished; no results written"
+        );
+    }
+
+    #[test]
+    fn a_failed_case_comes_before_an_interruption() {
+        let failed = Some(Err(RecipeError::Invalid {
+            path: "r.toml".into(),
+            field: "case b/minimise".into(),
+            message: "cannot be simulated".into(),
+        }));
+        assert_eq!(
+            message(vec![interrupted(), None, failed]),
+            "r.toml: case b/minimise: cannot be simulated"
+        );
+    }
 }
