@@ -60,50 +60,54 @@ pub(crate) fn lu_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
         return true;
     }
     for i in 0..n {
-        let column = &a[i * n..(i + 1) * n];
-        let mut piv = i;
-        let mut max = column[i].abs();
-        for (r, v) in column.iter().enumerate().skip(i + 1) {
-            if v.abs() > max {
-                max = v.abs();
-                piv = r;
+        let (piv, diag) = {
+            let column = &a[i * n + i..(i + 1) * n];
+            let mut piv = 0;
+            let mut max = column[0].abs();
+            for (r, v) in column.iter().enumerate().skip(1) {
+                if v.abs() > max {
+                    max = v.abs();
+                    piv = r;
+                }
             }
-        }
-        let diag = column[piv];
+            (i + piv, column[piv])
+        };
         if diag == 0.0 {
             continue;
         }
         if piv != i {
-            // nalgebra applies its row swaps to b after the factorisation,
-            // in the order made; b is not read before then, so swapping it
-            // now gives the same permuted b.
+            // nalgebra swaps the rows of the columns to the right as it
+            // updates them, and applies its swaps to b after the
+            // factorisation, in the order made; neither is read before
+            // then, so swapping whole rows now gives the same numbers.
             b.swap(i, piv);
-            for col in a.chunks_exact_mut(n).take(i + 1) {
+            for col in a.chunks_exact_mut(n) {
                 col.swap(i, piv);
             }
         }
         let inv = 1.0 / diag;
         let (left, right) = a.split_at_mut((i + 1) * n);
-        let pivot_column = &mut left[i * n..];
-        for v in &mut pivot_column[i + 1..] {
+        let pivot_column = &mut left[i * n + i + 1..];
+        for v in pivot_column.iter_mut() {
             *v *= inv;
         }
-        let pivot_column = &pivot_column[i + 1..];
-        for col in right.chunks_exact_mut(n) {
-            if piv != i {
-                col.swap(i, piv);
-            }
-            let p = -col[i];
-            for (v, l) in col[i + 1..].iter_mut().zip(pivot_column) {
-                *v += p * l;
+        let pivot_column = &*pivot_column;
+        // Two columns at a time, sharing the loads of the pivot column.
+        let mut columns = right.chunks_exact_mut(n);
+        while let Some(first) = columns.next() {
+            let (head, tail) = first.split_at_mut(i + 1);
+            match columns.next() {
+                Some(second) => {
+                    let (head2, tail2) = second.split_at_mut(i + 1);
+                    add_scaled_twice(-head[i], -head2[i], pivot_column, tail, tail2);
+                }
+                None => add_scaled(-head[i], pivot_column, tail),
             }
         }
     }
     for (i, col) in a.chunks_exact(n).enumerate().take(n - 1) {
-        let coeff = -b[i];
-        for (v, l) in b[i + 1..].iter_mut().zip(&col[i + 1..]) {
-            *v += coeff * l;
-        }
+        let (head, tail) = b.split_at_mut(i + 1);
+        add_scaled(-head[i], &col[i + 1..], tail);
     }
     for (i, col) in a.chunks_exact(n).enumerate().rev() {
         let diag = col[i];
@@ -112,11 +116,40 @@ pub(crate) fn lu_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
         }
         let coeff = b[i] / diag;
         b[i] = coeff;
-        for (v, u) in b[..i].iter_mut().zip(&col[..i]) {
-            *v += -coeff * u;
-        }
+        add_scaled(-coeff, &col[..i], &mut b[..i]);
     }
     b.iter().all(|v| v.is_finite())
+}
+
+/// [`add_scaled`] of the same `x` to two vectors: `y_k ← y_k + p·x_k` and
+/// `w_k ← w_k + q·x_k`.
+#[inline(always)]
+fn add_scaled_twice(p: f64, q: f64, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+    let len = x.len().min(y.len()).min(w.len());
+    let (x, y, w) = (&x[..len], &mut y[..len], &mut w[..len]);
+    for k in 0..len {
+        let u = x[k];
+        y[k] += p * u;
+        w[k] += q * u;
+    }
+}
+
+/// `y_k ← y_k + p·x_k` for each `k` (a product, then a sum: the bits of
+/// the plain loop), two at a time, which the compiler keeps in registers
+/// better than the plain loop over the short columns of a small system.
+#[inline(always)]
+fn add_scaled(p: f64, x: &[f64], y: &mut [f64]) {
+    let len = x.len().min(y.len());
+    let (x, y) = (&x[..len], &mut y[..len]);
+    for k in 0..len / 2 {
+        let (x, y) = (&x[2 * k..2 * k + 2], &mut y[2 * k..2 * k + 2]);
+        let (first, second) = (y[0] + p * x[0], y[1] + p * x[1]);
+        y[0] = first;
+        y[1] = second;
+    }
+    if len % 2 == 1 {
+        y[len - 1] += p * x[len - 1];
+    }
 }
 
 #[cfg(test)]

@@ -41,7 +41,7 @@ pub(crate) struct Subproblem<'a> {
 }
 
 /// A solved QP: the step and multipliers with `B d + g + Jᵀλ + ν = 0`.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub(crate) struct Step {
     /// The step.
     pub d: Vec<f64>,
@@ -53,21 +53,12 @@ pub(crate) struct Step {
     pub side: Vec<i8>,
 }
 
-impl Step {
-    /// A step with no entries, to be filled.
-    fn empty() -> Self {
-        Step {
-            d: Vec::new(),
-            lambda: Vec::new(),
-            nu: Vec::new(),
-            side: Vec::new(),
-        }
-    }
-}
-
 /// Buffers the active-set iterations of a thread reuse from solve to solve.
 #[derive(Default)]
 struct Workspace {
+    /// The active set being tried, and the next one.
+    side: Vec<i8>,
+    next: Vec<i8>,
     free: Vec<usize>,
     held: Vec<usize>,
     target: Vec<f64>,
@@ -89,17 +80,38 @@ pub(crate) struct QpOptions {
 }
 
 impl Subproblem<'_> {
-    /// Solves the QP, trying first the active set `guess` (the previous
-    /// iteration's, say: accepted only if its KKT conditions hold), then
-    /// clarabel, then the elastic QP.
+    /// [`Self::solve_into`] a new step.
+    #[cfg(test)]
+    pub fn solve(&self, opts: &QpOptions, guess: Option<&[i8]>) -> Result<Step, String> {
+        let mut step = Step::default();
+        self.solve_into(opts, guess, &mut step).map(|()| step)
+    }
+
+    /// Solves the QP into `step`, trying first the active set `guess` (the
+    /// previous iteration's, say: accepted only if its KKT conditions
+    /// hold), then clarabel, then the elastic QP. `step`'s vectors are
+    /// reused: a QP the active set solves allocates nothing.
     ///
     /// # Errors
-    /// clarabel's status when the elastic QP fails as well.
-    pub fn solve(&self, opts: &QpOptions, guess: Option<&[i8]>) -> Result<Step, String> {
-        if let Some(step) = guess.and_then(|side| self.active_set(side, opts.active_set_iterations))
+    /// clarabel's status when the elastic QP fails as well (`step` then
+    /// holds no solution).
+    pub fn solve_into(
+        &self,
+        opts: &QpOptions,
+        guess: Option<&[i8]>,
+        step: &mut Step,
+    ) -> Result<(), String> {
+        if let Some(side) = guess
+            && self.active_set(side, opts.active_set_iterations, step)
         {
-            return Ok(step);
+            return Ok(());
         }
+        *step = self.fallback(opts)?;
+        Ok(())
+    }
+
+    /// clarabel, refined on its active set, else the elastic QP.
+    fn fallback(&self, opts: &QpOptions) -> Result<Step, String> {
         match self.clarabel(opts, false) {
             Ok((step, true)) => Ok(self.refine(&step.side).unwrap_or(step)),
             // clarabel stopped short: its active set may still be the right one.
@@ -269,7 +281,7 @@ impl Subproblem<'_> {
     /// bounds), `λ`, and `ν = −(Bd + g + Jᵀλ)` (zero on the free
     /// variables); `None` if the system is singular.
     fn equality_qp(&self, side: &[i8]) -> Option<Step> {
-        let mut step = Step::empty();
+        let mut step = Step::default();
         self.equality_qp_into(side, &mut step, &mut Workspace::default())
             .then_some(step)
     }
@@ -298,6 +310,7 @@ impl Subproblem<'_> {
             rows,
             k,
             rhs,
+            ..
         } = ws;
         free.clear();
         free.extend((0..n).filter(|&i| side[i] == 0));
@@ -408,18 +421,18 @@ impl Subproblem<'_> {
         true
     }
 
-    /// A primal-dual active-set iteration from `guess`: free variables
-    /// that leave the box are held at the bound they cross, held ones with
-    /// a multiplier of the wrong sign are freed, until the set repeats.
-    /// `None` if that takes more than `max_iterations` solves, or a system
-    /// is singular.
-    fn active_set(&self, guess: &[i8], max_iterations: usize) -> Option<Step> {
+    /// A primal-dual active-set iteration from `guess`, into `step`: free
+    /// variables that leave the box are held at the bound they cross, held
+    /// ones with a multiplier of the wrong sign are freed, until the set
+    /// repeats. False (and no solution in `step`) if that takes more than
+    /// `max_iterations` solves, or a system is singular.
+    fn active_set(&self, guess: &[i8], max_iterations: usize, step: &mut Step) -> bool {
         thread_local! {
             static WORKSPACE: RefCell<Workspace> = RefCell::default();
         }
         WORKSPACE.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut ws) => self.active_set_with(guess, max_iterations, &mut ws),
-            Err(_) => self.active_set_with(guess, max_iterations, &mut Workspace::default()),
+            Ok(mut ws) => self.active_set_with(guess, max_iterations, step, &mut ws),
+            Err(_) => self.active_set_with(guess, max_iterations, step, &mut Workspace::default()),
         })
     }
 
@@ -428,23 +441,39 @@ impl Subproblem<'_> {
         &self,
         guess: &[i8],
         max_iterations: usize,
+        step: &mut Step,
         ws: &mut Workspace,
-    ) -> Option<Step> {
-        let mut side = guess.to_vec();
-        let mut next = Vec::with_capacity(self.n);
-        let mut step = Step::empty();
+    ) -> bool {
+        let (mut side, mut next) = (std::mem::take(&mut ws.side), std::mem::take(&mut ws.next));
+        side.clear();
+        side.extend_from_slice(guess);
+        let found = self.iterate_active_set(&mut side, &mut next, max_iterations, step, ws);
+        (ws.side, ws.next) = (side, next);
+        found
+    }
+
+    /// The iterations of [`Self::active_set`] from `side`, `next` being a
+    /// buffer.
+    fn iterate_active_set(
+        &self,
+        side: &mut Vec<i8>,
+        next: &mut Vec<i8>,
+        max_iterations: usize,
+        step: &mut Step,
+        ws: &mut Workspace,
+    ) -> bool {
         for k in 0..max_iterations {
-            let mut solved = self.equality_qp_into(&side, &mut step, ws);
+            let mut solved = self.equality_qp_into(side, step, ws);
             if !solved && k == 0 && side.iter().any(|&s| s != 0) {
                 // A guess whose system is singular: start from no bounds held.
                 side.fill(0);
-                solved = self.equality_qp_into(&side, &mut step, ws);
+                solved = self.equality_qp_into(side, step, ws);
             }
             if !solved {
-                return None;
+                return false;
             }
-            if self.verified(&mut step) {
-                return Some(step);
+            if self.verified(step) {
+                return true;
             }
             next.clear();
             next.extend((0..self.n).map(|i| match side[i] {
@@ -455,11 +484,11 @@ impl Subproblem<'_> {
                 s => s,
             }));
             if next == side {
-                return None;
+                return false;
             }
-            std::mem::swap(&mut side, &mut next);
+            std::mem::swap(side, next);
         }
-        None
+        false
     }
 }
 
@@ -530,7 +559,8 @@ mod tests {
             upper: &[0.5; 3],
         };
         for guess in [[0, 0, 0], [0, 0, 1], [-1, 1, 1]] {
-            let s = sp.active_set(&guess, 10).unwrap();
+            let mut s = Step::default();
+            assert!(sp.active_set(&guess, 10, &mut s));
             assert_eq!(s.side, vec![1, 1, 0], "from {guess:?}");
             assert_eq!((s.d[0], s.d[1]), (0.5, 0.5));
             assert!(s.d[2].abs() < 1e-15);

@@ -381,6 +381,25 @@ struct Run<'s, 'a> {
     best: Best,
     /// A buffer the BFGS update writes the next Hessian into.
     spare: Vec<f64>,
+    /// Buffers reused from iteration to iteration, so that an iteration
+    /// whose QP the active set solves allocates only its trial points.
+    scratch: Scratch,
+}
+
+/// The vectors of one iteration, kept between iterations (empty until the
+/// first).
+#[derive(Default)]
+struct Scratch {
+    /// The QP's step.
+    step: Step,
+    /// The QP's bounds on the step, `lb − z` and `ub − z`.
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// The BFGS update's `s`, `y`, `Bs` and `r`.
+    s: Vec<f64>,
+    y: Vec<f64>,
+    bs: Vec<f64>,
+    r: Vec<f64>,
 }
 
 impl<'s, 'a> Run<'s, 'a> {
@@ -394,6 +413,7 @@ impl<'s, 'a> Run<'s, 'a> {
             side: Vec::new(),
             history: Vec::new(),
             spare: Vec::new(),
+            scratch: Scratch::default(),
             cn,
         }
     }
@@ -450,8 +470,9 @@ impl<'s, 'a> Run<'s, 'a> {
             return Some((stop, iteration));
         }
         // The QP step.
-        let step = match self.subproblem(at) {
-            Ok(step) => step,
+        let mut step = std::mem::take(&mut self.scratch.step);
+        match self.subproblem(at, &mut step) {
+            Ok(()) => {}
             Err(_) if !self.fresh => {
                 // An ill-conditioned B (after a kink, say): start it afresh.
                 self.reset();
@@ -485,13 +506,35 @@ impl<'s, 'a> Run<'s, 'a> {
             None if !self.fresh => self.reset(),
             None => return Some((Status::Stalled, iteration + 1)),
         }
+        self.scratch.step = step;
         None
     }
 
-    fn subproblem(&self, at: &Differentiated) -> Result<Step, String> {
+    /// The QP at `at`, solved into `step`.
+    fn subproblem(&mut self, at: &Differentiated, step: &mut Step) -> Result<(), String> {
+        let (mut lower, mut upper) = (
+            std::mem::take(&mut self.scratch.lower),
+            std::mem::take(&mut self.scratch.upper),
+        );
         let cn = &self.cn;
-        let lower: Vec<f64> = cn.lb.iter().zip(&at.point.z).map(|(l, z)| l - z).collect();
-        let upper: Vec<f64> = cn.ub.iter().zip(&at.point.z).map(|(u, z)| u - z).collect();
+        lower.clear();
+        lower.extend(cn.lb.iter().zip(&at.point.z).map(|(l, z)| l - z));
+        upper.clear();
+        upper.extend(cn.ub.iter().zip(&at.point.z).map(|(u, z)| u - z));
+        let solved = self.solve_subproblem(at, &lower, &upper, step);
+        (self.scratch.lower, self.scratch.upper) = (lower, upper);
+        solved
+    }
+
+    /// [`Run::subproblem`] with its bounds on the step.
+    fn solve_subproblem(
+        &self,
+        at: &Differentiated,
+        lower: &[f64],
+        upper: &[f64],
+        step: &mut Step,
+    ) -> Result<(), String> {
+        let cn = &self.cn;
         let sp = Subproblem {
             n: cn.n,
             m: cn.m,
@@ -499,8 +542,8 @@ impl<'s, 'a> Run<'s, 'a> {
             g: &at.g,
             jac: &at.jac,
             c: &at.point.c,
-            lower: &lower,
-            upper: &upper,
+            lower,
+            upper,
         };
         let opts = QpOptions {
             tolerance: self.s.qp_tolerance,
@@ -529,9 +572,10 @@ impl<'s, 'a> Run<'s, 'a> {
         } else {
             &self.side
         };
-        sp.solve(
+        sp.solve_into(
             &opts,
             (self.s.active_set_iterations > 0).then_some(guess.as_slice()),
+            step,
         )
     }
 

@@ -7,32 +7,55 @@ use super::Run;
 impl Run<'_, '_> {
     /// Damped BFGS update of the Lagrangian's Hessian (Powell damping).
     pub(super) fn bfgs(&mut self, at: &Differentiated, next: &Differentiated, lambda: &[f64]) {
+        let scratch = &mut self.scratch;
+        let mut vectors = [
+            std::mem::take(&mut scratch.s),
+            std::mem::take(&mut scratch.y),
+            std::mem::take(&mut scratch.bs),
+            std::mem::take(&mut scratch.r),
+        ];
+        self.bfgs_with(at, next, lambda, &mut vectors);
+        let scratch = &mut self.scratch;
+        [scratch.s, scratch.y, scratch.bs, scratch.r] = vectors;
+    }
+
+    /// [`Run::bfgs`] with the buffers of `s`, `y`, `Bs` and `r`.
+    fn bfgs_with(
+        &mut self,
+        at: &Differentiated,
+        next: &Differentiated,
+        lambda: &[f64],
+        [s, y, bs, r]: &mut [Vec<f64>; 4],
+    ) {
         let (n, m) = (self.cn.n, self.cn.m);
-        let s: Vec<f64> = (0..n).map(|i| next.point.z[i] - at.point.z[i]).collect();
-        let y: Vec<f64> = (0..n)
-            .map(|i| {
-                let dj: f64 = (0..m)
-                    .map(|r| (next.jac[r * n + i] - at.jac[r * n + i]) * lambda[r])
-                    .sum();
-                next.g[i] - at.g[i] + dj
-            })
-            .collect();
-        let sy = dot(&s, &y);
-        let ss = dot(&s, &s);
+        s.clear();
+        s.extend((0..n).map(|i| next.point.z[i] - at.point.z[i]));
+        y.clear();
+        y.extend((0..n).map(|i| {
+            let dj: f64 = (0..m)
+                .map(|r| (next.jac[r * n + i] - at.jac[r * n + i]) * lambda[r])
+                .sum();
+            next.g[i] - at.g[i] + dj
+        }));
+        let (s, y) = (&s[..], &y[..]);
+        let sy = dot(s, y);
+        let ss = dot(s, s);
         if ss <= 0.0 || ss.is_nan() {
             return;
         }
         if self.fresh {
             self.fresh = false;
-            let yy = dot(&y, &y);
+            let yy = dot(y, y);
             if sy > 0.0 && yy > 0.0 && (yy / sy).is_finite() {
                 self.hessian = identity(n);
                 self.hessian.iter_mut().for_each(|h| *h *= yy / sy);
             }
         }
         let b = &mut self.hessian;
-        let bs: Vec<f64> = (0..n).map(|i| dot(&b[i * n..(i + 1) * n], &s)).collect();
-        let sbs = dot(&s, &bs);
+        bs.clear();
+        bs.extend((0..n).map(|i| dot(&b[i * n..(i + 1) * n], s)));
+        let bs = &bs[..];
+        let sbs = dot(s, bs);
         if !(sbs > 0.0 && sbs.is_finite()) {
             return;
         }
@@ -42,10 +65,10 @@ impl Run<'_, '_> {
         } else {
             (1.0 - sigma) * sbs / (sbs - sy)
         };
-        let r: Vec<f64> = (0..n)
-            .map(|i| theta * y[i] + (1.0 - theta) * bs[i])
-            .collect();
-        let sr = dot(&s, &r);
+        r.clear();
+        r.extend((0..n).map(|i| theta * y[i] + (1.0 - theta) * bs[i]));
+        let r = &r[..];
+        let sr = dot(s, r);
         if !(sr > 0.0 && sr.is_finite()) {
             return;
         }
@@ -56,7 +79,7 @@ impl Run<'_, '_> {
             let (bsi, ri) = (bs[i], r[i]);
             updated.extend(
                 row.iter()
-                    .zip(bs.iter().zip(&r))
+                    .zip(bs.iter().zip(r))
                     .map(|(bk, (bsj, rj))| bk - bsi * bsj / sbs + ri * rj / sr),
             );
         }
