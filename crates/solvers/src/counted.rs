@@ -1,6 +1,6 @@
 //! Counted access to an [`Nlp`], evaluated points, and the best point seen.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 
 use std::ops::ControlFlow;
 
@@ -23,7 +23,14 @@ pub(crate) struct Counted<'a> {
     pub ub: Vec<f64>,
     evaluations: Cell<usize>,
     gradient_evaluations: Cell<usize>,
+    /// Vectors of points the solver is done with (see [`Counted::recycle`]),
+    /// which the next evaluations fill instead of new ones.
+    spare: RefCell<Vec<Vec<f64>>>,
 }
+
+/// Most vectors [`Counted`] keeps for reuse: a line search holds a few
+/// points at a time.
+const SPARE: usize = 16;
 
 /// A point with its objective and constraint values.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,7 +85,43 @@ impl<'a> Counted<'a> {
             ub,
             evaluations: Cell::new(0),
             gradient_evaluations: Cell::new(0),
+            spare: RefCell::new(Vec::new()),
         }
+    }
+
+    /// A vector of `len` zeros, reusing a recycled one when there is one.
+    pub fn zeros(&self, len: usize) -> Vec<f64> {
+        let mut spare = self.spare.borrow_mut();
+        match spare.iter().position(|v| v.capacity() >= len) {
+            Some(k) => {
+                let mut v = spare.swap_remove(k);
+                v.clear();
+                v.resize(len, 0.0);
+                v
+            }
+            None => zeros(len),
+        }
+    }
+
+    /// Keeps `v` for a later [`Counted::zeros`].
+    pub fn recycle(&self, v: Vec<f64>) {
+        let mut spare = self.spare.borrow_mut();
+        if spare.len() < SPARE && v.capacity() > 0 {
+            spare.push(v);
+        }
+    }
+
+    /// Keeps the vectors of a point the solver is done with.
+    pub fn recycle_point(&self, p: Point) {
+        self.recycle(p.z);
+        self.recycle(p.c);
+    }
+
+    /// Keeps the vectors of a differentiated point the solver is done with.
+    pub fn recycle_differentiated(&self, d: Differentiated) {
+        self.recycle_point(d.point);
+        self.recycle(d.g);
+        self.recycle(d.jac);
     }
 
     /// `z` clipped to the bounds (NaN entries go to the nearest finite bound or 0).
@@ -125,7 +168,7 @@ impl<'a> Counted<'a> {
     /// [`Counted::eval`] at a vector the point then keeps (no copy).
     pub fn eval_owned(&self, z: Vec<f64>) -> Option<Point> {
         self.evaluations.set(self.evaluations.get() + 1);
-        let mut c = vec![0.0; self.m];
+        let mut c = self.zeros(self.m);
         let f = self.nlp.eval(&z, &mut c).ok()?;
         finite(f, &c).then_some(Point { z, f, c })
     }
@@ -140,7 +183,11 @@ impl<'a> Counted<'a> {
     pub fn eval_with_gradient_owned(&self, z: Vec<f64>) -> Option<Differentiated> {
         self.gradient_evaluations
             .set(self.gradient_evaluations.get() + 1);
-        let (mut c, mut g, mut jac) = (zeros(self.m), zeros(self.n), zeros(self.m * self.n));
+        let (mut c, mut g, mut jac) = (
+            self.zeros(self.m),
+            self.zeros(self.n),
+            self.zeros(self.m * self.n),
+        );
         let f = self
             .nlp
             .eval_with_gradient(&z, &mut c, &mut g, &mut jac)
@@ -260,7 +307,15 @@ impl Best {
             }
         };
         if better {
-            self.point = Some(p.clone());
+            match &mut self.point {
+                // The vectors of the point it replaces are reused.
+                Some(b) => {
+                    b.z.clone_from(&p.z);
+                    b.f = p.f;
+                    b.c.clone_from(&p.c);
+                }
+                None => self.point = Some(p.clone()),
+            }
         }
     }
 

@@ -498,7 +498,8 @@ impl<'s, 'a> Run<'s, 'a> {
         match self.line_search(at, &step) {
             Some(next) => {
                 self.bfgs(at, &next, &step.lambda);
-                *at = next;
+                let done = std::mem::replace(at, next);
+                self.cn.recycle_differentiated(done);
                 if self.stalled(&at.point) {
                     return Some((Status::Stalled, iteration + 1));
                 }

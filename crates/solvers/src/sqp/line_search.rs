@@ -37,12 +37,16 @@ impl Run<'_, '_> {
             let trial = self.trial(z, d, alpha, &step.side);
             match self.try_step(trial, k == 0, alpha, &accept) {
                 Some(Ok(t)) => return Some(t),
-                Some(Err(full)) if k == 0 => {
-                    if let Some(Ok(t)) = self.try_correction(at, &full, &step.side, &accept) {
+                Some(Err(failed)) => {
+                    if k == 0
+                        && let Some(Ok(t)) = self.try_correction(at, &failed, &step.side, &accept)
+                    {
+                        self.cn.recycle_point(failed);
                         return Some(t);
                     }
+                    self.cn.recycle_point(failed);
                 }
-                _ => {}
+                None => {}
             }
             alpha *= self.s.backtrack;
         }
@@ -91,14 +95,18 @@ impl Run<'_, '_> {
                         return Some(t);
                     }
                     lo = alpha;
-                    fallback = Some(t);
+                    if let Some(old) = fallback.replace(t) {
+                        self.cn.recycle_differentiated(old);
+                    }
                 }
-                Err(full) => {
+                Err(failed) => {
                     if k == 0
-                        && let Some(Ok(c)) = self.try_correction(at, &full, &step.side, accept)
+                        && let Some(Ok(c)) = self.try_correction(at, &failed, &step.side, accept)
                     {
+                        self.cn.recycle_point(failed);
                         return Some(c);
                     }
+                    self.cn.recycle_point(failed);
                     hi = alpha;
                 }
             }
@@ -138,12 +146,15 @@ impl Run<'_, '_> {
             return Some(if accept(self.phi(&t.point), alpha) {
                 Ok(t)
             } else {
+                self.cn.recycle(t.g);
+                self.cn.recycle(t.jac);
                 Err(t.point)
             });
         }
         let p = self.cn.eval_owned(z)?;
         self.offer(&p);
         if accept(self.phi(&p), alpha) {
+            self.cn.recycle(p.c);
             self.cn.eval_with_gradient_owned(p.z).map(Ok)
         } else {
             Some(Err(p))
@@ -154,13 +165,14 @@ impl Run<'_, '_> {
     /// there and the step is full.
     fn trial(&self, z: &[f64], d: &[f64], alpha: f64, side: &[i8]) -> Vec<f64> {
         let cn = &self.cn;
-        let mut t: Vec<f64> = (0..cn.n)
-            .map(|i| match side[i] {
+        let mut t = cn.zeros(cn.n);
+        for (i, t) in t.iter_mut().enumerate() {
+            *t = match side[i] {
                 1 if alpha == 1.0 => cn.ub[i],
                 -1 if alpha == 1.0 => cn.lb[i],
                 _ => z[i] + alpha * d[i],
-            })
-            .collect();
+            };
+        }
         cn.clip_in_place(&mut t);
         t
     }
