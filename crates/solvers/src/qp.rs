@@ -320,20 +320,18 @@ impl Subproblem<'_> {
         // Right-hand sides of J_F d_F = −c − J_H d_H; a row that no free
         // variable reaches (a stuck arm's speed, say) is dropped when it
         // already holds and makes the system inconsistent otherwise.
+        let jac_row = |r: usize| &self.jac[r * n..(r + 1) * n];
+        let hessian_row = |i: usize| &self.hessian[i * n..(i + 1) * n];
         target.clear();
         target.extend((0..m).map(|r| {
-            -self.c[r]
-                - held
-                    .iter()
-                    .map(|&j| self.jac[r * n + j] * d[j])
-                    .sum::<f64>()
+            let row = jac_row(r);
+            -self.c[r] - held.iter().map(|&j| row[j] * d[j]).sum::<f64>()
         }));
         let scale = max_abs(self.jac);
         rows.clear();
         for (r, t) in target.iter().enumerate() {
-            let reach = free
-                .iter()
-                .fold(0.0, |a: f64, &i| a.max(self.jac[r * n + i].abs()));
+            let row = jac_row(r);
+            let reach = free.iter().fold(0.0, |a: f64, &i| a.max(row[i].abs()));
             if reach > 1e-13 * scale {
                 rows.push(r);
             } else if t.abs() > 1e-14 {
@@ -344,46 +342,60 @@ impl Subproblem<'_> {
         if nf < mr {
             return false;
         }
-        // The KKT matrix, column after column.
+        // The KKT matrix [B_FF J_RFᵀ; J_RF 0], column after column; every
+        // entry is written, so the buffer's old values need no clearing.
         let size = nf + mr;
-        k.clear();
         k.resize(size * size, 0.0);
         rhs.clear();
         rhs.resize(size, 0.0);
-        for (a, &i) in free.iter().enumerate() {
-            for (b, &j) in free.iter().enumerate() {
-                k[a + b * size] = self.hessian[i * n + j];
+        // (`max(1)`: with every variable held and no row the system is
+        // empty, and so are these loops.)
+        let (top, bottom) = k.split_at_mut(nf * size);
+        for (column, &j) in top.chunks_exact_mut(size.max(1)).zip(free.iter()) {
+            let (upper, lower) = column.split_at_mut(nf);
+            for (v, &i) in upper.iter_mut().zip(free.iter()) {
+                *v = self.hessian[i * n + j];
             }
-            for (q, &r) in rows.iter().enumerate() {
-                k[a + (nf + q) * size] = self.jac[r * n + i];
-                k[nf + q + a * size] = self.jac[r * n + i];
+            for (v, &r) in lower.iter_mut().zip(rows.iter()) {
+                *v = jac_row(r)[j];
             }
-            rhs[a] = -self.g[i]
-                - held
-                    .iter()
-                    .map(|&j| self.hessian[i * n + j] * d[j])
-                    .sum::<f64>();
         }
-        for (q, &r) in rows.iter().enumerate() {
-            rhs[nf + q] = target[r];
+        for (column, &r) in bottom.chunks_exact_mut(size.max(1)).zip(rows.iter()) {
+            let (upper, lower) = column.split_at_mut(nf);
+            let row = jac_row(r);
+            for (v, &i) in upper.iter_mut().zip(free.iter()) {
+                *v = row[i];
+            }
+            lower.fill(0.0);
+        }
+        for (v, &i) in rhs.iter_mut().zip(free.iter()) {
+            let row = hessian_row(i);
+            *v = -self.g[i] - held.iter().map(|&j| row[j] * d[j]).sum::<f64>();
+        }
+        for (v, &r) in rhs[nf..].iter_mut().zip(rows.iter()) {
+            *v = target[r];
         }
         if !lu_solve(k, size, rhs) {
             return false;
         }
-        for (a, &i) in free.iter().enumerate() {
-            d[i] = rhs[a];
+        for (&x, &i) in rhs.iter().zip(free.iter()) {
+            d[i] = x;
         }
         let lambda = &mut step.lambda;
         lambda.clear();
         lambda.resize(m, 0.0);
-        for (q, &r) in rows.iter().enumerate() {
-            lambda[r] = rhs[nf + q];
+        for (&x, &r) in rhs[nf..].iter().zip(rows.iter()) {
+            lambda[r] = x;
         }
         let nu = &mut step.nu;
         nu.clear();
         nu.resize(n, 0.0);
         for &i in held.iter() {
-            let bd: f64 = (0..n).map(|j| self.hessian[i * n + j] * d[j]).sum();
+            let bd: f64 = hessian_row(i)
+                .iter()
+                .zip(d.iter())
+                .map(|(h, d)| h * d)
+                .sum();
             let jl: f64 = (0..m).map(|r| self.jac[r * n + i] * lambda[r]).sum();
             nu[i] = -(bd + self.g[i] + jl);
         }
