@@ -4,6 +4,7 @@
 
 use super::out::errln;
 use std::io::IsTerminal;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::core::{Observer, SolveReport};
@@ -20,6 +21,8 @@ pub struct Bar {
     /// Cases of the run, and cases done (run or restored).
     cases: AtomicUsize,
     done: AtomicUsize,
+    /// The cases running (as many as there are threads), shown on the bar.
+    running: Mutex<Vec<String>>,
 }
 
 impl Bar {
@@ -41,6 +44,7 @@ impl Bar {
             starts: AtomicUsize::new(usize::MAX),
             cases: AtomicUsize::new(0),
             done: AtomicUsize::new(0),
+            running: Mutex::new(Vec::new()),
         }
     }
 
@@ -66,6 +70,16 @@ impl Bar {
     }
 }
 
+/// The bar's message: the case that has run longest, and how many others
+/// run beside it (one line, whatever the number of threads).
+fn running_message(running: &[String]) -> String {
+    match running {
+        [] => String::new(),
+        [one] => one.clone(),
+        [first, rest @ ..] => format!("{first} +{}", rest.len()),
+    }
+}
+
 impl Progress for Bar {
     fn begin(&self, cases: usize, starts: usize) {
         self.bar.set_length((cases * starts) as u64);
@@ -73,9 +87,16 @@ impl Progress for Bar {
         self.cases.store(cases, Ordering::Relaxed);
     }
     fn case_started(&self, case: &Case) {
-        self.bar.set_message(case.name.clone());
+        let mut running = self.running.lock().unwrap_or_else(|e| e.into_inner());
+        running.push(case.name.clone());
+        self.bar.set_message(running_message(&running));
     }
     fn case_finished(&self, result: &CaseResult) {
+        {
+            let mut running = self.running.lock().unwrap_or_else(|e| e.into_inner());
+            running.retain(|name| *name != result.name);
+            self.bar.set_message(running_message(&running));
+        }
         self.line(result, "done");
     }
     fn case_restored(&self, result: &CaseResult) {
@@ -102,5 +123,18 @@ impl Observer for Bar {
         if start < self.starts.load(Ordering::Relaxed) {
             self.bar.inc(1);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::running_message;
+
+    #[test]
+    fn the_bar_names_the_longest_running_case_and_counts_the_others() {
+        let names = ["a/minimise", "a/maximise", "b/minimise"].map(String::from);
+        assert_eq!(running_message(&names[..0]), "");
+        assert_eq!(running_message(&names[..1]), "a/minimise");
+        assert_eq!(running_message(&names), "a/minimise +2");
     }
 }
