@@ -192,12 +192,17 @@ impl Tangent {
     /// in the dual parts' component 0, `∂(θ', ω')/∂u_k` in component 1
     /// (with `k`), and `∂θ'/∂θ = 1`, `∂ω'/∂θ = 0`. Seeding θ as well gives
     /// the same bits (a zero's sign aside): `1·t` is `t`, and `0·t` adds
-    /// nothing.
+    /// nothing. A step of piece `k` leaves the entries after `k` zero, as
+    /// they are (the commands after it have not acted yet), so the chain
+    /// stops at `k`; the run-out (`None`) chains every entry.
     fn chain<const N: usize>(&mut self, theta: &Dual<N>, omega: &Dual<N>, k: Option<usize>) {
-        for i in 0..self.theta.len() {
-            let (t, w) = (self.theta[i], self.omega[i]);
-            self.theta[i] = t + theta.d[0] * w;
-            self.omega[i] = omega.d[0] * w;
+        let reached = k.map_or(self.theta.len(), |k| k + 1);
+        for (t, w) in self.theta[..reached]
+            .iter_mut()
+            .zip(&mut self.omega[..reached])
+        {
+            *t += theta.d[0] * *w;
+            *w *= omega.d[0];
         }
         if let Some(k) = k {
             self.theta[k] += theta.d[1];
