@@ -83,7 +83,8 @@ fn rerun_and_compare(name: &str) {
 /// with it (the recipe as it is), every case is the same bit for bit
 /// (decision vector, objective, variants, nominal state, holding command,
 /// the winning start) and so is every start that was not pruned; each
-/// pruned start stopped at the race's iteration 80.
+/// pruned start stopped at one of the race's rounds (iteration 80 or 120),
+/// before it would have ended.
 #[test]
 #[cfg_attr(
     debug_assertions,
@@ -114,7 +115,7 @@ fn table2_is_unchanged() {
         new["cases"].as_array().unwrap(),
         old_json["cases"].as_array().unwrap(),
     );
-    let mut pruned = 0;
+    let mut pruned = [0, 0];
     for (n, o) in nc.iter().zip(oc) {
         let name = &o["name"];
         let (nstarts, ostarts) = (
@@ -124,9 +125,11 @@ fn table2_is_unchanged() {
         assert_eq!(nstarts.len(), ostarts.len());
         for (k, (a, b)) in nstarts.iter().zip(ostarts).enumerate() {
             if a["status"] == "pruned" {
-                pruned += 1;
-                assert_eq!(a["iterations"], 80, "{name}: start {k} pruned at 80");
-                assert!(b["iterations"].as_u64().unwrap() > 80, "{name}: start {k}");
+                let at = a["iterations"].as_u64().unwrap();
+                let round = [80, 120].iter().position(|&r| r == at);
+                let round = round.unwrap_or_else(|| panic!("{name}: start {k} pruned at {at}"));
+                pruned[round] += 1;
+                assert!(b["iterations"].as_u64().unwrap() > at, "{name}: start {k}");
             } else {
                 let (mut a, mut b) = (a.clone(), b.clone());
                 common::take_evaluation_counts(&mut a, &mut b, "a start");
@@ -134,8 +137,12 @@ fn table2_is_unchanged() {
             }
         }
     }
-    // 236 of the 1500 (most maximisations end before iteration 80).
-    assert!(pruned >= 200, "only {pruned} starts pruned");
+    // 236 of the 1500 at iteration 80 (most maximisations end before it),
+    // and more at 120.
+    assert!(
+        pruned[0] >= 200 && pruned[1] > 0,
+        "only {pruned:?} starts pruned"
+    );
 }
 
 #[test]
