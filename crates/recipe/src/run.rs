@@ -320,9 +320,9 @@ impl LoadedRecipe {
         // Cases run side by side, as many at a time as there are threads,
         // their starts sharing the threads: each case's result depends on
         // its own seed only, so this changes nothing but the idle time at
-        // the end of each case (its last few starts).
-        // Once a case fails or is interrupted no other case begins, as
-        // when they ran one after the other.
+        // the end of each case (its last few starts). Once a case fails or
+        // is interrupted no other case begins, as when they ran one after
+        // the other.
         let next = AtomicUsize::new(0);
         let failed = AtomicBool::new(false);
         let outcomes: Vec<Mutex<Option<Result<CaseResult, RecipeError>>>> =

@@ -381,8 +381,9 @@ struct Run<'s, 'a> {
     best: Best,
     /// A buffer the BFGS update writes the next Hessian into.
     spare: Vec<f64>,
-    /// Buffers reused from iteration to iteration, so that an iteration
-    /// whose QP the active set solves allocates only its trial points.
+    /// Buffers reused from iteration to iteration: with these and the
+    /// points' vectors [`Counted`] recycles, an iteration whose QP the
+    /// active set solves allocates next to nothing.
     scratch: Scratch,
 }
 
