@@ -514,29 +514,16 @@ impl<'s, 'a> Run<'s, 'a> {
 
     /// The QP at `at`, solved into `step`.
     fn subproblem(&mut self, at: &Differentiated, step: &mut Step) -> Result<(), String> {
-        let (mut lower, mut upper) = (
-            std::mem::take(&mut self.scratch.lower),
-            std::mem::take(&mut self.scratch.upper),
-        );
-        let cn = &self.cn;
-        lower.clear();
-        lower.extend(cn.lb.iter().zip(&at.point.z).map(|(l, z)| l - z));
-        upper.clear();
-        upper.extend(cn.ub.iter().zip(&at.point.z).map(|(u, z)| u - z));
-        let solved = self.solve_subproblem(at, &lower, &upper, step);
-        (self.scratch.lower, self.scratch.upper) = (lower, upper);
-        solved
-    }
-
-    /// [`Run::subproblem`] with its bounds on the step.
-    fn solve_subproblem(
-        &self,
-        at: &Differentiated,
-        lower: &[f64],
-        upper: &[f64],
-        step: &mut Step,
-    ) -> Result<(), String> {
-        let cn = &self.cn;
+        let (cn, scratch) = (&self.cn, &mut self.scratch);
+        scratch.lower.clear();
+        scratch
+            .lower
+            .extend(cn.lb.iter().zip(&at.point.z).map(|(l, z)| l - z));
+        scratch.upper.clear();
+        scratch
+            .upper
+            .extend(cn.ub.iter().zip(&at.point.z).map(|(u, z)| u - z));
+        let (cn, lower, upper) = (&self.cn, &self.scratch.lower, &self.scratch.upper);
         let sp = Subproblem {
             n: cn.n,
             m: cn.m,
