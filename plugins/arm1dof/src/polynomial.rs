@@ -153,8 +153,16 @@ fn horner2(p: &[f64], x: f64) -> (f64, f64) {
 /// Coefficients of `p(x₀ + t)` in `t` (the first `p.len()` entries).
 #[inline]
 fn shift<S: Real>(p: &[S], x0: S) -> [S; MAX_ORDER] {
-    let n = p.len();
     let mut a = [S::cst(0.0); MAX_ORDER];
+    shift_into(p, x0, &mut a);
+    a
+}
+
+/// [`shift`] into the first `p.len()` entries of `a`, which the caller
+/// keeps (for dual numbers, a new array was a memset and a memcpy).
+#[inline]
+fn shift_into<S: Real>(p: &[S], x0: S, a: &mut [S; MAX_ORDER]) {
+    let n = p.len();
     a[..n].copy_from_slice(p);
     // Repeated synthetic division; the first pass is Horner's rule for p(x₀).
     for i in 0..n.saturating_sub(1) {
@@ -162,7 +170,6 @@ fn shift<S: Real>(p: &[S], x0: S) -> [S; MAX_ORDER] {
             a[j] = a[j] + a[j + 1] * x0;
         }
     }
-    a
 }
 
 /// Coefficients of `p'`.
@@ -216,6 +223,21 @@ fn bernstein_bounds(p: &[f64], len: f64) -> (f64, f64, f64) {
     (lo, hi, scale)
 }
 
+/// The scale `Σ |p_j| len^j` of the evaluations of `p` on `[0, len]`: the
+/// third value of [`bernstein_bounds`], by the same arithmetic, without
+/// the bounds' binomial transform.
+#[inline]
+fn evaluation_scale(p: &[f64], len: f64) -> f64 {
+    let mut scale = 0.0;
+    let mut lp = 1.0;
+    for &c in p {
+        let v = c * lp;
+        scale += v.abs();
+        lp *= len;
+    }
+    scale
+}
+
 /// `1/C(n, j)` for `n < MAX_ORDER + 2`.
 const INV_BINOM: [[f64; MAX_ORDER + 2]; MAX_ORDER + 2] = {
     let mut t = [[0.0; MAX_ORDER + 2]; MAX_ORDER + 2];
@@ -246,7 +268,7 @@ fn keeps_sign(p: &[f64], lo: f64, hi: f64) -> bool {
         (
             min,
             max,
-            scale + bernstein_bounds(p, hi.abs().max(lo.abs())).2,
+            scale + evaluation_scale(p, hi.abs().max(lo.abs())),
         )
     };
     let margin = BOUND_MARGIN * scale;
@@ -414,28 +436,43 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
     out
 }
 
-/// Slots of [`COMMAND_ROOTS`]: more than the pieces of the bundled
-/// recipes' spline commands (17 at most), so one evaluation's motions
-/// find each other's pieces. A longer command gets the same roots,
-/// isolated afresh more often.
-const ROOT_SLOTS: usize = 64;
+/// Sets of [`COMMAND_ROOTS`], two entries each: room for more than the
+/// pieces of the bundled recipes' spline commands (17 at most), so one
+/// evaluation's motions find each other's pieces. A longer command gets the
+/// same roots, isolated afresh more often. With one entry per set (a
+/// direct-mapped table), two of a command's 17 pieces shared a slot about
+/// one time in five and evicted each other in every motion: in the
+/// benchmark's fine spline, which repeats one command, 30 of an
+/// evaluation's 80 lookups missed; with two, none does.
+const ROOT_SETS: usize = 64;
 
 /// A piece's command and interval, as the bits of `(from, to, u)`, and its
 /// sign changes there with whether `u(from) > 0`.
 type RootEntry = ([u64; MAX_ORDER + 2], usize, Points, bool);
+
+/// The entries of [`COMMAND_ROOTS`], two per set, and which of each set's
+/// two was filled or used last (the other is evicted next).
+struct RootTable {
+    entries: [[Option<RootEntry>; 2]; ROOT_SETS],
+    newest: [u8; ROOT_SETS],
+}
 
 thread_local! {
     /// The sign changes of the commands of the pieces simulated last on
     /// this thread. The nominal model and every variant of one evaluation
     /// run the same command, so all but the first motion find each piece's
     /// roots here instead of isolating them again.
-    static COMMAND_ROOTS: std::cell::RefCell<[Option<RootEntry>; ROOT_SLOTS]> =
-        const { std::cell::RefCell::new([None; ROOT_SLOTS]) };
+    static COMMAND_ROOTS: std::cell::RefCell<RootTable> = const {
+        std::cell::RefCell::new(RootTable {
+            entries: [[None; 2]; ROOT_SETS],
+            newest: [0; ROOT_SETS],
+        })
+    };
 }
 
 /// The sign changes of the command `u` inside `(from, to)` and whether
 /// `u(from) > 0`: [`sign_changes`] and [`horner`], or the same values
-/// from [`COMMAND_ROOTS`] when this thread met the same piece last.
+/// from [`COMMAND_ROOTS`] when this thread met the same piece recently.
 fn command_roots(u: &[f64], from: f64, to: f64) -> (Points, bool) {
     let mut key = [0u64; MAX_ORDER + 2];
     key[0] = from.to_bits();
@@ -447,17 +484,24 @@ fn command_roots(u: &[f64], from: f64, to: f64) -> (Points, bool) {
     let hash = key.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &w| {
         (h ^ w).wrapping_mul(0x0100_0000_01b3)
     });
-    let slot =
-        ((hash ^ (hash >> 31)).wrapping_mul(0xbf58_476d_1ce4_e5b9) >> 32) as usize % ROOT_SLOTS;
+    let set =
+        ((hash ^ (hash >> 31)).wrapping_mul(0xbf58_476d_1ce4_e5b9) >> 32) as usize % ROOT_SETS;
     COMMAND_ROOTS.with(|cache| {
-        let mut cache = cache.borrow_mut();
-        if let Some((k, n, roots, positive)) = &cache[slot] {
-            if *n == u.len() && *k == key {
-                return (*roots, *positive);
+        let mut table = cache.borrow_mut();
+        let newest = table.newest[set] as usize;
+        for way in [newest, 1 - newest] {
+            if let Some((k, n, roots, positive)) = &table.entries[set][way] {
+                if *n == u.len() && *k == key {
+                    let found = (*roots, *positive);
+                    table.newest[set] = way as u8;
+                    return found;
+                }
             }
         }
         let found = (sign_changes(u, from, to), horner(u, from) > 0.0);
-        cache[slot] = Some((key, u.len(), found.0, found.1));
+        let oldest = 1 - newest;
+        table.entries[set][oldest] = Some((key, u.len(), found.0, found.1));
+        table.newest[set] = oldest as u8;
         found
     })
 }
@@ -707,7 +751,7 @@ impl Model {
         let limit = self.mu_c / ((1.0 - mu_t) * g);
         let n = u.len();
         let (min, max, scale) = bernstein_bounds(&shift(u, from)[..n], to - from);
-        let scale = scale + bernstein_bounds(u, to).2 + limit;
+        let scale = scale + evaluation_scale(u, to) + limit;
         min.abs().max(max.abs()) < limit - BOUND_MARGIN * scale
     }
 
@@ -716,18 +760,29 @@ impl Model {
     /// that led here (`pinned`: the far side of a located crossing, or the
     /// previous piece), else the sign it takes just after, that of its first
     /// Taylor coefficient that does not vanish (with a voltage drive, of
-    /// `T'`). `scale` holds the coefficients of the shifted `|u|`
-    /// polynomial (rounding scales). A wrong guess is corrected at once by a
-    /// torque event at the arc start.
-    fn arc_sigma(&self, ut: &[f64], scale: &[f64], w0: f64, s: f64, pinned: Option<f64>) -> f64 {
+    /// `T'`). The rounding scales are the coefficients of `|u|` (`u_abs`,
+    /// unshifted) shifted to `tau_abs`, the arc start's `|τ|`. A wrong guess
+    /// is corrected at once by a torque event at the arc start.
+    fn arc_sigma(
+        &self,
+        ut: &[f64],
+        u_abs: &[f64],
+        tau_abs: f64,
+        w0: f64,
+        s: f64,
+        pinned: Option<f64>,
+    ) -> f64 {
         let (g, d) = (self.gain, self.damping);
         let f0 = g * ut[0] - d * w0;
-        if f0.abs() > 1e-12 * (g * scale[0] + d * w0.abs()) {
+        // The shift's constant coefficient is Horner's value, bit for bit;
+        // the others are needed only where T vanishes to rounding.
+        if f0.abs() > 1e-12 * (g * horner(u_abs, tau_abs) + d * w0.abs()) {
             return sign(f0);
         }
         if let Some(sigma) = pinned {
             return sigma;
         }
+        let scale = &shift(u_abs, tau_abs)[..u_abs.len()];
         if d == 0.0 {
             return ut
                 .iter()
@@ -857,6 +912,10 @@ impl Model {
         // two such, torque events are ignored for the arc, so the loop always
         // makes progress.
         let mut stalled = 0;
+        // The command shifted to the arc's start and the forcing, refilled
+        // (their first n entries) at every arc.
+        let mut ut = [S::cst(0.0); MAX_ORDER];
+        let mut c = [S::cst(0.0); MAX_ORDER];
         for _ in 0..MAX_EVENTS {
             let (s, pinned) = match state.mode {
                 Mode::Stuck => {
@@ -904,18 +963,16 @@ impl Model {
             }
             let end = S::cst(to) - tau;
             let end_f = end.re();
-            let ut = shift(u, tau);
+            shift_into(u, tau, &mut ut);
             let mut utf = [0.0; MAX_ORDER];
             for (x, v) in utf.iter_mut().zip(&ut[..n]) {
                 *x = v.re();
             }
             let utf = &utf[..n];
-            let scale = shift(&u_abs[..n], tau.re().abs());
             let w0 = state.omega.re();
-            let sigma = self.arc_sigma(utf, &scale[..n], w0, s, pinned);
+            let sigma = self.arc_sigma(utf, &u_abs[..n], tau.re().abs(), w0, s, pinned);
             let (ga, b) = self.regime_coefficients(s, sigma);
             // The forcing c(t) of ω' = b ω + c(t), in S and f64.
-            let mut c = [S::cst(0.0); MAX_ORDER];
             let mut cf = [0.0; MAX_ORDER];
             for j in 0..n {
                 c[j] = ut[j] * ga;
@@ -941,22 +998,15 @@ impl Model {
             // The earliest event: the speed reaching zero, the torque
             // changing sign.
             let mut event: Option<(f64, Event)> = None;
-            if !through_stops {
+            if !through_stops && !speed_stays_positive(s, w0, cf, b, end_f) {
                 let mut q = [0.0; MAX_ORDER];
                 for j in 0..n {
                     q[j] = s * cf[j];
                 }
-                if !speed_stays_positive(s, w0, cf, b, end_f) {
-                    let f = |t: f64| s * arc_speed(w0, cf, b, t);
-                    event =
-                        first_fall(f, s * w0, &q[..n], b, end_f, true).map(|t| (t, Event::Stop));
-                }
+                let f = |t: f64| s * arc_speed(w0, cf, b, t);
+                event = first_fall(f, s * w0, &q[..n], b, end_f, true).map(|t| (t, Event::Stop));
             }
             {
-                let (mut q, m) = self.torque_q(utf, s, sigma);
-                for x in &mut q[..m] {
-                    *x *= sigma;
-                }
                 let (g, d) = (self.gain, self.damping);
                 let f = |t: f64| {
                     let mut v = g * horner(utf, t);
@@ -985,6 +1035,11 @@ impl Model {
                         .map(|i| roots.x[i] - tau_f)
                         .filter(|&t| t < limit)
                 } else {
+                    // Any other drive: T obeys T' = b T + Q (see `torque_q`).
+                    let (mut q, m) = self.torque_q(utf, s, sigma);
+                    for x in &mut q[..m] {
+                        *x *= sigma;
+                    }
                     first_fall(f, f0, &q[..m], b, limit, true)
                 };
                 if let Some(t) = found {
@@ -1178,10 +1233,10 @@ mod tests {
 
     #[test]
     fn command_roots_are_the_sign_changes_whatever_the_cache_holds() {
-        // More pieces than slots, each met twice in a row and again after
+        // More pieces than entries, each met twice in a row and again after
         // all the others, with lengths and intervals that differ in the last
         // bit: every answer must be the one computed afresh.
-        let pieces: Vec<(Vec<f64>, f64, f64)> = (0..3 * ROOT_SLOTS)
+        let pieces: Vec<(Vec<f64>, f64, f64)> = (0..6 * ROOT_SETS)
             .map(|i| {
                 let x = i as f64;
                 let p = [0.3 - 0.01 * x, -2.0 + 0.05 * x, 1.5, -0.4 + 0.001 * x];
