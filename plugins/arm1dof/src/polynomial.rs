@@ -1208,6 +1208,31 @@ mod tests {
     }
 
     #[test]
+    fn shift_constant_term_and_scale_are_bit_for_bit_what_they_replace() {
+        // `arc_sigma` reads the shifted |u|'s constant term by Horner, and
+        // the bound tests take the scale alone: both must be the bits of
+        // the values they replace, so that every decision stays the same.
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut draw = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+        };
+        for n in 1..=MAX_ORDER {
+            for _ in 0..2000 {
+                let p: Vec<f64> = (0..n).map(|_| draw()).collect();
+                let (x0, len) = (draw().abs(), draw().abs());
+                assert_eq!(shift(&p, x0)[0].to_bits(), horner(&p, x0).to_bits());
+                assert_eq!(
+                    evaluation_scale(&p, len).to_bits(),
+                    bernstein_bounds(&p, len).2.to_bits()
+                );
+            }
+        }
+    }
+
+    #[test]
     fn sign_changes_find_all_roots() {
         // (x − 0.1)(x − 0.45)(x − 0.8)(x + 2) = expanded
         let roots = [0.1, 0.45, 0.8, -2.0];
