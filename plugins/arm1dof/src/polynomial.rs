@@ -440,10 +440,11 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
 /// pieces of the bundled recipes' spline commands (17 at most), so one
 /// evaluation's motions find each other's pieces. A longer command gets the
 /// same roots, isolated afresh more often. With one entry per set (a
-/// direct-mapped table), two of a command's 17 pieces shared a slot about
-/// one time in five and evicted each other in every motion: in the
-/// benchmark's fine spline, which repeats one command, 30 of an
-/// evaluation's 80 lookups missed; with two, none does.
+/// direct-mapped table), pieces of one command that met in a slot (each of
+/// 17 shares one with another about one time in five, by the birthday
+/// count) evicted each other in every motion: in the benchmark's fine
+/// spline, which repeats one command, 30 of an evaluation's 80 lookups
+/// missed; with two entries, 16 of 160 000 lookups over 2000 evaluations.
 const ROOT_SETS: usize = 64;
 
 /// A piece's command and interval, as the bits of `(from, to, u)`, and its
@@ -1212,13 +1213,9 @@ mod tests {
         // `arc_sigma` reads the shifted |u|'s constant term by Horner, and
         // the bound tests take the scale alone: both must be the bits of
         // the values they replace, so that every decision stays the same.
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut draw = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x2545_f491);
+        let mut draw = || rng.random_range(-2.0..2.0);
         for n in 1..=MAX_ORDER {
             for _ in 0..2000 {
                 let p: Vec<f64> = (0..n).map(|_| draw()).collect();
