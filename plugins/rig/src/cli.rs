@@ -7,13 +7,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use crate::Measurement;
+use crate::ReplayOptions;
 use crate::RigError;
 use crate::clock::{FastClock, WallClock};
 use crate::emulator::{Emulator, EmulatorConfig, EmulatorLog};
-use crate::epos2::{Epos2, Epos2Config};
-use crate::measurement::Measurement;
-use crate::options::ReplayOptions;
-use crate::replay::{check_profile, replay};
+use crate::{Epos2, Epos2Config};
+use crate::{check_profile, replay};
 
 /// Raises the returned flag on SIGINT (Ctrl-C) and SIGTERM, for
 /// [`ReplayOptions::interrupt`] and [`emulate_command`].

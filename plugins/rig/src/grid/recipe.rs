@@ -8,9 +8,9 @@ use std::path::Path;
 use equifinal_recipe::{LoadedRecipe, RecipeError};
 use serde::{Deserialize, Serialize};
 
+use crate::ReplayOptions;
 use crate::grid::Table4Error;
 use crate::protocol::Framing;
-use crate::replay::ReplayOptions;
 
 /// Parameters of the plant the emulated arm takes its physics from, by name
 /// (the paper's arm, `type = "arm1dof"`).

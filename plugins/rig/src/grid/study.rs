@@ -8,16 +8,16 @@ use std::sync::Arc;
 use equifinal_core::{Control, Signal};
 use serde::{Deserialize, Serialize};
 
+use crate::Measurement;
 use crate::RigError;
 use crate::clock::{Clock, FastClock};
 use crate::emulator::{Emulator, EmulatorConfig, EmulatorLog};
-use crate::epos2::{Epos2, Epos2Config};
 use crate::grid::recipe::{Table4, Table4Reference, same};
 use crate::grid::solve::Grid;
 use crate::grid::{Table4Error, write_json_atomic};
 use crate::link::LinkConfig;
-use crate::measurement::Measurement;
-use crate::replay::replay;
+use crate::replay;
+use crate::{Epos2, Epos2Config};
 
 /// Version of the Table IV results format.
 pub const TABLE4_FORMAT: u32 = 1;

@@ -66,12 +66,12 @@ impl Limits {
 /// limit ([`Rig::set_current`]) and validate the limits ([`Rig::configure`]).
 ///
 /// ```no_run
-/// use equifinal_rig::{Epos2, Epos2Config, ReplayOptions, replay};
+/// use equifinal_rig_drive::{Epos2, Epos2Config, ReplayOptions, replay};
 /// let mut rig = Epos2::open("/dev/ttyUSB0", 115_200, Epos2Config::default())?;
 /// let m = replay(&mut rig, &[1.2, 0.6, 0.2, -0.3, -0.6, -0.4, 0.0, 0.1, 0.0, 0.0], 1.0,
 ///                &ReplayOptions::default())?;
 /// println!("final position {:?} rad", m.final_position);
-/// # Ok::<(), equifinal_rig::RigError>(())
+/// # Ok::<(), equifinal_rig_drive::RigError>(())
 /// ```
 pub trait Rig {
     /// A one-line description, e.g. `EPOS2 node 1 on /dev/ttyUSB0 (rs232)`.
