@@ -16,8 +16,9 @@
 //!   rig: the grid of three-set-point profiles and their replays.
 #![warn(missing_docs)]
 
+// The drive whole: its items and its public modules (`clock`, `emulator`,
+// `link`, `protocol`, `transport`).
 pub use equifinal_rig_drive::*;
-pub use equifinal_rig_drive::{clock, emulator, link, protocol, transport};
 
 pub mod cli;
 pub mod grid;
