@@ -24,7 +24,7 @@
 //!
 //! # Module map
 //!
-//! Dependencies point one way, from the wire up to the commands (each
+//! Dependencies point one way, from the wire up to the drivers (each
 //! module uses only those on earlier lines; a test in `tests/modules.rs`
 //! reads the `crate::` paths and checks the graph has no cycle):
 //!
