@@ -342,6 +342,22 @@ pub fn phi2<S: Real>(x: S) -> S {
     }
 }
 
+/// `(φ₁(x), φ₂(x))` in one pass, bit for bit what [`phi1`] and [`phi2`]
+/// return: the two series share `x`'s powers and run side by side, and
+/// away from zero the two closed forms share one `e^x − 1`. Kept out of
+/// line: inlined into the pieces' code it cost instructions
+/// (`examples/evaluation_cost.rs`), and in dual numbers the two separate
+/// calls are cheaper.
+#[inline(never)]
+pub fn phi12<S: Real>(x: S) -> (S, S) {
+    if x.re().abs() < 0.1 {
+        estrin_pair(x, &PHI1_SERIES, &PHI2_SERIES)
+    } else {
+        let e = x.exp_m1();
+        (e / x, (e - x) / (x * x))
+    }
+}
+
 /// `ln(1 + x)/x`, smooth through `x = 0`.
 pub fn psi<S: Real>(x: S) -> S {
     if x.re().abs() < 0.1 {
@@ -435,6 +451,42 @@ fn estrin<S: Real, const N: usize>(x: S, c: &[f64; N]) -> S {
     terms[0]
 }
 
+/// [`estrin`] for two polynomials of one degree at once: each result is
+/// computed by the very operations `estrin` would use for it, so the bits
+/// are the same, and the two dependent chains interleave.
+#[inline(always)]
+fn estrin_pair<S: Real, const N: usize>(x: S, a: &[f64; N], b: &[f64; N]) -> (S, S) {
+    const { assert!(N >= 1 && N <= 16) };
+    let mut ta = [S::cst(0.0); 8];
+    let mut tb = [S::cst(0.0); 8];
+    let mut len = N.div_ceil(2);
+    for i in 0..len {
+        if 2 * i + 1 < N {
+            ta[i] = x * a[2 * i + 1] + a[2 * i];
+            tb[i] = x * b[2 * i + 1] + b[2 * i];
+        } else {
+            ta[i] = S::cst(a[2 * i]);
+            tb[i] = S::cst(b[2 * i]);
+        }
+    }
+    let mut power = x * x;
+    while len > 1 {
+        let half = len.div_ceil(2);
+        for i in 0..half {
+            if 2 * i + 1 < len {
+                ta[i] = ta[2 * i] + ta[2 * i + 1] * power;
+                tb[i] = tb[2 * i] + tb[2 * i + 1] * power;
+            } else {
+                ta[i] = ta[2 * i];
+                tb[i] = tb[2 * i];
+            }
+        }
+        len = half;
+        power = power * power;
+    }
+    (ta[0], tb[0])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -458,6 +510,37 @@ mod tests {
         assert_eq!(phi1(0.0), 1.0);
         assert_eq!(phi2(0.0), 0.5);
         assert_eq!(psi(0.0), 1.0);
+    }
+
+    #[test]
+    fn phi12_gives_the_bits_of_phi1_and_phi2() {
+        let bits = |d: Dual<2>| (d.v.to_bits(), d.d.map(f64::to_bits));
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut xs = vec![
+            0.0, -0.0, 0.1, -0.1, 0.0999, -0.0999, 1e-300, -1e-12, 3.0, -40.0,
+        ];
+        for _ in 0..20_000 {
+            let scale = [1e-6, 0.05, 0.1, 0.2, 5.0][(next() * 5.0) as usize % 5];
+            xs.push((2.0 * next() - 1.0) * scale);
+        }
+        for &x in &xs {
+            let (p1, p2) = phi12(x);
+            assert_eq!(p1.to_bits(), phi1(x).to_bits(), "phi1({x})");
+            assert_eq!(p2.to_bits(), phi2(x).to_bits(), "phi2({x})");
+            let y = Dual::<2> {
+                v: x,
+                d: [next() - 0.5, 3.0 * next()],
+            };
+            let (q1, q2) = phi12(y);
+            assert_eq!(bits(q1), bits(phi1(y)), "dual phi1({x})");
+            assert_eq!(bits(q2), bits(phi2(y)), "dual phi2({x})");
+        }
     }
 
     #[test]

@@ -19,7 +19,7 @@
 //! value `w` after `t = δ ψ(b δ)` with `δ = (w − ω₀)/α` and
 //! `ψ(x) = ln(1 + x)/x`, provided `δ > 0` and `b δ > −1`.
 
-use equifinal_core::autodiff::{Real, phi1, phi2, psi};
+use equifinal_core::autodiff::{Real, phi1, phi2, phi12, psi};
 
 /// Friction, inertia and torque law of one parameter variant.
 #[derive(Debug, Clone)]
@@ -72,7 +72,7 @@ impl Model {
             let b = -(damping * k + mu_v) / inertia;
             let phi_piece = match shared {
                 Some(r) if r.b == b => r.phi_piece,
-                _ => (phi1(b * piece), phi2(b * piece)),
+                _ => phi12(b * piece),
             };
             Regime {
                 ga: gain * k / inertia,
@@ -446,7 +446,7 @@ impl Model {
         let (p1, p2) = if (h - self.piece).abs() <= 1e-14 * self.piece {
             regime.phi_piece
         } else {
-            (phi1(h * b), phi2(h * b))
+            phi12(h * b)
         };
         let (ah, bh, gh) = (accel0 * h, b * h, regime.ga * h);
         let theta = state.theta + omega * h + ah * h * p2;
