@@ -351,7 +351,8 @@ pub fn phi2<S: Real>(x: S) -> S {
 #[inline(never)]
 pub fn phi12<S: Real>(x: S) -> (S, S) {
     if x.re().abs() < 0.1 {
-        estrin_pair(x, &PHI1_SERIES, &PHI2_SERIES)
+        let [p1, p2] = estrin_each(x, [&PHI1_SERIES, &PHI2_SERIES]);
+        (p1, p2)
     } else {
         let e = x.exp_m1();
         (e / x, (e - x) / (x * x))
@@ -425,66 +426,44 @@ const PHI2_SERIES: [f64; 12] = inverse_factorials(2);
 /// series; N ≤ 16).
 #[inline(always)]
 fn estrin<S: Real, const N: usize>(x: S, c: &[f64; N]) -> S {
-    const { assert!(N >= 1 && N <= 16) };
-    let mut terms = [S::cst(0.0); 8];
-    let mut len = N.div_ceil(2);
-    for (i, t) in terms.iter_mut().enumerate().take(len) {
-        *t = if 2 * i + 1 < N {
-            x * c[2 * i + 1] + c[2 * i]
-        } else {
-            S::cst(c[2 * i])
-        };
-    }
-    let mut power = x * x;
-    while len > 1 {
-        let half = len.div_ceil(2);
-        for i in 0..half {
-            terms[i] = if 2 * i + 1 < len {
-                terms[2 * i] + terms[2 * i + 1] * power
-            } else {
-                terms[2 * i]
-            };
-        }
-        len = half;
-        power = power * power;
-    }
-    terms[0]
+    let [v] = estrin_each(x, [c]);
+    v
 }
 
-/// [`estrin`] for two polynomials of one degree at once: each result is
-/// computed by the very operations `estrin` would use for it, so the bits
-/// are the same, and the two dependent chains interleave.
+/// [`estrin`] for `K` polynomials of one degree at once, sharing `x`'s
+/// powers: each result is computed by the same operations in the same order
+/// as alone, so the bits are the same, and the `K` dependent chains
+/// interleave.
 #[inline(always)]
-fn estrin_pair<S: Real, const N: usize>(x: S, a: &[f64; N], b: &[f64; N]) -> (S, S) {
+fn estrin_each<S: Real, const N: usize, const K: usize>(x: S, cs: [&[f64; N]; K]) -> [S; K] {
     const { assert!(N >= 1 && N <= 16) };
-    let mut ta = [S::cst(0.0); 8];
-    let mut tb = [S::cst(0.0); 8];
+    let mut terms = [[S::cst(0.0); 8]; K];
     let mut len = N.div_ceil(2);
-    for i in 0..len {
-        if 2 * i + 1 < N {
-            ta[i] = x * a[2 * i + 1] + a[2 * i];
-            tb[i] = x * b[2 * i + 1] + b[2 * i];
-        } else {
-            ta[i] = S::cst(a[2 * i]);
-            tb[i] = S::cst(b[2 * i]);
+    for (t, c) in terms.iter_mut().zip(cs) {
+        for (i, t) in t.iter_mut().enumerate().take(len) {
+            *t = if 2 * i + 1 < N {
+                x * c[2 * i + 1] + c[2 * i]
+            } else {
+                S::cst(c[2 * i])
+            };
         }
     }
     let mut power = x * x;
     while len > 1 {
         let half = len.div_ceil(2);
         for i in 0..half {
-            if 2 * i + 1 < len {
-                ta[i] = ta[2 * i] + ta[2 * i + 1] * power;
-                tb[i] = tb[2 * i] + tb[2 * i + 1] * power;
-            } else {
-                ta[i] = ta[2 * i];
-                tb[i] = tb[2 * i];
+            for t in terms.iter_mut() {
+                t[i] = if 2 * i + 1 < len {
+                    t[2 * i] + t[2 * i + 1] * power
+                } else {
+                    t[2 * i]
+                };
             }
         }
         len = half;
         power = power * power;
     }
-    (ta[0], tb[0])
+    terms.map(|t| t[0])
 }
 
 #[cfg(test)]
