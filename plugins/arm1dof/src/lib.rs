@@ -283,18 +283,15 @@ impl Plant for Arm1Dof {
         task: &Task,
         gradient: &mut OutcomeGradient,
     ) -> Result<Option<OneJointOutcome>, SimError> {
-        if signal.order != 1 {
-            return Ok(self
-                .simulate_one_joint_with_gradient(values, actuator, signal, task)?
-                .map(|(o, g)| {
-                    *gradient = g;
-                    o
-                }));
-        }
         simulate::check_signal(signal)?;
         let (model, runout) = Self::models(values, actuator, signal)?;
         let runout = runout.as_ref().unwrap_or(&model);
-        simulate::outcome_with_gradient_into(&model, runout, signal, task, gradient).map(Some)
+        if signal.order == 1 {
+            simulate::outcome_with_gradient_into(&model, runout, signal, task, gradient).map(Some)
+        } else {
+            simulate::outcome_with_gradient_poly_into(&model, runout, signal, task, gradient)
+                .map(Some)
+        }
     }
 
     /// Exact for piecewise-constant commands under the current and voltage

@@ -9,7 +9,9 @@ use crate::polynomial::MAX_ORDER;
 
 mod poly;
 
-pub(crate) use poly::{outcome_poly, outcome_with_gradient_poly, sample_poly};
+pub(crate) use poly::{
+    outcome_poly, outcome_with_gradient_poly, outcome_with_gradient_poly_into, sample_poly,
+};
 
 /// A step's dual numbers: seeded on (ω, u). The position enters the
 /// closed forms only additively (`θ' = θ + …`), so `∂θ'/∂θ = 1` and
@@ -402,37 +404,6 @@ fn seeded<const N: usize>(st: &ArmState<f64>) -> ArmState<Dual<N>> {
     }
 }
 
-/// Runs out from the end-of-stroke state `st` (with its tangent) on
-/// `runout` and assembles the outcome and its gradient, the constraints
-/// taken from `branch`.
-fn finish_with_gradient(
-    runout: &Model,
-    st: ArmState<f64>,
-    mut tangent: Tangent,
-    branch: (ArmState<f64>, Tangent),
-    t_f: f64,
-    task: &Task,
-) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
-    let end_of_stroke = (st.theta, st.omega);
-    let mut sd: ArmState<D1> = seeded(&st);
-    let rest_time = run_out(runout, &mut sd, t_f, task)?;
-    tangent.chain(&sd.theta, &sd.omega, None);
-    let (bst, btan) = branch;
-    Ok((
-        OneJointOutcome {
-            end_of_stroke,
-            constraint_state: (bst.theta, bst.omega),
-            rest_position: sd.theta.v,
-            rest_time,
-        },
-        OutcomeGradient {
-            rest_position: tangent.theta,
-            constraint_position: btan.theta,
-            constraint_speed: btan.omega,
-        },
-    ))
-}
-
 /// The state at each of `times` (s, increasing): the stroke on `model`, the
 /// run-out on `runout`.
 pub(crate) fn sample(
@@ -472,6 +443,38 @@ mod tests {
     use equifinal_core::{Joints, Outcome};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// Runs out from the end-of-stroke state `st` (with its tangent) on
+    /// `runout` and assembles the outcome and its gradient, the constraints
+    /// taken from `branch`: the reference loop's finish, as the simulation's
+    /// was before it wrote into the caller's buffers.
+    fn finish_with_gradient(
+        runout: &Model,
+        st: ArmState<f64>,
+        mut tangent: Tangent,
+        branch: (ArmState<f64>, Tangent),
+        t_f: f64,
+        task: &Task,
+    ) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
+        let end_of_stroke = (st.theta, st.omega);
+        let mut sd: ArmState<D1> = seeded(&st);
+        let rest_time = run_out(runout, &mut sd, t_f, task)?;
+        tangent.chain(&sd.theta, &sd.omega, None);
+        let (bst, btan) = branch;
+        Ok((
+            OneJointOutcome {
+                end_of_stroke,
+                constraint_state: (bst.theta, bst.omega),
+                rest_position: sd.theta.v,
+                rest_time,
+            },
+            OutcomeGradient {
+                rest_position: tangent.theta,
+                constraint_position: btan.theta,
+                constraint_speed: btan.omega,
+            },
+        ))
+    }
 
     /// Dual numbers seeded on (θ, ω, u), as the loops were before [`D2`].
     type D3 = Dual<3>;

@@ -4,7 +4,7 @@
 use equifinal_core::autodiff::{Dual, Real};
 use equifinal_core::{OneJointOutcome, OutcomeGradient, Signal, SimError, State, Task};
 
-use super::{Tangent, at_rest, finish_with_gradient, run_out, too_many};
+use super::{D1, Tangent, at_rest, return_spare_buffer, run_out, seeded, spare_buffer, too_many};
 use crate::dynamics::{ArmState, Model};
 use crate::polynomial::MAX_ORDER;
 
@@ -132,12 +132,27 @@ pub(crate) fn outcome_with_gradient_poly(
     signal: &Signal,
     task: &Task,
 ) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
+    let mut gradient = OutcomeGradient::default();
+    let outcome = outcome_with_gradient_poly_into(model, runout, signal, task, &mut gradient)?;
+    Ok((outcome, gradient))
+}
+
+/// [`outcome_with_gradient_poly`], the derivatives written into
+/// `gradient`'s vectors (resized; no allocation once they are long enough),
+/// as [`super::outcome_with_gradient_into`] does for constant commands.
+pub(crate) fn outcome_with_gradient_poly_into(
+    model: &Model,
+    runout: &Model,
+    signal: &Signal,
+    task: &Task,
+    gradient: &mut OutcomeGradient,
+) -> Result<OneJointOutcome, SimError> {
     match signal.order {
-        2 => gradient_poly::<3>(model, runout, signal, task),
-        3 => gradient_poly::<4>(model, runout, signal, task),
-        4 => gradient_poly::<5>(model, runout, signal, task),
-        5 => gradient_poly::<6>(model, runout, signal, task),
-        6 => gradient_poly::<7>(model, runout, signal, task),
+        2 => gradient_poly::<3>(model, runout, signal, task, gradient),
+        3 => gradient_poly::<4>(model, runout, signal, task, gradient),
+        4 => gradient_poly::<5>(model, runout, signal, task, gradient),
+        5 => gradient_poly::<6>(model, runout, signal, task, gradient),
+        6 => gradient_poly::<7>(model, runout, signal, task, gradient),
         order => Err(SimError::Unsupported(format!(
             "no polynomial path for order {order}"
         ))),
@@ -149,33 +164,78 @@ fn gradient_poly<const N: usize>(
     runout: &Model,
     signal: &Signal,
     task: &Task,
-) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
-    let n = signal.pieces();
+    gradient: &mut OutcomeGradient,
+) -> Result<OneJointOutcome, SimError> {
     let m = signal.coefficients.len();
-    let mut st = at_rest(task.start[0]);
-    let mut tangent = Tangent {
-        theta: vec![0.0; m],
-        omega: vec![0.0; m],
+    let reset = |v: &mut Vec<f64>| {
+        v.clear();
+        v.resize(m, 0.0);
     };
-    let mut branch = (st, tangent.clone());
+    let mut tangent = Tangent {
+        theta: std::mem::take(&mut gradient.rest_position),
+        omega: spare_buffer(),
+    };
+    reset(&mut tangent.theta);
+    reset(&mut tangent.omega);
+    let mut branch = Tangent {
+        theta: std::mem::take(&mut gradient.constraint_position),
+        omega: std::mem::take(&mut gradient.constraint_speed),
+    };
+    let result = stroke_and_run_out::<N>(model, runout, signal, task, &mut tangent, &mut branch);
+    gradient.rest_position = tangent.theta;
+    gradient.constraint_position = branch.theta;
+    gradient.constraint_speed = branch.omega;
+    return_spare_buffer(tangent.omega);
+    result
+}
+
+/// The body of [`gradient_poly`] on its buffers: the stroke's tangent in
+/// `tangent` (then the rest position's gradient), the constraint branch's
+/// in `branch`.
+fn stroke_and_run_out<const N: usize>(
+    model: &Model,
+    runout: &Model,
+    signal: &Signal,
+    task: &Task,
+    tangent: &mut Tangent,
+    branch: &mut Tangent,
+) -> Result<OneJointOutcome, SimError> {
+    let n = signal.pieces();
+    let mut st = at_rest(task.start[0]);
+    let mut branch_state = st;
     for k in 0..n {
         if k + 1 == n {
-            let (before, before_tangent) = (st, tangent.clone());
-            dual_piece::<N>(model, &mut st, &mut tangent, signal, k, false)?;
-            // The branch differs from the motion only if the last piece stopped.
-            branch = if st.stops == before.stops {
-                (st, tangent.clone())
+            // The branch starts from the state and tangent before the last
+            // piece, and differs from the motion only if that piece stopped.
+            let before = st;
+            branch.copy_from(tangent);
+            dual_piece::<N>(model, &mut st, tangent, signal, k, false)?;
+            branch_state = if st.stops == before.stops {
+                branch.copy_from(tangent);
+                st
             } else {
-                let (mut b, mut bt) = (before, before_tangent);
-                dual_piece::<N>(model, &mut b, &mut bt, signal, k, true)?;
-                (b, bt)
+                let mut b = before;
+                dual_piece::<N>(model, &mut b, branch, signal, k, true)?;
+                b
             };
         } else {
-            dual_piece::<N>(model, &mut st, &mut tangent, signal, k, false)?;
+            dual_piece::<N>(model, &mut st, tangent, signal, k, false)?;
         }
     }
+    if n == 0 {
+        branch.copy_from(tangent);
+    }
     // The run-out: zero command, the constant-command path.
-    finish_with_gradient(runout, st, tangent, branch, signal.duration(), task)
+    let end_of_stroke = (st.theta, st.omega);
+    let mut sd: ArmState<D1> = seeded(&st);
+    let rest_time = run_out(runout, &mut sd, signal.duration(), task)?;
+    tangent.chain(&sd.theta, &sd.omega, None);
+    Ok(OneJointOutcome {
+        end_of_stroke,
+        constraint_state: (branch_state.theta, branch_state.omega),
+        rest_position: sd.theta.v,
+        rest_time,
+    })
 }
 
 /// The state at each of `times` (s, increasing) under a piecewise-polynomial signal.
@@ -214,4 +274,123 @@ pub(crate) fn sample_poly(
         out.push(State::one(st.theta, st.omega));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The stroke as it was computed before it wrote into the caller's
+    /// buffers: fresh vectors, the tangent before the last piece cloned for
+    /// the constraint branch.
+    fn gradient_poly_fresh<const N: usize>(
+        model: &Model,
+        signal: &Signal,
+        task: &Task,
+    ) -> Result<(OneJointOutcome, OutcomeGradient), SimError> {
+        let (n, m) = (signal.pieces(), signal.coefficients.len());
+        let mut st = at_rest(task.start[0]);
+        let mut tangent = Tangent {
+            theta: vec![0.0; m],
+            omega: vec![0.0; m],
+        };
+        let mut branch = (st, tangent.clone());
+        for k in 0..n {
+            if k + 1 == n {
+                let (before, before_tangent) = (st, tangent.clone());
+                dual_piece::<N>(model, &mut st, &mut tangent, signal, k, false)?;
+                branch = if st.stops == before.stops {
+                    (st, tangent.clone())
+                } else {
+                    let (mut b, mut bt) = (before, before_tangent);
+                    dual_piece::<N>(model, &mut b, &mut bt, signal, k, true)?;
+                    (b, bt)
+                };
+            } else {
+                dual_piece::<N>(model, &mut st, &mut tangent, signal, k, false)?;
+            }
+        }
+        let end_of_stroke = (st.theta, st.omega);
+        let mut sd: ArmState<D1> = seeded(&st);
+        let rest_time = run_out(model, &mut sd, signal.duration(), task)?;
+        tangent.chain(&sd.theta, &sd.omega, None);
+        let (bst, btan) = branch;
+        Ok((
+            OneJointOutcome {
+                end_of_stroke,
+                constraint_state: (bst.theta, bst.omega),
+                rest_position: sd.theta.v,
+                rest_time,
+            },
+            OutcomeGradient {
+                rest_position: tangent.theta,
+                constraint_position: btan.theta,
+                constraint_speed: btan.omega,
+            },
+        ))
+    }
+
+    /// Writing into reused buffers gives the bits of fresh vectors, on
+    /// random cubic commands of 1–8 pieces (stops, reversals, breakaway,
+    /// last pieces that stop and ones that do not) under current and
+    /// voltage drives, with the buffers left from the case before, of
+    /// another length.
+    #[test]
+    fn reused_buffers_give_the_bits_of_fresh_ones() {
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        let task = Task::default();
+        let mut gradient = OutcomeGradient::default();
+        let (mut branches, mut ok) = (0, 0);
+        for case in 0..3000 {
+            let damping = if case % 3 == 0 { 0.4 } else { 0.0 };
+            let mu_t = 0.22 * rng.random_range(0.0..1.5);
+            let pieces = rng.random_range(1..=8);
+            let stroke = if case % 2 == 0 { 1.0 } else { 0.4 };
+            let model = Model::new(
+                0.19 * rng.random_range(0.5..1.5),
+                0.05,
+                mu_t,
+                0.17,
+                1.44,
+                damping,
+                stroke / pieces as f64,
+            );
+            // Small commands often stop the arm, large ones rarely.
+            let scale = rng.random_range(0.1..3.0);
+            let signal = Signal {
+                breaks: (0..=pieces)
+                    .map(|k| stroke * k as f64 / pieces as f64)
+                    .collect(),
+                order: 4,
+                channels: 1,
+                coefficients: (0..4 * pieces)
+                    .map(|_| scale * rng.random_range(-1.0..1.0))
+                    .collect(),
+                hold: equifinal_core::Joints::one(0.0),
+            };
+            let new =
+                outcome_with_gradient_poly_into(&model, &model, &signal, &task, &mut gradient);
+            let old = gradient_poly_fresh::<5>(&model, &signal, &task);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            match (&new, &old) {
+                (Ok(n), Ok((o, g))) => {
+                    assert_eq!(n, o, "case {case}");
+                    for (a, b) in [
+                        (&gradient.rest_position, &g.rest_position),
+                        (&gradient.constraint_position, &g.constraint_position),
+                        (&gradient.constraint_speed, &g.constraint_speed),
+                    ] {
+                        assert_eq!(bits(a), bits(b), "case {case}");
+                    }
+                    ok += 1;
+                    branches += usize::from(n.constraint_state != n.end_of_stroke);
+                }
+                _ => assert_eq!(new.err(), old.err(), "case {case}"),
+            }
+        }
+        // Most cases run, and some last pieces stop (their branch differs).
+        assert!(ok > 2500 && branches > 100, "{ok} ran, {branches} branches");
+    }
 }
