@@ -133,6 +133,24 @@ impl Arm1Dof {
         );
         Ok((model(stroke), (runout != stroke).then(|| model(runout))))
     }
+
+    /// [`Plant::simulate_one_joint_with_gradient_into`] for a
+    /// piecewise-polynomial signal, out of line so that the constant
+    /// commands' path stays as it is.
+    #[inline(never)]
+    fn poly_outcome_with_gradient_into(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+        gradient: &mut OutcomeGradient,
+    ) -> Result<Option<OneJointOutcome>, SimError> {
+        simulate::check_signal(signal)?;
+        let (model, runout) = Self::models(values, actuator, signal)?;
+        let runout = runout.as_ref().unwrap_or(&model);
+        simulate::outcome_with_gradient_poly_into(&model, runout, signal, task, gradient).map(Some)
+    }
 }
 
 const NAMES: [&str; 6] = [
@@ -283,15 +301,13 @@ impl Plant for Arm1Dof {
         task: &Task,
         gradient: &mut OutcomeGradient,
     ) -> Result<Option<OneJointOutcome>, SimError> {
+        if signal.order != 1 {
+            return self.poly_outcome_with_gradient_into(values, actuator, signal, task, gradient);
+        }
         simulate::check_signal(signal)?;
         let (model, runout) = Self::models(values, actuator, signal)?;
         let runout = runout.as_ref().unwrap_or(&model);
-        if signal.order == 1 {
-            simulate::outcome_with_gradient_into(&model, runout, signal, task, gradient).map(Some)
-        } else {
-            simulate::outcome_with_gradient_poly_into(&model, runout, signal, task, gradient)
-                .map(Some)
-        }
+        simulate::outcome_with_gradient_into(&model, runout, signal, task, gradient).map(Some)
     }
 
     /// Exact for piecewise-constant commands under the current and voltage
