@@ -55,7 +55,7 @@ pub struct Outcome {
 
 /// A one-joint [`Outcome`] as plain numbers, returned by
 /// [`Plant::simulate_one_joint`]: nothing to allocate, move or drop.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OneJointOutcome {
     /// Position and speed at the end of the stroke.
     pub end_of_stroke: (f64, f64),
@@ -310,6 +310,32 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
             .map(|o| OneJointOutcome::of(&o))
     }
 
+    /// [`Plant::simulate_one_joint`] of several parameter sets under one
+    /// command: the problem's nominal model and its variants. `values`
+    /// holds `out.len()` sets one after another, `values.len() / out.len()`
+    /// values each, and set `i`'s outcome goes to `out[i]`.
+    ///
+    /// The default simulates the sets one after another
+    /// ([`simulate_each_in_turn`]). A plant may step them side by side
+    /// instead: their motions are independent, so the processor can overlap
+    /// them where one motion alone waits on each result before the next. It
+    /// must give exactly the numbers of the one-by-one calls.
+    ///
+    /// # Errors
+    /// What the one-by-one calls would give: the index of the first set
+    /// whose simulation fails, with its error (`out` then holds the
+    /// outcomes of the sets before it).
+    fn simulate_one_joint_each(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+        out: &mut [OneJointOutcome],
+    ) -> Result<(), (usize, SimError)> {
+        simulate_each_in_turn(self, values, actuator, signal, task, out)
+    }
+
     /// [`Plant::simulate_with_gradient`] of a one-joint plant, the outcome as
     /// plain numbers: the fast path of [`Plant::simulate_one_joint`] with
     /// derivatives. The default converts [`Plant::simulate_with_gradient`].
@@ -419,3 +445,31 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
 
 // `Box<dyn Plant>: Clone`, through each type's own `Clone`.
 dyn_clone::clone_trait_object!(Plant);
+
+/// [`Plant::simulate_one_joint_each`] by one [`Plant::simulate_one_joint`]
+/// call per set, in order: the trait's default, for plants that override
+/// it and fall back to it.
+///
+/// # Errors
+/// The index of the first set whose simulation fails, and its error.
+pub fn simulate_each_in_turn<P: Plant + ?Sized>(
+    plant: &P,
+    values: &[f64],
+    actuator: &dyn Actuator,
+    signal: &Signal,
+    task: &Task,
+    out: &mut [OneJointOutcome],
+) -> Result<(), (usize, SimError)> {
+    if out.is_empty() {
+        return Ok(());
+    }
+    let per_set = values.len() / out.len();
+    debug_assert_eq!(per_set * out.len(), values.len());
+    for (i, o) in out.iter_mut().enumerate() {
+        let v = &values[i * per_set..(i + 1) * per_set];
+        *o = plant
+            .simulate_one_joint(v, actuator, signal, task)
+            .map_err(|e| (i, e))?;
+    }
+    Ok(())
+}

@@ -556,6 +556,7 @@ impl Problem {
             rests,
             errors,
             sens,
+            outcomes,
             ..
         } = scratch;
         self.signal_into(z, signal);
@@ -572,22 +573,33 @@ impl Problem {
         let n = self.joints.len();
         rests.clear();
         let nominal = if n == 1 {
-            // The fast path: plain numbers, no per-joint vectors per variant.
-            let run = |i: usize, values: &[f64]| {
-                self.plant
-                    .simulate_one_joint(values, self.actuator.as_ref(), signal, &self.task)
-                    .map_err(|source| {
-                        self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
-                        EvalError { variant: i, source }
-                    })
-            };
-            let nominal = run(0, values)?;
-            for (i, v) in self.variants.iter().enumerate() {
-                v.apply(&self.nominal, values);
-                let o = run(i + 1, values)?;
+            // The fast path: plain numbers, no per-joint vectors per variant,
+            // and every model in one call, which the plant may step side by
+            // side.
+            let p = self.nominal.len();
+            values.resize(p * (1 + self.variants.len()), 0.0);
+            let (_, sets) = values.split_at_mut(p);
+            for (v, set) in self.variants.iter().zip(sets.chunks_exact_mut(p.max(1))) {
+                v.apply(&self.nominal, set);
+            }
+            outcomes.clear();
+            outcomes.resize(1 + self.variants.len(), OneJointOutcome::default());
+            self.plant
+                .simulate_one_joint_each(
+                    values,
+                    self.actuator.as_ref(),
+                    signal,
+                    &self.task,
+                    outcomes,
+                )
+                .map_err(|(i, source)| {
+                    self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
+                    EvalError { variant: i, source }
+                })?;
+            for o in &outcomes[1..] {
                 rests.extend_from_slice(&[o.rest_position, o.rest_time]);
             }
-            Outcome::from(nominal)
+            Outcome::from(outcomes[0])
         } else {
             let nominal = run(0, values)?;
             for (i, v) in self.variants.iter().enumerate() {
@@ -733,6 +745,7 @@ impl Problem {
             rests,
             errors,
             sens,
+            ..
         } = scratch;
         self.signal_into(z, signal);
         values.clear();
@@ -1092,6 +1105,8 @@ struct Scratch {
     errors: Vec<f64>,
     /// The objective's relative sensitivities, if it scores them.
     sens: Vec<f64>,
+    /// A one-joint plant's outcomes, the nominal model's first.
+    outcomes: Vec<OneJointOutcome>,
 }
 
 /// What [`Problem::exact_into`] and [`Problem::values_into`] return beside
@@ -1114,6 +1129,7 @@ impl Scratch {
             rests: Vec::new(),
             errors: Vec::new(),
             sens: Vec::new(),
+            outcomes: Vec::new(),
         }
     }
 

@@ -366,37 +366,46 @@ impl Model {
         pieces: impl Iterator<Item = (f64, f64)>,
     ) -> Result<(), usize> {
         for (k, (u, h)) in pieces.enumerate() {
-            let t0 = self.gain * u;
-            let sigma = sign(t0);
-            let s = match state.mode {
-                Mode::Stuck => {
-                    state.omega = 0.0;
-                    if self.sticks(t0) {
-                        continue;
-                    }
-                    // Breaks away in direction σ if the regime accelerates
-                    // it that way (checked below, as `s·α₀ > 0`).
-                    sigma
-                }
-                Mode::Moving { s, .. } => s,
-            };
-            debug_assert!(h > 0.0 && h.is_finite());
-            let (regime, a) = self.regime(u, s, sigma);
-            let w0 = state.omega;
-            let accel0 = a + w0 * regime.b;
-            if s * w0 > 0.0 || s * accel0 > 0.0 {
-                let mut trial = *state;
-                self.arc(&mut trial, accel0, regime, h);
-                if w0 == 0.0 || trial.omega * w0 > 0.0 {
-                    state.theta = trial.theta;
-                    state.omega = trial.omega;
-                    state.mode = Mode::Moving { s, sigma: None };
-                    continue;
-                }
-            }
-            self.advance_undamped_cold(state, u, h).map_err(|_| k)?;
+            self.piece_undamped(state, u, h).map_err(|()| k)?;
         }
         Ok(())
+    }
+
+    /// One piece of [`Model::stroke_undamped`]: its common case inline, the
+    /// rest out of line; `Err(())` if the piece ran into [`MAX_EVENTS`].
+    #[inline(always)]
+    pub fn piece_undamped(&self, state: &mut ArmState<f64>, u: f64, h: f64) -> Result<(), ()> {
+        let t0 = self.gain * u;
+        let sigma = sign(t0);
+        let s = match state.mode {
+            Mode::Stuck => {
+                state.omega = 0.0;
+                if self.sticks(t0) {
+                    return Ok(());
+                }
+                // Breaks away in direction σ if the regime accelerates
+                // it that way (checked below, as `s·α₀ > 0`).
+                sigma
+            }
+            Mode::Moving { s, .. } => s,
+        };
+        debug_assert!(h > 0.0 && h.is_finite());
+        let (regime, a) = self.regime(u, s, sigma);
+        let w0 = state.omega;
+        let accel0 = a + w0 * regime.b;
+        if s * w0 > 0.0 || s * accel0 > 0.0 {
+            let mut trial = *state;
+            self.arc(&mut trial, accel0, regime, h);
+            if w0 == 0.0 || trial.omega * w0 > 0.0 {
+                state.theta = trial.theta;
+                state.omega = trial.omega;
+                state.mode = Mode::Moving { s, sigma: None };
+                return Ok(());
+            }
+        }
+        self.advance_undamped_cold(state, u, h)
+            .map(|_| ())
+            .map_err(|_| ())
     }
 
     /// The common steps of [`Model::advance_undamped`] with their Jacobian:

@@ -32,7 +32,7 @@ pub use equifinal_core::{AfterStroke, Current, Voltage};
 
 use equifinal_core::{
     Actuator, Joint, Joints, MotorConstants, OneJointOutcome, Outcome, OutcomeGradient, Parameter,
-    Plant, Signal, SimError, State, Task, TorqueLaw, ValidationError,
+    Plant, Signal, SimError, State, Task, TorqueLaw, ValidationError, simulate_each_in_turn,
 };
 use serde::{Deserialize, Serialize};
 
@@ -265,6 +265,48 @@ impl Plant for Arm1Dof {
         }
     }
 
+    /// The models' strokes side by side (their pieces but the last, piece
+    /// after piece across the models; see `simulate::outcomes_side_by_side`)
+    /// for set-point commands under a drive without electrical damping,
+    /// with the bits of the one-by-one calls; any other case, or any
+    /// failure, one by one.
+    fn simulate_one_joint_each(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        signal: &Signal,
+        task: &Task,
+        out: &mut [OneJointOutcome],
+    ) -> Result<(), (usize, SimError)> {
+        let sets = out.len();
+        let in_turn = |out: &mut [OneJointOutcome]| {
+            simulate_each_in_turn(self, values, actuator, signal, task, out)
+        };
+        if signal.order != 1
+            || !(2..=simulate::LANES).contains(&sets)
+            || values.len() != NAMES.len() * sets
+            || simulate::check_signal(signal).is_err()
+        {
+            return in_turn(out);
+        }
+        let mut models: [Option<(Model, Option<Model>)>; simulate::LANES] = Default::default();
+        for (i, slot) in models.iter_mut().take(sets).enumerate() {
+            let v = &values[i * NAMES.len()..(i + 1) * NAMES.len()];
+            match Self::models(v, actuator, signal) {
+                Ok(m) if m.0.damping == 0.0 => *slot = Some(m),
+                _ => return in_turn(out),
+            }
+        }
+        let lanes: [(&Model, &Model); simulate::LANES] = std::array::from_fn(|i| {
+            let (model, runout) = models[i.min(sets - 1)].as_ref().expect("built above");
+            (model, runout.as_ref().unwrap_or(model))
+        });
+        match simulate::outcomes_side_by_side(&lanes[..sets], signal, task, out) {
+            Ok(()) => Ok(()),
+            Err(()) => in_turn(out),
+        }
+    }
+
     fn simulate_with_gradient(
         &self,
         values: &[f64],
@@ -371,5 +413,100 @@ impl Plant for Arm1Dof {
 
     fn validate(&self) -> Result<(), ValidationError> {
         check_values(&self.values())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// One call for several models gives the bits of one call per model,
+    /// and the one-by-one calls' error where one fails: random set-point
+    /// commands (stops, reversals, breakaway) for 1–10 models, under the
+    /// current drive (stepped side by side up to 8 models) and the voltage
+    /// drive (one by one), some sets with an invalid inertia.
+    #[test]
+    fn each_gives_the_bits_and_errors_of_one_call_per_set() {
+        let plant = Arm1Dof::default();
+        let nominal: Vec<f64> = plant.parameters().iter().map(|p| p.nominal).collect();
+        let task = Task::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let (mut side_by_side, mut failed) = (0, 0);
+        for case in 0..3000 {
+            let voltage = case % 4 == 0;
+            let actuator: Box<dyn Actuator> = if voltage {
+                Box::new(Voltage::default())
+            } else {
+                Box::new(Current::default())
+            };
+            let sets = rng.random_range(1..=10);
+            let segments = rng.random_range(1..=12);
+            let levels: Vec<f64> = (0..segments)
+                .map(|_| match rng.random_range(0..4) {
+                    0 => 0.0,
+                    1 => rng.random_range(-0.2..0.2),
+                    _ => rng.random_range(-2.0..2.0),
+                })
+                .collect();
+            let stroke = if case % 3 == 0 { 0.37 } else { 1.0 };
+            let signal = Signal::piecewise_constant(stroke, &levels);
+            let mut values = Vec::new();
+            let mut invalid = false;
+            for _ in 0..sets {
+                let mut v: Vec<f64> = nominal
+                    .iter()
+                    .map(|x| x * rng.random_range(0.5..1.5))
+                    .collect();
+                if rng.random_range(0..40) == 0 {
+                    v[index::J] = -v[index::J];
+                    invalid = true;
+                }
+                values.extend(v);
+            }
+            let mut each = vec![OneJointOutcome::default(); sets];
+            let got = plant.simulate_one_joint_each(
+                &values,
+                actuator.as_ref(),
+                &signal,
+                &task,
+                &mut each,
+            );
+            let mut want = Ok(());
+            let mut one = vec![OneJointOutcome::default(); sets];
+            for (i, o) in one.iter_mut().enumerate() {
+                let v = &values[i * NAMES.len()..(i + 1) * NAMES.len()];
+                match plant.simulate_one_joint(v, actuator.as_ref(), &signal, &task) {
+                    Ok(x) => *o = x,
+                    Err(e) => {
+                        want = Err((i, e));
+                        break;
+                    }
+                }
+            }
+            assert_eq!(got, want, "case {case}");
+            let bits = |o: &OneJointOutcome| {
+                [
+                    o.end_of_stroke.0,
+                    o.end_of_stroke.1,
+                    o.constraint_state.0,
+                    o.constraint_state.1,
+                    o.rest_position,
+                    o.rest_time,
+                ]
+                .map(f64::to_bits)
+            };
+            let done = want.as_ref().err().map_or(sets, |(i, _)| *i);
+            for i in 0..done {
+                assert_eq!(bits(&each[i]), bits(&one[i]), "case {case}, set {i}");
+            }
+            failed += usize::from(want.is_err());
+            side_by_side += usize::from(!voltage && (2..=8).contains(&sets) && !invalid);
+        }
+        assert!(
+            side_by_side > 1000 && failed > 100,
+            "{side_by_side} side by side, {failed} failed"
+        );
     }
 }

@@ -124,20 +124,12 @@ pub(crate) fn outcome(
     signal: &Signal,
     task: &Task,
 ) -> Result<OneJointOutcome, SimError> {
-    // Without electrical damping (a current drive) a leaner loop gives the
-    // same bits.
-    let undamped = model.damping == 0.0;
-    let step = |st: &mut ArmState<f64>, u: f64, h: f64| {
-        if undamped {
-            model.advance_undamped(st, u, h)
-        } else {
-            model.advance(st, u, h, false)
-        }
-    };
     let n = signal.pieces();
     let last = n.saturating_sub(1);
     let mut st = at_rest(task.start[0]);
-    if undamped {
+    // Without electrical damping (a current drive) a leaner loop gives the
+    // same bits.
+    if model.damping == 0.0 {
         let pieces = signal.coefficients[..last]
             .iter()
             .zip(signal.breaks.windows(2))
@@ -148,9 +140,66 @@ pub(crate) fn outcome(
     } else {
         for k in 0..last {
             let (u, h) = piece(signal, k);
-            step(&mut st, u, h).map_err(too_many(signal.breaks[k]))?;
+            model
+                .advance(&mut st, u, h, false)
+                .map_err(too_many(signal.breaks[k]))?;
         }
     }
+    finish_outcome(model, runout, signal, task, st)
+}
+
+/// Most models [`outcomes_side_by_side`] steps at once.
+pub(crate) const LANES: usize = 8;
+
+/// [`outcome`] of each of `lanes` (a model and its run-out's, all without
+/// electrical damping) under one signal, into `out`. The pieces before the
+/// last are stepped side by side, piece after piece across the models, so
+/// the processor overlaps the independent motions; then each motion's last
+/// piece and run-out. (Stepping those side by side as well, the last
+/// pieces and then the run-outs, took more instructions and no less time.) Each motion takes the operations of [`outcome`], so
+/// the bits are the same. `Err(())` if a motion fails: the caller repeats
+/// them one by one, for the error [`outcome`] would report.
+pub(crate) fn outcomes_side_by_side(
+    lanes: &[(&Model, &Model)],
+    signal: &Signal,
+    task: &Task,
+    out: &mut [OneJointOutcome],
+) -> Result<(), ()> {
+    debug_assert!(lanes.len() <= LANES && lanes.len() == out.len());
+    debug_assert!(lanes.iter().all(|(m, _)| m.damping == 0.0));
+    let last = signal.pieces().saturating_sub(1);
+    let mut states = [at_rest(task.start[0]); LANES];
+    let states = &mut states[..lanes.len()];
+    for k in 0..last {
+        let (u, h) = piece(signal, k);
+        for ((model, _), st) in lanes.iter().zip(states.iter_mut()) {
+            model.piece_undamped(st, u, h)?;
+        }
+    }
+    for (((model, runout), st), o) in lanes.iter().zip(states.iter()).zip(out.iter_mut()) {
+        *o = finish_outcome(model, runout, signal, task, *st).map_err(|_| ())?;
+    }
+    Ok(())
+}
+
+/// The rest of [`outcome`] from the state `st` after every piece but the
+/// last: that piece with its constraint branch, then the run-out.
+fn finish_outcome(
+    model: &Model,
+    runout: &Model,
+    signal: &Signal,
+    task: &Task,
+    mut st: ArmState<f64>,
+) -> Result<OneJointOutcome, SimError> {
+    let step = |st: &mut ArmState<f64>, u: f64, h: f64| {
+        if model.damping == 0.0 {
+            model.advance_undamped(st, u, h)
+        } else {
+            model.advance(st, u, h, false)
+        }
+    };
+    let n = signal.pieces();
+    let last = n.saturating_sub(1);
     let mut branch = st;
     if n > 0 {
         let (u, h) = piece(signal, last);
