@@ -55,8 +55,8 @@
 //!    [`Problem::evaluate_with_gradient`]: the [`Parameterisation`] turns `z`
 //!    into a [`Signal`]; the [`Plant`] simulates it for the nominal model
 //!    and then each variant ([`Plant::simulate`], or
-//!    [`Plant::simulate_one_joint`] for one joint, or their
-//!    `_with_gradient` forms), turning command into torque through the
+//!    [`Plant::simulate_one_joint_each`] for one joint, all models in one
+//!    call, or the `_with_gradient` forms), turning command into torque through the
 //!    [`Actuator`]'s [`TorqueLaw`]; the [`Objective`] scores the
 //!    [`Ensemble`] of final-position errors (its derivatives go into an
 //!    [`EnsembleGradient`]); the nominal model's state at `t_f`

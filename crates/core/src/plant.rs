@@ -194,8 +194,10 @@ impl From<ValidationError> for SimError {
 /// - Every [`Problem::evaluate`](crate::Problem::evaluate) simulates the
 ///   nominal model first, then each of
 ///   [`Problem::variants`](crate::Problem::variants) in order, stopping at
-///   the first error: with [`Plant::simulate_one_joint`] for a one-joint
-///   plant and [`Plant::simulate`] otherwise.
+///   the first error: with one [`Plant::simulate_one_joint_each`] call
+///   for all the models of a one-joint plant (by default one
+///   [`Plant::simulate_one_joint`] call each, in that order) and
+///   [`Plant::simulate`] otherwise.
 ///   [`Problem::evaluate_with_gradient`](crate::Problem::evaluate_with_gradient)
 ///   does the same with [`Plant::simulate_one_joint_with_gradient`] or
 ///   [`Plant::simulate_with_gradient`]; if the nominal model gives

@@ -203,8 +203,9 @@ impl Gradients {
 /// 1. the [`Parameterisation`] turns `z` into the [`Signal`] (one channel
 ///    per joint), which holds the holding command after the stroke;
 /// 2. the [`Plant`] simulates the nominal model, then each variant in the
-///    order of [`Problem::variants`] ([`Plant::simulate_one_joint`] for
-///    one joint, [`Plant::simulate`] otherwise); the first failure is the
+///    order of [`Problem::variants`] (all in one
+///    [`Plant::simulate_one_joint_each`] call for one joint,
+///    [`Plant::simulate`] otherwise); the first failure is the
 ///    [`EvalError`];
 /// 3. the variants' rest positions minus the goal form the [`Ensemble`]
 ///    (with, only for an objective whose [`Objective::sensitivities`] is

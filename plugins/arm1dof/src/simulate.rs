@@ -324,25 +324,10 @@ pub(crate) fn outcome_with_gradient_into(
     gradient: &mut OutcomeGradient,
 ) -> Result<OneJointOutcome, SimError> {
     let n = signal.pieces();
-    let m = signal.coefficients.len();
     let mut st = at_rest(task.start[0]);
-    let reset = |v: &mut Vec<f64>| {
-        v.clear();
-        v.resize(m, 0.0);
-    };
-    let mut tangent = Tangent {
-        theta: std::mem::take(&mut gradient.rest_position),
-        omega: spare_buffer(),
-    };
-    reset(&mut tangent.theta);
-    reset(&mut tangent.omega);
-    let mut branch = Tangent {
-        theta: std::mem::take(&mut gradient.constraint_position),
-        omega: std::mem::take(&mut gradient.constraint_speed),
-    };
     let undamped = model.damping == 0.0;
     let last = n.saturating_sub(1);
-    let result = (|| {
+    Tangent::lent(gradient, signal.coefficients.len(), |tangent, branch| {
         for k in 0..last {
             let (u, h) = piece(signal, k);
             if undamped {
@@ -352,7 +337,7 @@ pub(crate) fn outcome_with_gradient_into(
                 }
             }
             let sd = dual_advance(model, &st, u, h, false, signal.breaks[k])?;
-            take(&mut st, &mut tangent, &sd, Some(k));
+            take(&mut st, tangent, &sd, Some(k));
         }
         let mut branch_state = None;
         if n > 0 {
@@ -371,17 +356,17 @@ pub(crate) fn outcome_with_gradient_into(
                 if sd.stops != st.stops {
                     let bd = dual_advance(model, &st, u, h, true, t)?;
                     let mut b = st;
-                    branch.copy_from(&tangent);
-                    take(&mut b, &mut branch, &bd, Some(last));
+                    branch.copy_from(tangent);
+                    take(&mut b, branch, &bd, Some(last));
                     branch_state = Some(b);
                 }
-                take(&mut st, &mut tangent, &sd, Some(last));
+                take(&mut st, tangent, &sd, Some(last));
             }
         }
         let branch_state = match branch_state {
             Some(b) => b,
             None => {
-                branch.copy_from(&tangent);
+                branch.copy_from(tangent);
                 st
             }
         };
@@ -395,12 +380,7 @@ pub(crate) fn outcome_with_gradient_into(
             rest_position: sd.theta.v,
             rest_time,
         })
-    })();
-    gradient.rest_position = tangent.theta;
-    gradient.constraint_position = branch.theta;
-    gradient.constraint_speed = branch.omega;
-    return_spare_buffer(tangent.omega);
-    result
+    })
 }
 
 thread_local! {
@@ -418,6 +398,38 @@ fn return_spare_buffer(v: Vec<f64>) {
 }
 
 impl Tangent {
+    /// Runs `body` on the running tangent and the constraint branch's,
+    /// lent from `gradient`'s vectors (and the thread's spare one), the
+    /// running one reset to `m` zeros; the vectors go back after, holding
+    /// the rest position's and the constraints' gradients.
+    #[inline(always)]
+    fn lent<R>(
+        gradient: &mut OutcomeGradient,
+        m: usize,
+        body: impl FnOnce(&mut Tangent, &mut Tangent) -> R,
+    ) -> R {
+        let reset = |v: &mut Vec<f64>| {
+            v.clear();
+            v.resize(m, 0.0);
+        };
+        let mut tangent = Tangent {
+            theta: std::mem::take(&mut gradient.rest_position),
+            omega: spare_buffer(),
+        };
+        reset(&mut tangent.theta);
+        reset(&mut tangent.omega);
+        let mut branch = Tangent {
+            theta: std::mem::take(&mut gradient.constraint_position),
+            omega: std::mem::take(&mut gradient.constraint_speed),
+        };
+        let result = body(&mut tangent, &mut branch);
+        gradient.rest_position = tangent.theta;
+        gradient.constraint_position = branch.theta;
+        gradient.constraint_speed = branch.omega;
+        return_spare_buffer(tangent.omega);
+        result
+    }
+
     /// Applies an event-free piece's Jacobian (see
     /// [`Model::whole_piece_undamped`]) to the tangent, whose entries after
     /// `k` are still zero: `θ ← θ + ∂θ'/∂ω · ω`, `ω ← ∂ω'/∂ω · ω`, then the
@@ -497,7 +509,7 @@ mod tests {
     /// `runout` and assembles the outcome and its gradient, the constraints
     /// taken from `branch`: the reference loop's finish, as the simulation's
     /// was before it wrote into the caller's buffers.
-    fn finish_with_gradient(
+    pub(super) fn finish_with_gradient(
         runout: &Model,
         st: ArmState<f64>,
         mut tangent: Tangent,

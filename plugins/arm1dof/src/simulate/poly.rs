@@ -4,7 +4,7 @@
 use equifinal_core::autodiff::{Dual, Real};
 use equifinal_core::{OneJointOutcome, OutcomeGradient, Signal, SimError, State, Task};
 
-use super::{D1, Tangent, at_rest, return_spare_buffer, run_out, seeded, spare_buffer, too_many};
+use super::{D1, Tangent, at_rest, run_out, seeded, too_many};
 use crate::dynamics::{ArmState, Model};
 use crate::polynomial::MAX_ORDER;
 
@@ -166,27 +166,9 @@ fn gradient_poly<const N: usize>(
     task: &Task,
     gradient: &mut OutcomeGradient,
 ) -> Result<OneJointOutcome, SimError> {
-    let m = signal.coefficients.len();
-    let reset = |v: &mut Vec<f64>| {
-        v.clear();
-        v.resize(m, 0.0);
-    };
-    let mut tangent = Tangent {
-        theta: std::mem::take(&mut gradient.rest_position),
-        omega: spare_buffer(),
-    };
-    reset(&mut tangent.theta);
-    reset(&mut tangent.omega);
-    let mut branch = Tangent {
-        theta: std::mem::take(&mut gradient.constraint_position),
-        omega: std::mem::take(&mut gradient.constraint_speed),
-    };
-    let result = stroke_and_run_out::<N>(model, runout, signal, task, &mut tangent, &mut branch);
-    gradient.rest_position = tangent.theta;
-    gradient.constraint_position = branch.theta;
-    gradient.constraint_speed = branch.omega;
-    return_spare_buffer(tangent.omega);
-    result
+    Tangent::lent(gradient, signal.coefficients.len(), |tangent, branch| {
+        stroke_and_run_out::<N>(model, runout, signal, task, tangent, branch)
+    })
 }
 
 /// The body of [`gradient_poly`] on its buffers: the stroke's tangent in
@@ -278,6 +260,7 @@ pub(crate) fn sample_poly(
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::finish_with_gradient;
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -312,24 +295,7 @@ mod tests {
                 dual_piece::<N>(model, &mut st, &mut tangent, signal, k, false)?;
             }
         }
-        let end_of_stroke = (st.theta, st.omega);
-        let mut sd: ArmState<D1> = seeded(&st);
-        let rest_time = run_out(model, &mut sd, signal.duration(), task)?;
-        tangent.chain(&sd.theta, &sd.omega, None);
-        let (bst, btan) = branch;
-        Ok((
-            OneJointOutcome {
-                end_of_stroke,
-                constraint_state: (bst.theta, bst.omega),
-                rest_position: sd.theta.v,
-                rest_time,
-            },
-            OutcomeGradient {
-                rest_position: tangent.theta,
-                constraint_position: btan.theta,
-                constraint_speed: btan.omega,
-            },
-        ))
+        finish_with_gradient(model, st, tangent, branch, signal.duration(), task)
     }
 
     /// Writing into reused buffers gives the bits of fresh vectors, on
