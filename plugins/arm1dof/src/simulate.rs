@@ -155,9 +155,10 @@ pub(crate) const LANES: usize = 8;
 /// electrical damping) under one signal, into `out`. The pieces before the
 /// last are stepped side by side, piece after piece across the models, so
 /// the processor overlaps the independent motions; then each motion's last
-/// piece and run-out. (Stepping those side by side as well, the last
-/// pieces and then the run-outs, took more instructions and no less time.) Each motion takes the operations of [`outcome`], so
-/// the bits are the same. `Err(())` if a motion fails: the caller repeats
+/// piece and run-out (stepping those side by side as well, the last
+/// pieces and then the run-outs, took more instructions and no less
+/// time). Each motion takes the operations of [`outcome`], so the bits are
+/// the same. `Err(())` if a motion fails: the caller repeats
 /// them one by one, for the error [`outcome`] would report.
 pub(crate) fn outcomes_side_by_side(
     lanes: &[(&Model, &Model)],
@@ -370,16 +371,32 @@ pub(crate) fn outcome_with_gradient_into(
                 st
             }
         };
-        let end_of_stroke = (st.theta, st.omega);
-        let mut sd: ArmState<D1> = seeded(&st);
-        let rest_time = run_out(runout, &mut sd, signal.duration(), task)?;
-        tangent.chain(&sd.theta, &sd.omega, None);
-        Ok(OneJointOutcome {
-            end_of_stroke,
-            constraint_state: (branch_state.theta, branch_state.omega),
-            rest_position: sd.theta.v,
-            rest_time,
-        })
+        run_out_with_gradient(runout, st, branch_state, tangent, signal, task)
+    })
+}
+
+/// The run-out (zero command) from the end-of-stroke state `st` on
+/// `runout`, its Jacobian chained into `tangent`, and the outcome, the
+/// constraints taken from `branch_state`: the end of both stroke paths
+/// with derivatives.
+#[inline(always)]
+fn run_out_with_gradient(
+    runout: &Model,
+    st: ArmState<f64>,
+    branch_state: ArmState<f64>,
+    tangent: &mut Tangent,
+    signal: &Signal,
+    task: &Task,
+) -> Result<OneJointOutcome, SimError> {
+    let end_of_stroke = (st.theta, st.omega);
+    let mut sd: ArmState<D1> = seeded(&st);
+    let rest_time = run_out(runout, &mut sd, signal.duration(), task)?;
+    tangent.chain(&sd.theta, &sd.omega, None);
+    Ok(OneJointOutcome {
+        end_of_stroke,
+        constraint_state: (branch_state.theta, branch_state.omega),
+        rest_position: sd.theta.v,
+        rest_time,
     })
 }
 

@@ -4,7 +4,7 @@
 use equifinal_core::autodiff::{Dual, Real};
 use equifinal_core::{OneJointOutcome, OutcomeGradient, Signal, SimError, State, Task};
 
-use super::{D1, Tangent, at_rest, run_out, seeded, too_many};
+use super::{Tangent, at_rest, run_out, run_out_with_gradient, too_many};
 use crate::dynamics::{ArmState, Model};
 use crate::polynomial::MAX_ORDER;
 
@@ -208,16 +208,7 @@ fn stroke_and_run_out<const N: usize>(
         branch.copy_from(tangent);
     }
     // The run-out: zero command, the constant-command path.
-    let end_of_stroke = (st.theta, st.omega);
-    let mut sd: ArmState<D1> = seeded(&st);
-    let rest_time = run_out(runout, &mut sd, signal.duration(), task)?;
-    tangent.chain(&sd.theta, &sd.omega, None);
-    Ok(OneJointOutcome {
-        end_of_stroke,
-        constraint_state: (branch_state.theta, branch_state.omega),
-        rest_position: sd.theta.v,
-        rest_time,
-    })
+    run_out_with_gradient(runout, st, branch_state, tangent, signal, task)
 }
 
 /// The state at each of `times` (s, increasing) under a piecewise-polynomial signal.
