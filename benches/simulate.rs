@@ -52,8 +52,8 @@ fn bench_spline(c: &mut Criterion) {
     });
 }
 
-// The spline benchmarks run first: `Spline::signal_into` leaves the
-// thread's scratch signal's `channels` as the two-link benchmark set it
-// (2), so after it a one-joint spline evaluation is refused.
+// The spline benchmarks run first, as they always have (the order once
+// mattered: before c8d82f8, `Spline::signal_into` left the thread's scratch
+// signal with the two-link benchmark's two channels).
 criterion_group!(benches, bench_spline, bench);
 criterion_main!(benches);
