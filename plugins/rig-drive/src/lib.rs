@@ -74,6 +74,8 @@
 //! Tests and dry runs use [`FastClock`], shared with the emulator: waiting is
 //! skipped (the emulator integrates over the skipped time when the next
 //! request arrives) while serial I/O and timeouts still cost real time.
+//! [`SimulatedClock`] goes one step further for emulated studies: only
+//! waiting moves it, so a replay gives the same bits on every run.
 #![warn(missing_docs)]
 
 pub mod clock;
@@ -90,7 +92,7 @@ mod replay;
 mod rig;
 pub mod transport;
 
-pub use clock::{Clock, FastClock, WallClock};
+pub use clock::{Clock, EmulatedClock, FastClock, SimulatedClock, WallClock};
 pub use drive::{DriveInfo, Exchange, HARD_MAX_CURRENT, Limits, Reading, SafeStop, StopStep};
 pub use emulator::{Emulator, EmulatorConfig, EmulatorHandle, EmulatorLog, FaultKind, FaultPlan};
 pub use epos2::{Epos2, Epos2Config};

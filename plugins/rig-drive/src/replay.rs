@@ -7,7 +7,6 @@
 //! stop on any error. Keeping the loop here rather than in default methods
 //! of the trait means no driver can override a safety rule.
 
-use std::time::Duration;
 
 use crate::RigError;
 use crate::clock::Clock;
@@ -243,7 +242,7 @@ fn sleep_checked(clock: &dyn Clock, until: f64, options: &ReplayOptions) -> Resu
         if now >= until {
             return Ok(());
         }
-        clock.sleep_until(Duration::from_secs_f64(until.min(now + slice).max(0.0)));
+        clock.sleep_until_seconds(until.min(now + slice));
     }
 }
 

@@ -12,8 +12,9 @@
 //!    θ(t_f) = goal and ω(t_f) = 0; values with no solution within the
 //!    current limit are skipped.
 //! 3. [`run_study`] replays every profile on a fresh emulated EPOS2 (an
-//!    in-memory pipe and a [`FastClock`](crate::FastClock)) at each value of
-//!    each parameter, one at a time, and computes per profile
+//!    in-memory pipe and the recipe's [`EmulatedClock`](crate::EmulatedClock),
+//!    by default a [`SimulatedClock`](crate::SimulatedClock), on which the
+//!    study repeats bit for bit) at each value of each parameter, one at a time, and computes per profile
 //!    E = RMS over the non-nominal values of the final position minus the
 //!    nominal replay's final position (as the paper does), beside the same E
 //!    of the exact model; then Table IV: E_min, E_max over the grid and

@@ -8,8 +8,8 @@ use std::path::Path;
 use equifinal_recipe::{LoadedRecipe, RecipeError};
 use serde::{Deserialize, Serialize};
 
-use crate::ReplayOptions;
 use crate::grid::Table4Error;
+use crate::{EmulatedClock, ReplayOptions};
 use crate::protocol::Framing;
 
 /// Parameters of the plant the emulated arm takes its physics from, by name
@@ -149,6 +149,11 @@ impl Default for RigArm {
 pub struct RigSpec {
     /// Framing the driver and the emulated drive speak (default `rs232`).
     pub framing: Framing,
+    /// The clock the replays run on (default `simulated`: only waiting
+    /// takes time, and the study gives the same numbers on every run;
+    /// `fast`: serial I/O and the host's stalls take real time, so set
+    /// points can be late and E moves from run to run in its third digit).
+    pub clock: EmulatedClock,
     /// Reply timeout of the link, s (default `0.010`).
     pub reply_timeout: f64,
     /// Attempts per replay: a replay aborted by the host's timing (a set
@@ -166,6 +171,7 @@ impl Default for RigSpec {
     fn default() -> Self {
         RigSpec {
             framing: Framing::Rs232,
+            clock: EmulatedClock::Simulated,
             reply_timeout: 0.010,
             attempts: 20,
             arm: RigArm::default(),

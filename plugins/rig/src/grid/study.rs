@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Measurement;
 use crate::RigError;
-use crate::clock::{Clock, FastClock};
+use crate::clock::Clock;
 use crate::emulator::{Emulator, EmulatorConfig, EmulatorLog};
 use crate::grid::recipe::{Table4, Table4Reference, same};
 use crate::grid::solve::Grid;
@@ -453,7 +453,7 @@ impl Runner<'_> {
         self.counter += 1;
         let (m, log, truth) = loop {
             attempts += 1;
-            let clock: Arc<dyn Clock> = Arc::new(FastClock::new());
+            let clock: Arc<dyn Clock> = rig.clock.start();
             let emu = EmulatorConfig {
                 framing: rig.framing,
                 arm: recipe.arm_config(dc, dj, seed_offset),
@@ -527,7 +527,8 @@ impl Runner<'_> {
 
 /// Replays every feasible profile of `grid` on the emulated rig, at every
 /// value of every parameter of the recipe (one at a time, a fresh emulated
-/// drive per replay, an in-memory pipe and a [`FastClock`]), computes E on
+/// drive per replay, an in-memory pipe and the recipe's clock,
+/// [`study.rig.clock`](crate::grid::RigSpec::clock)), computes E on
 /// the rig and on the exact model, and Table IV.
 ///
 /// # Errors
@@ -704,8 +705,10 @@ pub fn run_study_with(
             recipe_file: recipe.loaded.path.display().to_string(),
             recipe_text: recipe.loaded.text.clone(),
             rig: format!(
-                "emulated EPOS2 ({}, in-memory pipe, fast clock): backlash {} rad, {} pulses/turn, current-loop lag {} s",
-                study.rig.framing, arm.backlash, arm.encoder_pulses, arm.current_lag
+                "emulated EPOS2 ({}, in-memory pipe, {} clock): backlash {} rad, {} pulses/turn, current-loop lag {} s",
+                study.rig.framing,
+                study.rig.clock.name(),
+                arm.backlash, arm.encoder_pulses, arm.current_lag
             ),
             counts_per_rad: arm.counts_per_rad(),
             backlash: arm.backlash,
