@@ -5,7 +5,8 @@
 //! TOML parser's error points at the table's header: `invalid type: string
 //! "ten", expected usize` with no field. This finds the field (by reading
 //! the recipe again without each of the table's keys in turn: the key whose
-//! absence changes the error is the one at fault) and its line.
+//! absence changes the error is the one at fault, looking into its
+//! sub-tables in turn) and its line.
 
 use serde::de::DeserializeOwned;
 
@@ -58,6 +59,16 @@ pub(crate) fn describe<T: DeserializeOwned>(text: &str, err: &toml::de::Error) -
     };
     if let Some(line) = key_line(text, header, &key) {
         return format!("line {line}: {path}.{key}: {message}");
+    }
+    // A key of a sub-table (`rig.clock`): its line under that table's header.
+    if let Some((sub, leaf)) = key.rsplit_once('.') {
+        let table = format!("{path}.{sub}");
+        let sub_header = text
+            .lines()
+            .position(|l| header_path(l).as_deref() == Some(table.as_str()));
+        if let Some(line) = sub_header.and_then(|h| key_line(text, h, leaf)) {
+            return format!("line {line}: {table}.{leaf}: {message}");
+        }
     }
     // The key may sit in a sub-table of this one (`[[study.parameters]]`
     // under `[study]`): the first such line below the header, with its
@@ -117,6 +128,12 @@ fn culprit<T: DeserializeOwned>(text: &str, path: &str, message: &str) -> Option
             _ => false,
         };
         if !same {
+            // A sub-table (`[study.rig]` under `[study]`): the key inside it.
+            if table[key].is_table()
+                && let Some(inner) = culprit::<T>(text, &format!("{path}.{key}"), message)
+            {
+                return Some(format!("{key}.{inner}"));
+            }
             return Some(key.clone());
         }
     }

@@ -188,7 +188,7 @@ impl LoadedRecipe {
     pub fn from_text(path: &Path, text: String) -> Result<Self, RecipeError> {
         let recipe: Recipe = toml::from_str(&text).map_err(|e| {
             let mut message = crate::locate::describe::<Recipe>(&text, &e);
-            if message.contains("unknown variant") {
+            if names_an_unknown_type(&message, &text) {
                 message.push_str(
                     "\n(this `type` is not registered in this binary: the plugin crate that provides it is not linked. \
                      `equifinal list` shows the registered types; a binary that links a plugin is a crate depending on \
@@ -585,4 +585,26 @@ pub const MAX_SWEEP_POINTS: usize = 10_000;
 /// The recipe field of an actuator's limit, by its command's name.
 fn limit_field(command: &str) -> String {
     format!("max_{command}")
+}
+
+/// Whether a parse error's `unknown variant `x`` is a component's `type = "x"`
+/// (a plugin type this binary does not link) rather than a value of some
+/// other choice, such as `study.rig.clock`.
+fn names_an_unknown_type(message: &str, text: &str) -> bool {
+    let Some(variant) = message
+        .split_once("unknown variant `")
+        .and_then(|(_, r)| r.split('`').next())
+    else {
+        return false;
+    };
+    text.lines().any(|line| {
+        line.trim_start()
+            .strip_prefix("type")
+            .and_then(|r| r.trim_start().strip_prefix('='))
+            .map(|r| r.trim_start().trim_start_matches(['"', '\'']))
+            .is_some_and(|r| {
+                r.strip_prefix(variant)
+                    .is_some_and(|r| r.starts_with(['"', '\'']))
+            })
+    })
 }

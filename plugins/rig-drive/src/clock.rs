@@ -233,7 +233,15 @@ mod tests {
 
     #[test]
     fn a_deadline_in_seconds_is_reached() {
-        for t in [0.0, 1e-9, 0.3, 1.0 / 3.0, 0.7 + 0.02 * 13.0, 1.234_567_890_123, 97.1] {
+        for t in [
+            0.0,
+            1e-9,
+            0.3,
+            1.0 / 3.0,
+            0.7 + 0.02 * 13.0,
+            1.234_567_890_123,
+            97.1,
+        ] {
             let c = SimulatedClock::new();
             c.sleep_until_seconds(t);
             assert!(c.seconds() >= t, "{t}: {}", c.seconds());

@@ -7,7 +7,6 @@
 //! stop on any error. Keeping the loop here rather than in default methods
 //! of the trait means no driver can override a safety rule.
 
-
 use crate::RigError;
 use crate::clock::Clock;
 use crate::drive::{Limits, Reading, StopStep};

@@ -357,6 +357,11 @@ fn the_recipe_is_validated_strictly_naming_file_and_field() {
             "t4.toml: study.rig.attempts: 0",
         ),
         (
+            "clock = \"simulated\"",
+            "clock = \"slow\"",
+            "study.rig.clock: unknown variant `slow`, expected `simulated` or `fast`",
+        ),
+        (
             "backlash = 0.001",
             "backlash = -0.001",
             "t4.toml: study.rig.arm.backlash",
@@ -384,5 +389,134 @@ fn the_recipe_is_validated_strictly_naming_file_and_field() {
     ] {
         let msg = error_of(from, to);
         assert!(msg.contains(wants), "{from} → {to}: {msg}");
+        // Only a component's `type` names a plugin that may be missing.
+        if !to.starts_with("type") {
+            assert!(!msg.contains("not registered"), "{from} → {to}: {msg}");
+        }
     }
+}
+
+/// The results without what the host's timing or the recipe's place
+/// decides: the wall time, the attempts per replay (a reply timeout on the
+/// wall clock reruns a replay, with the same outcome), and the recipe's
+/// path and text (so that a comment in the recipe is no change).
+fn bits(r: &Table4Results) -> serde_json::Value {
+    let mut v = serde_json::to_value(r).expect("results serialise");
+    let o = v.as_object_mut().expect("an object");
+    for key in ["wall_time_s", "recipe_file", "recipe_text"] {
+        o.remove(key).expect(key);
+    }
+    for profile in o["profiles"].as_array_mut().expect("profiles") {
+        for parameter in profile["parameters"].as_array_mut().expect("parameters") {
+            for replay in parameter["replays"].as_array_mut().expect("replays") {
+                replay.as_object_mut().expect("a replay").remove("attempts");
+            }
+        }
+    }
+    v
+}
+
+/// A measurement without the link's wall-time statistics.
+fn measured_bits(m: &Measurement) -> serde_json::Value {
+    let mut v = serde_json::to_value(m).expect("measurement serialises");
+    let link = v["link"].as_object_mut().expect("link statistics");
+    link.remove("total_s").expect("total_s");
+    link.remove("max_s").expect("max_s");
+    v
+}
+
+/// The study of experiments/table4.toml on a grid of `points`, with
+/// `clock = "simulated"` replaced by `clock`.
+fn small_study(points: u32, clock: &str) -> Table4Run {
+    let text = recipe()
+        .loaded
+        .text
+        .replacen("points = 32", &format!("points = {points}"), 1)
+        .replacen("clock = \"simulated\"", &format!("clock = \"{clock}\""), 1);
+    let r = LoadedTable4::from_text(Path::new("t4.toml"), text).expect("loads");
+    let grid = profiles(r.view()).expect("grid");
+    let _g = common::serial();
+    run_study(r.view(), &grid, &mut |_: usize, _: usize, _: &str| {}).expect("study")
+}
+
+#[test]
+fn on_the_simulated_clock_the_study_repeats_bit_for_bit() {
+    let (a, b) = (small_study(4, "simulated"), small_study(4, "simulated"));
+    assert_eq!(bits(&a.results), bits(&b.results));
+    assert_eq!(a.measurements.len(), 4 * 6);
+    assert_eq!(
+        a.measurements.keys().collect::<Vec<_>>(),
+        b.measurements.keys().collect::<Vec<_>>()
+    );
+    for (key, m) in &a.measurements {
+        assert_eq!(m.clock, "simulated");
+        assert_eq!(
+            measured_bits(m),
+            measured_bits(&b.measurements[key]),
+            "{key:?}"
+        );
+        // On time but for the clock's whole nanoseconds.
+        assert!(
+            m.setpoints.iter().all(|s| (0.0..1e-9).contains(&s.late_by)),
+            "{key:?}"
+        );
+    }
+    assert!(
+        a.results.rig.contains("simulated clock"),
+        "{}",
+        a.results.rig
+    );
+}
+
+/// The fast clock still runs the study: the model's side is the same, and
+/// the rig's E differs from the simulated clock's by what a set point a
+/// fraction of a millisecond late can move (within `late_margin`; 5e-3 rad,
+/// as `table4_is_unchanged` allows between two runs on the fast clock).
+#[test]
+fn the_fast_clock_runs_the_same_study() {
+    let (sim, fast) = (small_study(4, "simulated"), small_study(4, "fast"));
+    assert!(
+        fast.results.rig.contains("fast clock"),
+        "{}",
+        fast.results.rig
+    );
+    for (s, f) in sim.results.profiles.iter().zip(&fast.results.profiles) {
+        assert_eq!(s.profile, f.profile);
+        for (s, f) in s.parameters.iter().zip(&f.parameters) {
+            assert_eq!(s.e_model, f.e_model);
+            assert!(
+                (s.e_rig - f.e_rig).abs() < 5e-3,
+                "{} {} {}",
+                s.parameter,
+                s.e_rig,
+                f.e_rig
+            );
+        }
+    }
+    assert!(fast.measurements.values().all(|m| m.clock == "fast"));
+}
+
+/// Table IV on the simulated clock is the run stored in
+/// `tests/data/table4-simulated.json` bit for bit (timing aside, see
+/// [`bits`]): every E, final position, applied set point and model curve.
+/// A change that moves it on purpose renews the file, with the reason in
+/// its commit:
+///
+/// ```text
+/// equifinal run experiments/table4.toml --out /tmp/t4 &&
+///     cp /tmp/t4/table4.json plugins/rig/tests/data/table4-simulated.json
+/// ```
+#[test]
+fn table_iv_is_the_stored_run_bit_for_bit() {
+    let stored = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/table4-simulated.json");
+    let old = Table4Results::read(&stored).expect("the stored run reads");
+    let new = &study().results;
+    let (old, new) = (bits(&old), bits(new));
+    for key in old.as_object().unwrap().keys() {
+        assert_eq!(
+            new[key], old[key],
+            "table4.json: {key} differs from the stored run"
+        );
+    }
+    assert_eq!(new, old);
 }

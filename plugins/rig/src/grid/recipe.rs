@@ -9,8 +9,8 @@ use equifinal_recipe::{LoadedRecipe, RecipeError};
 use serde::{Deserialize, Serialize};
 
 use crate::grid::Table4Error;
-use crate::{EmulatedClock, ReplayOptions};
 use crate::protocol::Framing;
+use crate::{EmulatedClock, ReplayOptions};
 
 /// Parameters of the plant the emulated arm takes its physics from, by name
 /// (the paper's arm, `type = "arm1dof"`).

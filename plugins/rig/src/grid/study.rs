@@ -708,7 +708,9 @@ pub fn run_study_with(
                 "emulated EPOS2 ({}, in-memory pipe, {} clock): backlash {} rad, {} pulses/turn, current-loop lag {} s",
                 study.rig.framing,
                 study.rig.clock.name(),
-                arm.backlash, arm.encoder_pulses, arm.current_lag
+                arm.backlash,
+                arm.encoder_pulses,
+                arm.current_lag
             ),
             counts_per_rad: arm.counts_per_rad(),
             backlash: arm.backlash,
