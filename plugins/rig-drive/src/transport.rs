@@ -108,6 +108,16 @@ impl Transport for SerialTransport {
     }
 }
 
+/// How long [`MemoryPipe::recv`] polls (a spin hint between looks, never a
+/// `yield_now`) before it sleeps on the condition variable. The other end,
+/// an emulator's thread, mostly answers within microseconds, and a
+/// wake-up from the condition variable takes tens. Table IV's 41k
+/// exchanges took 0.66–0.71 s against 5.6–6.7 s without the polling
+/// (four runs each, alternated), and 3.0–3.2 s against 11.3–13.2 s with
+/// both cores busy with other work. Yielding instead of the spin hint took
+/// 188 s on the busy machine.
+const SPIN: Duration = Duration::from_micros(20);
+
 #[derive(Debug, Default)]
 struct Channel {
     buf: Mutex<VecDeque<u8>>,
@@ -165,7 +175,9 @@ impl Transport for MemoryPipe {
     }
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
-        let deadline = Instant::now() + timeout;
+        let start = Instant::now();
+        let deadline = start + timeout;
+        let spin_until = start + SPIN.min(timeout);
         let mut q = self.rx.buf.lock().expect("pipe lock");
         loop {
             if !q.is_empty() {
@@ -184,6 +196,12 @@ impl Transport for MemoryPipe {
             let now = Instant::now();
             if now >= deadline {
                 return Ok(0);
+            }
+            if now < spin_until {
+                drop(q);
+                std::hint::spin_loop();
+                q = self.rx.buf.lock().expect("pipe lock");
+                continue;
             }
             q = self
                 .rx
