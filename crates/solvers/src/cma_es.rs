@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::augmented::{self, AugmentedLagrangian, BoxSearch, SearchResult};
 use crate::counted::Counted;
+use crate::linalg::product;
 use crate::polish::Polish;
 use crate::sqp::{open_unit, positive};
 
@@ -252,7 +253,8 @@ impl BoxSearch for CmaEs {
             }
             let y_w = (&mean - &old) / sigma;
             // Step-size path and C^(−1/2) y_w = B D⁻¹ Bᵀ y_w.
-            let inv_sqrt = &b * DMatrix::from_diagonal(&d.map(|v| 1.0 / v)) * b.transpose();
+            let scaled = product(&b, &DMatrix::from_diagonal(&d.map(|v| 1.0 / v)));
+            let inv_sqrt = product(&scaled, &b.transpose());
             p_sigma = (1.0 - k.c_sigma) * &p_sigma
                 + (k.c_sigma * (2.0 - k.c_sigma) * k.mu_eff).sqrt() * (&inv_sqrt * &y_w);
             let ps_norm = p_sigma.norm();

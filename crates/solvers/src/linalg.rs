@@ -2,6 +2,47 @@
 
 use nalgebra::{DMatrix, DVector};
 
+/// `a · b`, by the same arithmetic as nalgebra's own product with its `std`
+/// feature: through `matrixmultiply::dgemm` when every dimension exceeds 5,
+/// nalgebra's loops otherwise. The workspace builds nalgebra without `std`
+/// (which would also build simba's SIMD crate `wide`, never used here), and
+/// nalgebra's product then always takes its loops, whose sums run in
+/// another order: the CMA-ES's iterates would change in their last bits.
+pub(crate) fn product(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    const SMALL_DIM: usize = 5;
+    let (m, k) = a.shape();
+    let (k2, n) = b.shape();
+    assert_eq!(k, k2, "product: {m}×{k} times {k2}×{n}");
+    if !(m > SMALL_DIM && n > SMALL_DIM && k > SMALL_DIM) {
+        return a * b;
+    }
+    let mut c = DMatrix::zeros(m, n);
+    let (rsa, csa) = a.strides();
+    let (rsb, csb) = b.strides();
+    let (rsc, csc) = c.strides();
+    // SAFETY: the pointers are those of `a`, `b` and `c`, with their own
+    // shapes and strides; `c` is written only, and not aliased.
+    unsafe {
+        matrixmultiply::dgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa as isize,
+            csa as isize,
+            b.as_ptr(),
+            rsb as isize,
+            csb as isize,
+            0.0,
+            c.as_mut_ptr(),
+            rsc as isize,
+            csc as isize,
+        );
+    }
+    c
+}
+
 /// The columns `free` of the row-major `m × n` matrix `jac`, as an `m × |free|` matrix.
 pub(crate) fn columns(jac: &[f64], m: usize, n: usize, free: &[usize]) -> DMatrix<f64> {
     DMatrix::from_fn(m, free.len(), |r, k| jac[r * n + free[k]])
@@ -155,6 +196,33 @@ fn add_scaled(p: f64, x: &[f64], y: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn products_on_both_sides_of_the_threshold_are_products() {
+        for (m, k, n) in [
+            (3, 4, 2),
+            (5, 5, 5),
+            (6, 6, 6),
+            (6, 5, 7),
+            (10, 10, 10),
+            (7, 12, 9),
+        ] {
+            let a = DMatrix::from_fn(m, k, |i, j| ((i * 7 + j * 3) % 11) as f64 - 5.0);
+            let b = DMatrix::from_fn(k, n, |i, j| 0.25 * ((i * 5 + j * 2) % 13) as f64);
+            let p = product(&a, &b);
+            assert_eq!(p.shape(), (m, n));
+            for i in 0..m {
+                for j in 0..n {
+                    // Small integers and quarters: every sum is exact.
+                    let want: f64 = (0..k).map(|l| a[(i, l)] * b[(l, j)]).sum();
+                    assert_eq!(p[(i, j)], want, "{m}×{k}·{k}×{n} at ({i}, {j})");
+                }
+            }
+            // A transposed operand (other strides) as well.
+            let pt = product(&b.transpose(), &a.transpose());
+            assert_eq!(pt, p.transpose(), "{m}×{k}·{k}×{n} transposed");
+        }
+    }
 
     /// nalgebra's LU solve, as `solve_square` was.
     fn nalgebra_solve(k: DMatrix<f64>, r: &[f64]) -> Option<Vec<f64>> {
