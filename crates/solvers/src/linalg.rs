@@ -7,7 +7,8 @@ use nalgebra::{DMatrix, DVector};
 /// nalgebra's loops otherwise. The workspace builds nalgebra without `std`
 /// (which would also build simba's SIMD crate `wide`, never used here), and
 /// nalgebra's product then always takes its loops, whose sums run in
-/// another order: the CMA-ES's iterates would change in their last bits.
+/// another order: the CMA-ES's iterates would differ in their last bits,
+/// and its searches would then go elsewhere.
 pub(crate) fn product(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     const SMALL_DIM: usize = 5;
     let (m, k) = a.shape();

@@ -204,7 +204,7 @@ impl EmulatedClock {
         }
     }
 
-    /// The clocks' name, as [`Clock::name`] gives it.
+    /// The clock's name, as [`Clock::name`] gives it.
     pub fn name(self) -> &'static str {
         match self {
             EmulatedClock::Simulated => "simulated",
