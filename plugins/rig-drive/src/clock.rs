@@ -204,12 +204,9 @@ impl EmulatedClock {
         }
     }
 
-    /// The clock's name, as [`Clock::name`] gives it.
+    /// The clock's name, as its [`Clock::name`] gives it.
     pub fn name(self) -> &'static str {
-        match self {
-            EmulatedClock::Simulated => "simulated",
-            EmulatedClock::Fast => "fast",
-        }
+        self.start().name()
     }
 }
 

@@ -110,9 +110,10 @@ impl Transport for SerialTransport {
 
 /// How long [`MemoryPipe::recv`] polls (a spin hint between looks, never a
 /// `yield_now`) before it sleeps on the condition variable. The other end,
-/// an emulator's thread, mostly answers within microseconds, and a
-/// wake-up from the condition variable takes tens. Table IV's 41k
-/// exchanges took 0.66–0.71 s against 5.6–6.7 s without the polling
+/// an emulator's thread, mostly answers within microseconds, and waking
+/// through the condition variable cost tens of them here: Table IV's 41k
+/// exchanges, several hand-offs each, took 0.66–0.71 s against 5.6–6.7 s
+/// without the polling
 /// (four runs each, alternated), and 3.0–3.2 s against 11.3–13.2 s with
 /// both cores busy with other work. Yielding instead of the spin hint took
 /// 188 s on the busy machine.

@@ -14,11 +14,11 @@
 //! 3. [`run_study`] replays every profile on a fresh emulated EPOS2 (an
 //!    in-memory pipe and the recipe's [`EmulatedClock`](crate::EmulatedClock),
 //!    by default a [`SimulatedClock`](crate::SimulatedClock), on which the
-//!    study repeats bit for bit) at each value of each parameter, one at a time, and computes per profile
-//!    E = RMS over the non-nominal values of the final position minus the
-//!    nominal replay's final position (as the paper does), beside the same E
-//!    of the exact model; then Table IV: E_min, E_max over the grid and
-//!    f = 1 − E_min/E_max.
+//!    study repeats bit for bit) at each value of each parameter, one at a
+//!    time, and computes per profile E = RMS over the non-nominal values of
+//!    the final position minus the nominal replay's final position (as the
+//!    paper does), beside the same E of the exact model; then Table IV:
+//!    E_min, E_max over the grid and f = 1 − E_min/E_max.
 
 mod figures;
 mod kind;

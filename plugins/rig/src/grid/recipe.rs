@@ -171,7 +171,7 @@ impl Default for RigSpec {
     fn default() -> Self {
         RigSpec {
             framing: Framing::Rs232,
-            clock: EmulatedClock::Simulated,
+            clock: EmulatedClock::default(),
             reply_timeout: 0.010,
             attempts: 20,
             arm: RigArm::default(),
