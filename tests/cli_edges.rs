@@ -247,3 +247,22 @@ fn replay_refuses_a_two_joint_case_instead_of_panicking() {
         .unwrap();
     refused(&output, "drives 2 joints (shoulder, elbow)");
 }
+
+#[test]
+fn replay_refuses_a_clock_without_a_dry_run() {
+    // On hardware the wall clock paces the replay: `--clock` means nothing there.
+    let output = Command::new(BIN)
+        .args([
+            "replay",
+            "results/none.json",
+            "--case",
+            "x",
+            "--port",
+            "/dev/null",
+            "--clock",
+            "fast",
+        ])
+        .output()
+        .unwrap();
+    refused(&output, "--dry-run");
+}

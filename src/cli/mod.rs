@@ -147,6 +147,10 @@ enum Command {
         /// Print the frames against the emulator instead of touching hardware; writes nothing.
         #[arg(long)]
         dry_run: bool,
+        /// The dry run's clock: `simulated` gives the same replay every time,
+        /// `fast` real I/O time (late set points show).
+        #[arg(long, value_enum, default_value = "simulated", requires = "dry_run")]
+        clock: rig::ClockArg,
         /// Serial framing of the drive (`usb` for an EPOS2 on USB or `rig emulate --framing usb`).
         #[arg(long, value_enum, default_value = "rs232")]
         framing: rig::FramingArg,
@@ -283,6 +287,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             port,
             repeat,
             dry_run,
+            clock,
             framing,
             out,
         } => rig::replay(
@@ -290,7 +295,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             &case,
             port.as_deref(),
             repeat,
-            dry_run,
+            dry_run.then_some(clock.into()),
             framing.into(),
             &out,
         ),

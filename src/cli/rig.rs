@@ -10,7 +10,7 @@ use anyhow::{Context, bail};
 use clap::{Subcommand, ValueEnum};
 use equifinal_rig::cli::{ReplayCommand, emulate_command, install_interrupt, replay_command};
 use equifinal_rig::emulator::ArmConfig;
-use equifinal_rig::{EmulatorConfig, Framing, Interrupt};
+use equifinal_rig::{EmulatedClock, EmulatorConfig, Framing, Interrupt};
 
 /// The serial framing, as a command-line value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -26,6 +26,24 @@ impl From<FramingArg> for Framing {
         match f {
             FramingArg::Rs232 => Framing::Rs232,
             FramingArg::Usb => Framing::Usb,
+        }
+    }
+}
+
+/// The clock of a dry run, as a command-line value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ClockArg {
+    /// The simulated clock: only waiting moves it, so a dry run repeats.
+    Simulated,
+    /// Real elapsed time, faster than real time.
+    Fast,
+}
+
+impl From<ClockArg> for EmulatedClock {
+    fn from(c: ClockArg) -> Self {
+        match c {
+            ClockArg::Simulated => EmulatedClock::Simulated,
+            ClockArg::Fast => EmulatedClock::Fast,
         }
     }
 }
@@ -104,13 +122,14 @@ fn type_tag(value: Option<serde_json::Value>) -> String {
         .unwrap_or_default()
 }
 
-/// `equifinal replay RESULTS --case NAME --port PORT [--repeat K] [--dry-run] [--framing F] [--out DIR]`.
+/// `equifinal replay RESULTS --case NAME --port PORT [--repeat K] [--dry-run [--clock C]] [--framing F] [--out DIR]`:
+/// `dry_run` is the dry run's clock, `None` on hardware.
 pub fn replay(
     results: &Path,
     case: &str,
     port: Option<&str>,
     repeat: usize,
-    dry_run: bool,
+    dry_run: Option<EmulatedClock>,
     framing: Framing,
     out: &Path,
 ) -> anyhow::Result<ExitCode> {
@@ -160,12 +179,15 @@ pub fn replay(
     }
     let port = match (port, dry_run) {
         (Some(p), _) => p.to_string(),
-        (None, true) => "(dry run)".to_string(),
-        (None, false) => bail!("--port is required unless --dry-run"),
+        (None, Some(_)) => "(dry run)".to_string(),
+        (None, None) => bail!("--port is required unless --dry-run"),
     };
     let mut cmd = ReplayCommand::new(&port, case, stored.z.clone(), stroke_time);
     cmd.repeat = repeat;
-    cmd.dry_run = dry_run;
+    cmd.dry_run = dry_run.is_some();
+    if let Some(clock) = dry_run {
+        cmd.clock = clock;
+    }
     cmd.out_dir = Some(out.to_path_buf());
     cmd.driver.link.framing = framing;
     cmd.options.limits.max_current = r.actuator.limit();
@@ -177,10 +199,12 @@ pub fn replay(
         "case {case}: {} set points over {stroke_time} s, |I| ≤ {} A{}",
         stored.z.len(),
         cmd.options.limits.max_current,
-        if dry_run {
-            ", dry run against the emulator (nothing is written)"
-        } else {
-            ""
+        match dry_run {
+            Some(clock) => format!(
+                ", dry run against the emulator on the {} clock (nothing is written)",
+                clock.name()
+            ),
+            None => String::new(),
         }
     );
     let mut report = std::io::stdout();

@@ -7,10 +7,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use crate::EmulatedClock;
 use crate::Measurement;
 use crate::ReplayOptions;
 use crate::RigError;
-use crate::clock::{FastClock, WallClock};
+use crate::clock::WallClock;
 use crate::emulator::{Emulator, EmulatorConfig, EmulatorLog};
 use crate::{Epos2, Epos2Config};
 use crate::{check_profile, replay};
@@ -53,6 +54,10 @@ pub struct ReplayCommand {
     /// against the emulator on an in-memory pipe, faster than real time,
     /// and nothing is written to disk.
     pub dry_run: bool,
+    /// The clock a dry run's driver and emulator share (ignored on
+    /// hardware, which the wall clock paces): simulated by default, so a
+    /// dry run gives the same measurement every time.
+    pub clock: EmulatedClock,
     /// Print every request on hardware too (a dry run always prints them).
     pub print_frames: bool,
     /// Directory for the measurement files `LABEL-K.json` (`None`: don't write).
@@ -75,6 +80,7 @@ impl ReplayCommand {
             repeat: 1,
             return_stroke: true,
             dry_run: false,
+            clock: EmulatedClock::default(),
             print_frames: false,
             out_dir: None,
             driver: Epos2Config::default(),
@@ -125,7 +131,7 @@ pub fn replay_command(
     // Keep the emulator alive for the whole dry run.
     let mut _emulator = None;
     let mut rig = if cmd.dry_run {
-        let clock = Arc::new(FastClock::new());
+        let clock = cmd.clock.start();
         let emu = EmulatorConfig {
             framing: cmd.driver.link.framing,
             ..EmulatorConfig::default()

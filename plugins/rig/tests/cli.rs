@@ -71,13 +71,32 @@ fn dry_run_prints_the_frames_and_writes_nothing() {
     // There and back: the second replay plays the negated profile.
     assert_eq!(ms[1].profile[0], -1.2);
     let (a, b) = (ms[0].final_position.unwrap(), ms[1].final_position.unwrap());
-    // Back to about where it started (set-point timing jitter of the pipe
-    // moves each end by up to ~1 mrad per ms).
+    // Back to about where it started (the emulator's noise and friction
+    // make the two strokes differ a little).
     assert!(a > 0.2 && b < -0.2 && (a + b).abs() < 0.02, "{a} then {b}");
     assert!(!dir.exists(), "a dry run writes no files");
     let report = String::from_utf8(report).unwrap();
     assert_eq!(report.lines().count(), 2, "{report}");
     assert!(report.contains("replay 1: final position"));
+}
+
+#[test]
+fn a_dry_run_on_the_simulated_clock_repeats_bit_for_bit() {
+    let _g = serial();
+    let mut cmd = ReplayCommand::new("/dev/does-not-exist", "x", PROFILE.to_vec(), 1.0);
+    cmd.dry_run = true;
+    let run = || {
+        let ms = replay_command(&cmd, &mut Vec::new(), Box::new(std::io::sink()))
+            .expect("dry run completes");
+        let mut v = serde_json::to_value(&ms[0]).unwrap();
+        // The link's statistics are wall time: the only part that may differ.
+        v.as_object_mut().unwrap().remove("link");
+        v
+    };
+    let first = run();
+    assert_eq!(first["clock"], "simulated");
+    assert_eq!(first["completed"], true);
+    assert_eq!(first, run());
 }
 
 #[test]
