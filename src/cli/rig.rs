@@ -35,7 +35,8 @@ impl From<FramingArg> for Framing {
 pub enum ClockArg {
     /// The simulated clock: only waiting moves it, so a dry run repeats.
     Simulated,
-    /// Real elapsed time, faster than real time.
+    /// Real elapsed time with the waiting skipped: serial I/O takes its
+    /// real time, so late set points show.
     Fast,
 }
 
