@@ -386,7 +386,16 @@ fn quadratic_roots(p: &[f64]) -> Option<(f64, f64)> {
 
 /// The real sign changes of polynomial `p` inside `(lo, hi)`, in order.
 fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
-    let mut n = p.len();
+    sign_changes_after(p, lo, hi, false)
+}
+
+/// [`sign_changes`]; with `bounded`, the caller has already found that
+/// `p`'s Bernstein hull on `[lo, hi]` does not keep clear of zero (the
+/// test [`keeps_sign`] would make first, by the same arithmetic), so it is
+/// not made again.
+fn sign_changes_after(p: &[f64], lo: f64, hi: f64, bounded: bool) -> Points {
+    let p_len = p.len();
+    let mut n = p_len;
     while n > 0 && p[n - 1] == 0.0 {
         n -= 1;
     }
@@ -404,7 +413,7 @@ fn sign_changes(p: &[f64], lo: f64, hi: f64) -> Points {
     }
     // No sign change where the Bernstein hull keeps clear of zero (then
     // every evaluation below would show the same sign).
-    if n > 2 && lo >= 0.0 && keeps_sign(p, lo, hi) {
+    if n > 2 && lo >= 0.0 && !(bounded && n == p_len) && keeps_sign(p, lo, hi) {
         return out;
     }
     let (d, m) = derivative(p);
@@ -526,11 +535,19 @@ fn first_fall(
     if end <= 0.0 {
         return None;
     }
-    let (q_min, _, q_scale) = bernstein_bounds(q, end);
+    let (q_min, q_max, q_scale) = bernstein_bounds(q, end);
     if q_min > BOUND_MARGIN * q_scale {
         return None;
     }
-    let parts = sign_changes(q, 0.0, end);
+    // These bounds are the ones `sign_changes` tests first for a `q` of
+    // degree 2 or more without a trailing zero: q does not keep a positive
+    // sign, and where it keeps a negative one it has no sign change.
+    let untrimmed = q.len() > 2 && q.last().is_some_and(|&c| c != 0.0);
+    let parts = if untrimmed && q_max < -BOUND_MARGIN * q_scale {
+        Points::new()
+    } else {
+        sign_changes_after(q, 0.0, end, true)
+    };
     let (mut a, mut fa) = (0.0, f0);
     for i in 0..=parts.n {
         let r = parts.get(i, end);
@@ -618,6 +635,15 @@ fn stays_positive(p: &[f64], rem: f64, rem_over_t: f64, end: f64) -> bool {
     }
     if p[0] - spread - rem > BOUND_MARGIN * (p[0].abs() + spread + rem) {
         return true;
+    }
+    // Both tests below bound p from below by its Bernstein coefficients,
+    // the last of which is p(end) (in the second, (p(end) − p₀)/end
+    // against rem/end, with p₀ ≥ 0): where p(end) does not clear rem,
+    // neither can hold, and their binomial transforms are spared. (A
+    // `false` only sends the caller to the exact search, which then finds
+    // what it would have found anyway.)
+    if horner(p, end) <= rem {
+        return false;
     }
     let (min, _, scale) = bernstein_bounds(p, end);
     if p[0] > 0.0 && min - rem > BOUND_MARGIN * (scale + rem) {
@@ -1205,6 +1231,72 @@ mod tests {
         let a = shift(&p, 0.7);
         for &t in &[0.0, 0.1, -0.4, 1.3] {
             assert!((horner(&a[..4], t) - horner(&p, 0.7 + t)).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn the_bound_tests_shortcuts_change_no_answer() {
+        // `stays_positive` gives up at once where p(end) does not clear the
+        // remainder, and `first_fall` does not make `sign_changes`' first
+        // bound test again: both against the tests written out in full.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_0014);
+        let full = |p: &[f64], rem: f64, rem_over_t: f64, end: f64| {
+            let mut spread = 0.0;
+            let mut tj = 1.0;
+            for &pj in &p[1..] {
+                tj *= end;
+                spread += pj.abs() * tj;
+            }
+            if p[0] - spread - rem > BOUND_MARGIN * (p[0].abs() + spread + rem) {
+                return true;
+            }
+            let (min, _, scale) = bernstein_bounds(p, end);
+            if p[0] > 0.0 && min - rem > BOUND_MARGIN * (scale + rem) {
+                return true;
+            }
+            if p[0] >= 0.0 && p.len() > 1 {
+                let (min, _, scale) = bernstein_bounds(&p[1..], end);
+                return min - rem_over_t > BOUND_MARGIN * (scale + rem_over_t);
+            }
+            false
+        };
+        let (mut held, mut cut) = (0, 0);
+        for _ in 0..200_000 {
+            let n = rng.random_range(2..=MAX_ORDER + 2);
+            let mut p: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
+            if rng.random_bool(0.3) {
+                p[0] = 0.0;
+            } else if rng.random_bool(0.5) {
+                p[0] = p[0].abs() * 3.0;
+            }
+            let end = rng.random_range(1e-3..1.0);
+            let rem_over_t = if rng.random_bool(0.5) { 0.0 } else { rng.random_range(0.0..0.1) };
+            let (rem, want) = (rem_over_t * end, full(&p, rem_over_t * end, rem_over_t, end));
+            assert_eq!(stays_positive(&p, rem, rem_over_t, end), want, "{p:?} {end}");
+            held += usize::from(want);
+            cut += usize::from(!want && horner(&p, end) <= rem);
+        }
+        assert!(held > 10_000 && cut > 10_000, "{held} held, {cut} cut short");
+        for _ in 0..100_000 {
+            let n = rng.random_range(1..=MAX_ORDER);
+            let q: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let end = rng.random_range(1e-3..1.0);
+            let (min, max, scale) = bernstein_bounds(&q, end);
+            if min > BOUND_MARGIN * scale {
+                continue; // first_fall returns before
+            }
+            let want = sign_changes(&q, 0.0, end);
+            let untrimmed = q.len() > 2 && q[n - 1] != 0.0;
+            let got = if untrimmed && max < -BOUND_MARGIN * scale {
+                Points::new()
+            } else {
+                sign_changes_after(&q, 0.0, end, true)
+            };
+            assert_eq!(got.n, want.n, "{q:?} {end}");
+            for (g, w) in got.x[..got.n].iter().zip(&want.x[..want.n]) {
+                assert_eq!(g.to_bits(), w.to_bits());
+            }
         }
     }
 
