@@ -1271,13 +1271,27 @@ mod tests {
                 p[0] = p[0].abs() * 3.0;
             }
             let end = rng.random_range(1e-3..1.0);
-            let rem_over_t = if rng.random_bool(0.5) { 0.0 } else { rng.random_range(0.0..0.1) };
-            let (rem, want) = (rem_over_t * end, full(&p, rem_over_t * end, rem_over_t, end));
-            assert_eq!(stays_positive(&p, rem, rem_over_t, end), want, "{p:?} {end}");
+            let rem_over_t = if rng.random_bool(0.5) {
+                0.0
+            } else {
+                rng.random_range(0.0..0.1)
+            };
+            let (rem, want) = (
+                rem_over_t * end,
+                full(&p, rem_over_t * end, rem_over_t, end),
+            );
+            assert_eq!(
+                stays_positive(&p, rem, rem_over_t, end),
+                want,
+                "{p:?} {end}"
+            );
             held += usize::from(want);
             cut += usize::from(!want && horner(&p, end) <= rem);
         }
-        assert!(held > 10_000 && cut > 10_000, "{held} held, {cut} cut short");
+        assert!(
+            held > 10_000 && cut > 10_000,
+            "{held} held, {cut} cut short"
+        );
         for _ in 0..100_000 {
             let n = rng.random_range(1..=MAX_ORDER);
             let q: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
