@@ -626,25 +626,38 @@ fn arc<S: Real>(theta0: S, omega0: S, c: &[S], b: f64, t: S) -> (S, S) {
 /// and is only `≥ 0` in the second.
 #[inline]
 fn stays_positive(p: &[f64], rem: f64, rem_over_t: f64, end: f64) -> bool {
-    // First the crude bound p(t) ≥ p₀ − Σ_{j≥1} |p_j| end^j.
+    if crude_bound_holds(p, rem, end) {
+        return true;
+    }
+    // Both Bernstein tests bound p from below by its Bernstein
+    // coefficients, the last of which is p(end) (in the second,
+    // (p(end) − p₀)/end against rem/end, with p₀ ≥ 0): where p(end) does
+    // not clear rem, neither can hold, and their binomial transforms are
+    // spared. (A `false` only sends the caller to the exact search, which
+    // then finds what it would have found anyway.)
+    if horner(p, end) <= rem {
+        return false;
+    }
+    bernstein_bounds_hold(p, rem, rem_over_t, end)
+}
+
+/// [`stays_positive`]'s first test: the crude bound
+/// `p(t) ≥ p₀ − Σ_{j≥1} |p_j| end^j`.
+#[inline]
+fn crude_bound_holds(p: &[f64], rem: f64, end: f64) -> bool {
     let mut spread = 0.0;
     let mut tj = 1.0;
     for &pj in &p[1..] {
         tj *= end;
         spread += pj.abs() * tj;
     }
-    if p[0] - spread - rem > BOUND_MARGIN * (p[0].abs() + spread + rem) {
-        return true;
-    }
-    // Both tests below bound p from below by its Bernstein coefficients,
-    // the last of which is p(end) (in the second, (p(end) − p₀)/end
-    // against rem/end, with p₀ ≥ 0): where p(end) does not clear rem,
-    // neither can hold, and their binomial transforms are spared. (A
-    // `false` only sends the caller to the exact search, which then finds
-    // what it would have found anyway.)
-    if horner(p, end) <= rem {
-        return false;
-    }
+    p[0] - spread - rem > BOUND_MARGIN * (p[0].abs() + spread + rem)
+}
+
+/// [`stays_positive`]'s Bernstein tests, of `p` against `rem` where
+/// `p₀ > 0`, else of `(p − p₀)/t` against `rem_over_t` where `p₀ ≥ 0`.
+#[inline]
+fn bernstein_bounds_hold(p: &[f64], rem: f64, rem_over_t: f64, end: f64) -> bool {
     let (min, _, scale) = bernstein_bounds(p, end);
     if p[0] > 0.0 && min - rem > BOUND_MARGIN * (scale + rem) {
         return true;
@@ -1241,25 +1254,9 @@ mod tests {
         // bound test again: both against the tests written out in full.
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_0014);
+        // The tests in full: the crude bound, then both Bernstein bounds.
         let full = |p: &[f64], rem: f64, rem_over_t: f64, end: f64| {
-            let mut spread = 0.0;
-            let mut tj = 1.0;
-            for &pj in &p[1..] {
-                tj *= end;
-                spread += pj.abs() * tj;
-            }
-            if p[0] - spread - rem > BOUND_MARGIN * (p[0].abs() + spread + rem) {
-                return true;
-            }
-            let (min, _, scale) = bernstein_bounds(p, end);
-            if p[0] > 0.0 && min - rem > BOUND_MARGIN * (scale + rem) {
-                return true;
-            }
-            if p[0] >= 0.0 && p.len() > 1 {
-                let (min, _, scale) = bernstein_bounds(&p[1..], end);
-                return min - rem_over_t > BOUND_MARGIN * (scale + rem_over_t);
-            }
-            false
+            crude_bound_holds(p, rem, end) || bernstein_bounds_hold(p, rem, rem_over_t, end)
         };
         let (mut held, mut cut) = (0, 0);
         for _ in 0..200_000 {
