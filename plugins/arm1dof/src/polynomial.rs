@@ -535,19 +535,7 @@ fn first_fall(
     if end <= 0.0 {
         return None;
     }
-    let (q_min, q_max, q_scale) = bernstein_bounds(q, end);
-    if q_min > BOUND_MARGIN * q_scale {
-        return None;
-    }
-    // These bounds are the ones `sign_changes` tests first for a `q` of
-    // degree 2 or more without a trailing zero: q does not keep a positive
-    // sign, and where it keeps a negative one it has no sign change.
-    let untrimmed = q.len() > 2 && q.last().is_some_and(|&c| c != 0.0);
-    let parts = if untrimmed && q_max < -BOUND_MARGIN * q_scale {
-        Points::new()
-    } else {
-        sign_changes_after(q, 0.0, end, true)
-    };
+    let parts = monotone_parts(q, end)?;
     let (mut a, mut fa) = (0.0, f0);
     for i in 0..=parts.n {
         let r = parts.get(i, end);
@@ -575,6 +563,27 @@ fn first_fall(
         (a, fa) = (r, fr);
     }
     None
+}
+
+/// [`first_fall`]'s parts of `[0, end]`: the sign changes of `q` there,
+/// or `None` where `q > 0` throughout by its Bernstein bounds (with
+/// [`BOUND_MARGIN`] to spare).
+///
+/// These bounds are the ones [`sign_changes`] tests first for a `q` of
+/// degree 2 or more without a trailing zero, so they are not computed
+/// twice: here `q` does not keep a positive sign, and where it keeps a
+/// negative one it has no sign change.
+fn monotone_parts(q: &[f64], end: f64) -> Option<Points> {
+    let (q_min, q_max, q_scale) = bernstein_bounds(q, end);
+    if q_min > BOUND_MARGIN * q_scale {
+        return None;
+    }
+    let untrimmed = q.len() > 2 && q.last().is_some_and(|&c| c != 0.0);
+    Some(if untrimmed && q_max < -BOUND_MARGIN * q_scale {
+        Points::new()
+    } else {
+        sign_changes_after(q, 0.0, end, true)
+    })
 }
 
 /// Speed and position after time `t` along an arc with `ω' = b ω + c(t)`
@@ -1250,8 +1259,9 @@ mod tests {
     #[test]
     fn the_bound_tests_shortcuts_change_no_answer() {
         // `stays_positive` gives up at once where p(end) does not clear the
-        // remainder, and `first_fall` does not make `sign_changes`' first
-        // bound test again: both against the tests written out in full.
+        // remainder, and `first_fall`'s parts do not make `sign_changes`'
+        // first bound test again: against the full tests and the plain
+        // sign changes.
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_0014);
         // The tests in full: the crude bound, then both Bernstein bounds.
@@ -1293,17 +1303,12 @@ mod tests {
             let n = rng.random_range(1..=MAX_ORDER);
             let q: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
             let end = rng.random_range(1e-3..1.0);
-            let (min, max, scale) = bernstein_bounds(&q, end);
-            if min > BOUND_MARGIN * scale {
-                continue; // first_fall returns before
-            }
-            let want = sign_changes(&q, 0.0, end);
-            let untrimmed = q.len() > 2 && q[n - 1] != 0.0;
-            let got = if untrimmed && max < -BOUND_MARGIN * scale {
-                Points::new()
-            } else {
-                sign_changes_after(&q, 0.0, end, true)
+            let (min, _, scale) = bernstein_bounds(&q, end);
+            let Some(got) = monotone_parts(&q, end) else {
+                assert!(min > BOUND_MARGIN * scale, "{q:?} {end}");
+                continue;
             };
+            let want = sign_changes(&q, 0.0, end);
             assert_eq!(got.n, want.n, "{q:?} {end}");
             for (g, w) in got.x[..got.n].iter().zip(&want.x[..want.n]) {
                 assert_eq!(g.to_bits(), w.to_bits());
