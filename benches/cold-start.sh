@@ -50,7 +50,7 @@ for i in $(seq 1 "$runs"); do
 done
 awk -v old="$old" -v new="$new" '
     { cpu[$2] = cpu[$2] " " $3 }
-    function summary(list,    a, n, i, j, t, best, sum) {
+    function summary(list,    a, n, i, j, t, best, sum, med) {
         n = split(list, a, " ")
         for (i = 1; i <= n; i++) for (j = i + 1; j <= n; j++) if (a[j] < a[i]) { t = a[i]; a[i] = a[j]; a[j] = t }
         for (i = 1; i <= n; i++) sum += a[i]
