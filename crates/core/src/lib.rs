@@ -103,7 +103,8 @@ pub use objective::{
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};
 pub use plant::{
-    OneJointOutcome, Outcome, OutcomeGradient, Plant, SimError, State, simulate_each_in_turn,
+    OneJointOutcome, Outcome, OutcomeGradient, Plant, PreparedOneJoint, SimError, State,
+    simulate_each_in_turn,
 };
 pub use problem::{
     Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp, Residuals,

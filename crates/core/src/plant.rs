@@ -191,6 +191,10 @@ impl From<ValidationError> for SimError {
 ///   [`Plant::validate`], [`Plant::joints`], [`Plant::parameters`], then
 ///   [`Plant::holding_command`] once for the nominal model; that command
 ///   becomes the signal's [`Signal::hold`] for every variant.
+/// - At its first evaluation a one-joint [`Problem`](crate::Problem) calls
+///   [`Plant::prepare_one_joint`] once with every model's values; a
+///   prepared simulation it returns is asked first at every evaluation
+///   after, and the methods below only where it answers `None`.
 /// - Every [`Problem::evaluate`](crate::Problem::evaluate) simulates the
 ///   nominal model first, then each of
 ///   [`Problem::variants`](crate::Problem::variants) in order, stopping at
@@ -373,6 +377,26 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
             }))
     }
 
+    /// The simulation of a one-joint problem's fixed parameter sets,
+    /// prepared once: `values` holds `sets` sets one after another, as in
+    /// [`Plant::simulate_one_joint_each`], and `signal` is the problem's
+    /// first command. [`Problem`](crate::Problem) prepares it at its first
+    /// evaluation and then asks it before the methods above, so that what
+    /// depends on the parameters only (a model's coefficients, the
+    /// constants of its closed forms) is not rebuilt at every evaluation.
+    /// `None`, the default, means nothing to prepare: every call goes to
+    /// the methods above.
+    fn prepare_one_joint(
+        &self,
+        values: &[f64],
+        sets: usize,
+        actuator: &dyn Actuator,
+        signal: &Signal,
+    ) -> Option<Box<dyn PreparedOneJoint>> {
+        let _ = (values, sets, actuator, signal);
+        None
+    }
+
     /// Like [`Plant::simulate`], plus exact derivatives with respect to the
     /// signal coefficients. `Ok(None)` means the plant has no derivatives and
     /// callers fall back to finite differences.
@@ -447,6 +471,35 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
 
 // `Box<dyn Plant>: Clone`, through each type's own `Clone`.
 dyn_clone::clone_trait_object!(Plant);
+
+/// A one-joint plant's simulation of fixed parameter sets, built once by
+/// [`Plant::prepare_one_joint`].
+///
+/// Each method answers `None` for a command it was not prepared for (other
+/// breaks, another order, an invalid signal) and wherever the simulation
+/// fails; the caller then asks the plant's own method, which gives the
+/// error. Any answer it does give must be, bit for bit, what the plant's
+/// method gives for the same set's values.
+pub trait PreparedOneJoint: Send + Sync + std::fmt::Debug {
+    /// [`Plant::simulate_one_joint_each`] of every prepared set, into
+    /// `out` (one outcome per set); `None` to ask the plant.
+    fn simulate_each(
+        &self,
+        signal: &Signal,
+        task: &Task,
+        out: &mut [OneJointOutcome],
+    ) -> Option<()>;
+
+    /// [`Plant::simulate_one_joint_with_gradient_into`] of set `set`, with
+    /// its derivatives written into `gradient`; `None` to ask the plant.
+    fn simulate_with_gradient_into(
+        &self,
+        set: usize,
+        signal: &Signal,
+        task: &Task,
+        gradient: &mut OutcomeGradient,
+    ) -> Option<OneJointOutcome>;
+}
 
 /// [`Plant::simulate_one_joint_each`] by one [`Plant::simulate_one_joint`]
 /// call per set, in order: the trait's default, for plants that override

@@ -2,12 +2,14 @@
 //! meet, seen by solvers as `f(z)`, `c(z)` and bounds.
 
 use std::cell::RefCell;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::objective::{Ensemble, EnsembleGradient};
 use crate::{
     Actuator, Joint, Joints, Nlp, NlpError, Objective, OneJointOutcome, Outcome, OutcomeGradient,
-    Parameter, Parameterisation, Plant, Signal, SimError, Task, ValidationError, Variant,
+    Parameter, Parameterisation, Plant, PreparedOneJoint, Signal, SimError, Task, ValidationError,
+    Variant,
 };
 
 /// Why a [`Problem`] could not be assembled.
@@ -282,6 +284,10 @@ pub struct Problem {
     /// Whether the objective scores parameter sensitivities
     /// ([`Objective::sensitivities`]).
     sensitive: bool,
+    /// A one-joint plant's simulation of the nominal model and every
+    /// variant, prepared at the first evaluation
+    /// ([`Plant::prepare_one_joint`]).
+    prepared: OnceLock<Option<Box<dyn PreparedOneJoint>>>,
 }
 
 impl Problem {
@@ -390,7 +396,30 @@ impl Problem {
             hold,
             simulations: AtomicU64::new(0),
             sensitive,
+            prepared: OnceLock::new(),
         })
+    }
+
+    /// The plant's prepared simulation of the nominal model and every
+    /// variant (one-joint plants only), prepared with the first `signal`
+    /// asked for.
+    fn prepared(&self, signal: &Signal) -> Option<&dyn PreparedOneJoint> {
+        self.prepared
+            .get_or_init(|| {
+                if self.joints.len() != 1 {
+                    return None;
+                }
+                let p = self.nominal.len();
+                let sets = 1 + self.variants.len();
+                let mut values = self.nominal.repeat(sets);
+                let (_, rest) = values.split_at_mut(p);
+                for (v, set) in self.variants.iter().zip(rest.chunks_exact_mut(p.max(1))) {
+                    v.apply(&self.nominal, set);
+                }
+                self.plant
+                    .prepare_one_joint(&values, sets, self.actuator.as_ref(), signal)
+            })
+            .as_deref()
     }
 
     /// Length of the decision vector: the parameterisation's per joint.
@@ -585,18 +614,24 @@ impl Problem {
             }
             outcomes.clear();
             outcomes.resize(1 + self.variants.len(), OneJointOutcome::default());
-            self.plant
-                .simulate_one_joint_each(
-                    values,
-                    self.actuator.as_ref(),
-                    signal,
-                    &self.task,
-                    outcomes,
-                )
-                .map_err(|(i, source)| {
-                    self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
-                    EvalError { variant: i, source }
-                })?;
+            let prepared = self.prepared(signal);
+            if prepared
+                .and_then(|p| p.simulate_each(signal, &self.task, outcomes))
+                .is_none()
+            {
+                self.plant
+                    .simulate_one_joint_each(
+                        values,
+                        self.actuator.as_ref(),
+                        signal,
+                        &self.task,
+                        outcomes,
+                    )
+                    .map_err(|(i, source)| {
+                        self.simulations.fetch_add(i as u64 + 1, Ordering::Relaxed);
+                        EvalError { variant: i, source }
+                    })?;
+            }
             for o in &outcomes[1..] {
                 rests.extend_from_slice(&[o.rest_position, o.rest_time]);
             }
@@ -780,9 +815,14 @@ impl Problem {
                 ),
             ))
         };
+        let prepared = if n == 1 { self.prepared(signal) } else { None };
         let run = |i: usize, values: &[f64], gradient: &mut OutcomeGradient| {
             let (plant, actuator, task) = (&self.plant, self.actuator.as_ref(), &self.task);
-            if n == 1 {
+            if let Some(o) =
+                prepared.and_then(|p| p.simulate_with_gradient_into(i, signal, task, gradient))
+            {
+                Ok(Some(Simulated::One(o)))
+            } else if n == 1 {
                 plant
                     .simulate_one_joint_with_gradient_into(values, actuator, signal, task, gradient)
                     .map(|found| found.map(Simulated::One))

@@ -24,6 +24,7 @@
 mod cycles;
 mod dynamics;
 mod polynomial;
+mod prepared;
 mod sensitivity;
 mod simulate;
 
@@ -32,7 +33,8 @@ pub use equifinal_core::{AfterStroke, Current, Voltage};
 
 use equifinal_core::{
     Actuator, Joint, Joints, MotorConstants, OneJointOutcome, Outcome, OutcomeGradient, Parameter,
-    Plant, Signal, SimError, State, Task, TorqueLaw, ValidationError, simulate_each_in_turn,
+    Plant, PreparedOneJoint, Signal, SimError, State, Task, TorqueLaw, ValidationError,
+    simulate_each_in_turn,
 };
 use serde::{Deserialize, Serialize};
 
@@ -333,6 +335,20 @@ impl Plant for Arm1Dof {
         } else {
             simulate::outcome_with_gradient_poly(&model, runout, signal, task).map(Some)
         }
+    }
+
+    /// The stroke's and run-out's models of every set, built once
+    /// (`prepared.rs`): the same steps as the methods above with the
+    /// models they would build.
+    fn prepare_one_joint(
+        &self,
+        values: &[f64],
+        sets: usize,
+        actuator: &dyn Actuator,
+        signal: &Signal,
+    ) -> Option<Box<dyn PreparedOneJoint>> {
+        prepared::Prepared::new(values, sets, actuator, signal)
+            .map(|p| Box::new(p) as Box<dyn PreparedOneJoint>)
     }
 
     fn simulate_one_joint_with_gradient_into(
