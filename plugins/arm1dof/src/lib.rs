@@ -27,6 +27,8 @@ mod polynomial;
 mod prepared;
 mod sensitivity;
 mod simulate;
+#[cfg(test)]
+mod testing;
 
 /// The DC-motor drives, re-exported from `equifinal-core` where they live.
 pub use equifinal_core::{AfterStroke, Current, Voltage};
@@ -435,6 +437,7 @@ impl Plant for Arm1Dof {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::outcome_bits;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -502,20 +505,13 @@ mod tests {
                 }
             }
             assert_eq!(got, want, "case {case}");
-            let bits = |o: &OneJointOutcome| {
-                [
-                    o.end_of_stroke.0,
-                    o.end_of_stroke.1,
-                    o.constraint_state.0,
-                    o.constraint_state.1,
-                    o.rest_position,
-                    o.rest_time,
-                ]
-                .map(f64::to_bits)
-            };
             let done = want.as_ref().err().map_or(sets, |(i, _)| *i);
             for i in 0..done {
-                assert_eq!(bits(&each[i]), bits(&one[i]), "case {case}, set {i}");
+                assert_eq!(
+                    outcome_bits(&each[i]),
+                    outcome_bits(&one[i]),
+                    "case {case}, set {i}"
+                );
             }
             failed += usize::from(want.is_err());
             side_by_side += usize::from(!voltage && (2..=8).contains(&sets) && !invalid);

@@ -114,22 +114,11 @@ impl PreparedOneJoint for Prepared {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::{outcome_bits as bits, random_cubic};
     use crate::{Current, Voltage};
-    use equifinal_core::{Joints, Plant};
+    use equifinal_core::Plant;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-
-    fn bits(o: &OneJointOutcome) -> [u64; 6] {
-        [
-            o.end_of_stroke.0,
-            o.end_of_stroke.1,
-            o.constraint_state.0,
-            o.constraint_state.1,
-            o.rest_position,
-            o.rest_time,
-        ]
-        .map(f64::to_bits)
-    }
 
     fn gradient_bits(g: &OutcomeGradient) -> Vec<u64> {
         [
@@ -155,17 +144,7 @@ mod tests {
             return Signal::piecewise_constant(stroke, &levels);
         }
         let scale = rng.random_range(0.1..3.0);
-        Signal {
-            breaks: (0..=pieces)
-                .map(|k| stroke * k as f64 / pieces as f64)
-                .collect(),
-            order: 4,
-            channels: 1,
-            coefficients: (0..4 * pieces)
-                .map(|_| scale * rng.random_range(-1.0..1.0))
-                .collect(),
-            hold: Joints::one(0.0),
-        }
+        random_cubic(rng, stroke, pieces, scale)
     }
 
     /// Every answer of the prepared simulation is the plant's own, bit for

@@ -316,17 +316,7 @@ mod tests {
             );
             // Small commands often stop the arm, large ones rarely.
             let scale = rng.random_range(0.1..3.0);
-            let signal = Signal {
-                breaks: (0..=pieces)
-                    .map(|k| stroke * k as f64 / pieces as f64)
-                    .collect(),
-                order: 4,
-                channels: 1,
-                coefficients: (0..4 * pieces)
-                    .map(|_| scale * rng.random_range(-1.0..1.0))
-                    .collect(),
-                hold: equifinal_core::Joints::one(0.0),
-            };
+            let signal = crate::testing::random_cubic(&mut rng, stroke, pieces, scale);
             let new =
                 outcome_with_gradient_poly_into(&model, &model, &signal, &task, &mut gradient);
             let old = gradient_poly_fresh::<5>(&model, &signal, &task);
