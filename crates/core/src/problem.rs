@@ -409,17 +409,26 @@ impl Problem {
                 if self.joints.len() != 1 {
                     return None;
                 }
-                let p = self.nominal.len();
+                let mut values = Vec::new();
+                self.every_set_into(&mut values);
                 let sets = 1 + self.variants.len();
-                let mut values = self.nominal.repeat(sets);
-                let (_, rest) = values.split_at_mut(p);
-                for (v, set) in self.variants.iter().zip(rest.chunks_exact_mut(p.max(1))) {
-                    v.apply(&self.nominal, set);
-                }
                 self.plant
                     .prepare_one_joint(&values, sets, self.actuator.as_ref(), signal)
             })
             .as_deref()
+    }
+
+    /// The nominal model's values, then each variant's, one set after
+    /// another (as [`Plant::simulate_one_joint_each`] takes them).
+    fn every_set_into(&self, values: &mut Vec<f64>) {
+        let p = self.nominal.len();
+        values.clear();
+        values.resize(p * (1 + self.variants.len()), 0.0);
+        let (nominal, sets) = values.split_at_mut(p);
+        nominal.copy_from_slice(&self.nominal);
+        for (v, set) in self.variants.iter().zip(sets.chunks_exact_mut(p.max(1))) {
+            v.apply(&self.nominal, set);
+        }
     }
 
     /// Length of the decision vector: the parameterisation's per joint.
@@ -605,13 +614,8 @@ impl Problem {
         let nominal = if n == 1 {
             // The fast path: plain numbers, no per-joint vectors per variant,
             // and every model in one call, which the plant may step side by
-            // side.
-            let p = self.nominal.len();
-            values.resize(p * (1 + self.variants.len()), 0.0);
-            let (_, sets) = values.split_at_mut(p);
-            for (v, set) in self.variants.iter().zip(sets.chunks_exact_mut(p.max(1))) {
-                v.apply(&self.nominal, set);
-            }
+            // side (the values of every set are needed only if the plant
+            // has no prepared simulation that answers).
             outcomes.clear();
             outcomes.resize(1 + self.variants.len(), OneJointOutcome::default());
             let prepared = self.prepared(signal);
@@ -619,6 +623,7 @@ impl Problem {
                 .and_then(|p| p.simulate_each(signal, &self.task, outcomes))
                 .is_none()
             {
+                self.every_set_into(values);
                 self.plant
                     .simulate_one_joint_each(
                         values,
