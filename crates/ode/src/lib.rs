@@ -30,10 +30,36 @@
 //! # Events
 //!
 //! [`Events`] gives `M` functions `gᵢ(t, y)` with a crossing [`Direction`].
-//! Event `i` fires in a step when `gᵢ` is strictly on the pre-crossing side
-//! at the step start and on or past zero at the step end (so a function
-//! starting at exactly 0 fires only after it has crossed). The root is
-//! bracketed and found on values by the Illinois method, evaluating `gᵢ` on
+//!
+//! **What is guaranteed.** Event `i` fires in a step when
+//!
+//! 1. `gᵢ` is strictly on the pre-crossing side at the step start and on or
+//!    past zero at the step end; or
+//! 2. `gᵢ` is *exactly zero* at the step start and its rate `ġᵢ`
+//!    ([`Events::g_dot`]) moves it onto the pre-crossing side (a joint that
+//!    starts slipping from rest, `s·q̇ = 0` with `s·q̈ > 0`): it counts as on
+//!    that side, so a return through zero within the very first step fires;
+//!    or
+//! 3. `gᵢ` is on the same side at both ends of the step, its rates at the
+//!    two ends show that it turned back inside the step (toward zero at the
+//!    start, away at the end), and its extremum, found on the dense output
+//!    and checked on a re-taken step, lies on or past zero: the pair of
+//!    crossings inside one step (+ → − → +) is seen, and whichever of the
+//!    two the direction counts fires.
+//!
+//! At the *start of a call*, a one-way event function that is exactly zero
+//! and moves onto its post-crossing side (a stuck joint at a tie whose
+//! holding torque keeps growing) fires at once, at time 0.
+//!
+//! **What is not.** A function that is zero with a zero rate at the start
+//! has no known side until it leaves zero (it fires only after it has been
+//! strictly on the pre-crossing side); more than one turn of `gᵢ` inside one
+//! step (two pairs of crossings, or a pair at a step where the end rates do
+//! not show the turn) is not looked for: bound [`Settings::max_step`] below
+//! the shortest such oscillation. Rates come from [`Events::g_dot`] (a
+//! 4th-order difference by default), so their signs are only as good as it.
+//!
+//! The root is bracketed and found on values by the Illinois method, evaluating `gᵢ` on
 //! states obtained by re-taking the step with shorter lengths from its start,
 //! to within [`Settings::event_time_tol`]; the earliest event of a step
 //! wins. Detection and bracketing need no derivatives, so they run on
@@ -104,17 +130,93 @@ pub enum Direction {
 }
 
 impl Direction {
-    /// Whether a step from `g0` to `g1` fires: `g0` strictly on the
+    /// Whether a step that starts on side `side` (+1 positive, −1 negative,
+    /// 0 unknown) and ends at `g1` fires: the start strictly on the
     /// pre-crossing side, `g1` on or past zero.
-    fn fires(self, g0: f64, g1: f64) -> bool {
-        let rising = g0 < 0.0 && g1 >= 0.0;
-        let falling = g0 > 0.0 && g1 <= 0.0;
+    fn fires(self, side: f64, g1: f64) -> bool {
+        let rising = side < 0.0 && g1 >= 0.0;
+        let falling = side > 0.0 && g1 <= 0.0;
         match self {
             Direction::Rising => rising,
             Direction::Falling => falling,
             Direction::Either => rising || falling,
         }
     }
+
+    /// Whether a function at exactly zero and moving at rate `rate` is
+    /// crossing now: onto the post-crossing side of a one-way event.
+    fn leaves_zero_across(self, rate: f64) -> bool {
+        match self {
+            Direction::Rising => rate > 0.0,
+            Direction::Falling => rate < 0.0,
+            Direction::Either => false,
+        }
+    }
+}
+
+/// The side of an event function at a step start: its sign, or, exactly at
+/// zero, the sign of its rate (the side it moves onto); 0 if both are zero.
+fn side_of(g: f64, rate: f64) -> f64 {
+    if g != 0.0 {
+        g.signum()
+    } else if rate != 0.0 && rate.is_finite() {
+        rate.signum()
+    } else {
+        0.0
+    }
+}
+
+/// The dense-output state values at `θ ∈ [0, 1]` of a step of length `h`
+/// from `y0` to `y1` with stages `k` (Shampine's 4th-order interpolant).
+fn dense_values<S: Real, const D: usize>(
+    y0: &[S; D],
+    y1: &[S; D],
+    k: &[[S; D]; 7],
+    h: f64,
+    th: f64,
+) -> [f64; D] {
+    std::array::from_fn(|i| {
+        let k = |j: usize| k[j][i].re();
+        let (y0, y1) = (y0[i].re(), y1[i].re());
+        let ydiff = y1 - y0;
+        let bspl = h * k(0) - ydiff;
+        let r4 = ydiff - h * k(6) - bspl;
+        let r5 = h
+            * (DENSE[0] * k(0)
+                + DENSE[2] * k(2)
+                + DENSE[3] * k(3)
+                + DENSE[4] * k(4)
+                + DENSE[5] * k(5)
+                + DENSE[6] * k(6));
+        y0 + th * (ydiff + (1.0 - th) * (bspl + th * (r4 + (1.0 - th) * r5)))
+    })
+}
+
+/// Golden-section search for the minimum of `f` on `[0, b]`, to a bracket
+/// of `tol` (at most 60 iterations); returns its abscissa.
+fn golden_min(f: &mut impl FnMut(f64) -> f64, b: f64, tol: f64) -> f64 {
+    const R: f64 = 0.618_033_988_749_894_9;
+    let (mut lo, mut hi) = (0.0, b);
+    let mut x1 = hi - R * (hi - lo);
+    let mut x2 = lo + R * (hi - lo);
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    for _ in 0..60 {
+        if hi - lo <= tol {
+            break;
+        }
+        if f1 <= f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - R * (hi - lo);
+            f1 = f(x1);
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + R * (hi - lo);
+            f2 = f(x2);
+        }
+    }
+    if f1 <= f2 { x1 } else { x2 }
 }
 
 /// `M` event functions `gᵢ(t, y)`, each with a crossing direction.
@@ -134,7 +236,10 @@ pub trait Events<S: Real, const D: usize, const M: usize> {
     /// `step` is a time scale (the current step size). The default is a
     /// 4th-order central difference of `g` along the tangent line
     /// `(t + s, y + s·f)`, `s = ±step/1000, ±step/500`; override it with the
-    /// exact expression when `g` is not smooth there.
+    /// exact expression when `g` is not smooth there, or when `g` is costly:
+    /// the integrator takes the rates at the start of a call and at the end
+    /// of every accepted step (they tell the side of a function that is at
+    /// zero, and whether it turned back inside a step; see the crate docs).
     fn g_dot(&self, t: f64, y: &[f64; D], f: &[f64; D], step: f64) -> [f64; M] {
         let at = |s: f64| {
             let ys: [f64; D] = std::array::from_fn(|i| y[i] + s * f[i]);
@@ -326,22 +431,7 @@ impl<S: Real, const D: usize> Step<'_, S, D> {
     /// The state values at `t` (meant for `start() ≤ t ≤ end()`) by the
     /// 4th-order dense output; exact at both ends of an untruncated step.
     pub fn state_at(&self, t: f64) -> [f64; D] {
-        let (h, th) = (self.h, (t - self.t0) / self.h);
-        std::array::from_fn(|i| {
-            let k = |j: usize| self.k[j][i].re();
-            let (y0, y1) = (self.y0[i].re(), self.y1[i].re());
-            let ydiff = y1 - y0;
-            let bspl = h * k(0) - ydiff;
-            let r4 = ydiff - h * k(6) - bspl;
-            let r5 = h
-                * (DENSE[0] * k(0)
-                    + DENSE[2] * k(2)
-                    + DENSE[3] * k(3)
-                    + DENSE[4] * k(4)
-                    + DENSE[5] * k(5)
-                    + DENSE[6] * k(6));
-            y0 + th * (ydiff + (1.0 - th) * (bspl + th * (r4 + (1.0 - th) * r5)))
-        })
+        dense_values(self.y0, self.y1, self.k, self.h, (t - self.t0) / self.h)
     }
 }
 
@@ -470,19 +560,44 @@ fn initial_step<S: Real, R: Rhs<S, D> + ?Sized, const D: usize>(
     (100.0 * h0).min(h1).min(t_end).min(s.max_step)
 }
 
-/// Brackets the first crossing of `g[i]` in `(0, b]` by the Illinois method
+/// For `g[i]` that starts at zero moving onto side `side` and is on or past
+/// zero at `b`: halves from `b` until `g[i]` is strictly on `side`, and
+/// returns that point with `g[i]` there and the nearest later point (with
+/// all event functions there), which bracket the first crossing. `None` if
+/// no such point is found within 60 halvings.
+#[allow(clippy::type_complexity)]
+fn pre_side_start<const M: usize>(
+    eval: &mut impl FnMut(f64) -> [f64; M],
+    i: usize,
+    side: f64,
+    b: f64,
+    gbv: [f64; M],
+) -> Option<((f64, f64), f64, [f64; M])> {
+    let (mut c, mut gcv) = (b, gbv);
+    for _ in 0..60 {
+        let d = 0.5 * c;
+        let gdv = eval(d);
+        if side * gdv[i] > 0.0 {
+            return Some(((d, gdv[i]), c, gcv));
+        }
+        (c, gcv) = (d, gdv);
+    }
+    None
+}
+
+/// Brackets the first crossing of `g[i]` in `(a, b]` by the Illinois method
 /// until the bracket is narrower than `tol`; returns its post-crossing end
-/// and all event functions there. `ga` is `g[i]` at 0 (pre-crossing side),
-/// `gbv` the event functions at `b` (on or past zero).
+/// and all event functions there. `ga` is `g[i]` at `a` (strictly on the
+/// pre-crossing side), `gbv` the event functions at `b` (on or past zero).
 fn locate<const M: usize>(
     eval: &mut impl FnMut(f64) -> [f64; M],
     i: usize,
-    ga: f64,
+    (a, ga): (f64, f64),
     b: f64,
     gbv: [f64; M],
     tol: f64,
 ) -> (f64, [f64; M]) {
-    let (mut a, mut ga) = (0.0, ga);
+    let (mut a, mut ga) = (a, ga);
     let (mut b, mut gbv) = (b, gbv);
     let mut gb = gbv[i];
     let mut side = 0i8;
@@ -641,6 +756,27 @@ where
         None => initial_step(rhs, y, &k[0], t_end, settings),
     }
     .min(settings.max_step);
+    // The rates ġ at the step start: they tell the side of a function that
+    // starts at zero, and an extremum inside a step (with the end's rates).
+    let rates = |t: f64, y: &[S; D], f: &[S; D], h: f64| {
+        if M == 0 {
+            [0.0; M]
+        } else {
+            events.g_dot(t, &values(y), &values(f), h)
+        }
+    };
+    let mut r_prev = rates(0.0, y, &k[0], h);
+    // A function at exactly zero that moves onto its post-crossing side
+    // crosses now: the event fires at the start.
+    if let Some(index) = (0..M).find(|&i| g_prev[i] == 0.0 && dirs[i].leaves_zero_across(r_prev[i]))
+    {
+        let g_star = events.g(zero, y)[index];
+        let corr = (g_star - g_star.re()) * (-1.0 / r_prev[index]);
+        for (yi, fi) in y.iter_mut().zip(k[0]) {
+            *yi = *yi + fi * corr;
+        }
+        return Ok(Stop::Event { index, time: corr });
+    }
     let mut t = 0.0f64;
     let mut accepted = 0usize;
     let mut rejected_last = false;
@@ -669,6 +805,23 @@ where
         } else {
             let t1 = if last { t_end } else { t + h_val };
             let g1 = events.g_values(t1, &values(&y1));
+            let r1 = rates(t1, &y1, &k[6], h_val);
+            // Re-taken steps need values only. In plain `f64` they are
+            // the steps themselves (one instantiation, inlined as one).
+            let (y0v, k0v) = (values(y), values(&k[0]));
+            let rhs_v = ValuesOf(rhs, std::marker::PhantomData);
+            let (y0s, k0s) = (y0v.map(S::cst), k0v.map(S::cst));
+            let mut eval = |d: f64| {
+                if S::PLAIN {
+                    let mut kk = [k0s; 7];
+                    let yd = dp_step(rhs, t, &y0s, &mut kk, S::cst(d), false);
+                    events.g_values(t + d, &values(&yd))
+                } else {
+                    let mut kk = [k0v; 7];
+                    let yd = dp_step(&rhs_v, t, &y0v, &mut kk, d, false);
+                    events.g_values(t + d, &yd)
+                }
+            };
             // Earliest firing event: (index, offset from t, g there).
             let mut best: Option<(usize, f64, [f64; M])> = None;
             for i in 0..M {
@@ -676,27 +829,41 @@ where
                     None => (h_val, g1),
                     Some((_, b, gbv)) => (b, gbv),
                 };
-                if !dirs[i].fires(g_prev[i], gbv[i]) {
-                    continue;
-                }
-                // Re-taken steps need values only. In plain `f64` they are
-                // the steps themselves (one instantiation, inlined as one).
-                let (y0v, k0v) = (values(y), values(&k[0]));
-                let rhs_v = ValuesOf(rhs, std::marker::PhantomData);
-                let (y0s, k0s) = (y0v.map(S::cst), k0v.map(S::cst));
-                let mut eval = |d: f64| {
-                    if S::PLAIN {
-                        let mut kk = [k0s; 7];
-                        let yd = dp_step(rhs, t, &y0s, &mut kk, S::cst(d), false);
-                        events.g_values(t + d, &values(&yd))
+                let side = side_of(g_prev[i], r_prev[i]);
+                let bracket = if dirs[i].fires(side, gbv[i]) {
+                    if g_prev[i] != 0.0 {
+                        Some(((0.0, g_prev[i]), b, gbv))
                     } else {
-                        let mut kk = [k0v; 7];
-                        let yd = dp_step(&rhs_v, t, &y0v, &mut kk, d, false);
-                        events.g_values(t + d, &yd)
+                        // From zero onto the pre-crossing side and back
+                        // within the step: a start strictly on that side
+                        // lies before the crossing (halving from the end).
+                        pre_side_start(&mut eval, i, side, b, gbv)
                     }
+                } else if side * r_prev[i] < 0.0 && side * r1[i] > 0.0 && side * gbv[i] > 0.0 {
+                    // The function turns back inside the step: its extremum
+                    // toward zero, found on the dense output and checked on
+                    // a re-taken step, may lie past zero. Then it crossed
+                    // twice: away from `side`, and back.
+                    let mut toward = |d: f64| {
+                        let yd = dense_values(y, &y1, &k, h_val, d / h_val);
+                        side * events.g_values(t + d, &yd)[i]
+                    };
+                    let d = golden_min(&mut toward, b, settings.event_time_tol);
+                    let gdv = eval(d);
+                    if dirs[i].fires(side, gdv[i]) {
+                        Some(((0.0, g_prev[i]), d, gdv))
+                    } else if dirs[i].fires(-side, gbv[i]) && side * gdv[i] < 0.0 {
+                        Some(((d, gdv[i]), b, gbv))
+                    } else {
+                        None
+                    }
+                } else {
+                    None
                 };
-                let (d, gdv) = locate(&mut eval, i, g_prev[i], b, gbv, settings.event_time_tol);
-                best = Some((i, d, gdv));
+                if let Some((start, c, gcv)) = bracket {
+                    let (d, gdv) = locate(&mut eval, i, start, c, gcv, settings.event_time_tol);
+                    best = Some((i, d, gdv));
+                }
             }
             if let Some((index, d, _)) = best {
                 let t_star = t + d;
@@ -740,6 +907,7 @@ where
             *y = y1;
             k[0] = k[6];
             g_prev = g1;
+            r_prev = r1;
             t = t1;
             if last {
                 return Ok(Stop::End);

@@ -183,12 +183,15 @@ fn rising_event_does_not_fire_on_falling_crossing() {
 }
 
 #[test]
-fn event_starting_at_zero_does_not_fire_at_start() {
-    // x = sin t starts at exactly 0.
+fn event_starting_at_zero_takes_the_side_its_rate_moves_onto() {
+    // x = sin t starts at exactly 0 moving up: a falling event is armed
+    // (x is on its pre-crossing side at once) and fires at π; a rising one
+    // is crossing now and fires at the start; an either-way one waits for
+    // the crossing back at π.
     for (dir, want) in [
         (Direction::Either, PI),
         (Direction::Falling, PI),
-        (Direction::Rising, 2.0 * PI),
+        (Direction::Rising, 0.0),
     ] {
         let mut y = [0.0, 1.0];
         let stop = integrate(&oscillator::<f64>, &x_event(dir), &mut y, 7.0, &tight()).unwrap();
@@ -210,6 +213,128 @@ fn event_starting_at_zero_does_not_fire_at_start() {
         integrate(&oscillator::<f64>, &zero, &mut y, 7.0, &tight()).unwrap(),
         Stop::End
     );
+    // Nor does one at zero with a zero rate (its side is unknown) that
+    // then stays on one side: x = t² from rest.
+    let accel = |_t: f64, y: &[f64; 2]| [y[1], 2.0];
+    for dir in [Direction::Falling, Direction::Rising, Direction::Either] {
+        let mut y = [0.0, 0.0];
+        let stop = integrate(&accel, &x_event(dir), &mut y, 1.0, &tight()).unwrap();
+        assert_eq!(stop, Stop::End, "{dir:?}");
+    }
+}
+
+/// `v' = 1 − t/t_rev`: a speed `v = t − t²/(2 t_rev)` that leaves zero
+/// upwards and returns through zero at `2 t_rev` (the joint that breaks
+/// away and reverses at once). Polynomial, so every step is accepted
+/// however long.
+fn reversal(t_rev: f64) -> impl Fn(f64, &[f64; 2]) -> [f64; 2] {
+    move |t: f64, y: &[f64; 2]| [y[1], 1.0 - t / t_rev]
+}
+
+fn speed_event(direction: Direction) -> EventFns<impl Fn(f64, &[f64; 2]) -> [f64; 1], 1> {
+    EventFns {
+        directions: [direction],
+        g: |_t: f64, y: &[f64; 2]| [y[1]],
+    }
+}
+
+#[test]
+fn a_reversal_inside_the_first_step_is_caught() {
+    // The speed starts at exactly 0 and returns through 0 at about 2 t_rev,
+    // well inside the first step (forced to 0.1 s).
+    for t_rev in [1e-6, 1e-4, 1e-3, 1e-2] {
+        let settings = Settings {
+            initial_step: Some(0.1),
+            max_step: 0.1,
+            ..tight()
+        };
+        let mut y = [0.0, 0.0];
+        let mut steps = 0;
+        let stop = integrate_observed(
+            &reversal(t_rev),
+            &speed_event(Direction::Falling),
+            &mut y,
+            1.0,
+            &settings,
+            |_| steps += 1,
+        )
+        .unwrap();
+        let Stop::Event { index: 0, time } = stop else {
+            panic!("t_rev = {t_rev}: the reversal was missed ({stop:?})")
+        };
+        assert_eq!(
+            steps, 1,
+            "t_rev = {t_rev}: the reversal was not in the first step"
+        );
+        assert!(
+            (time - 2.0 * t_rev).abs() < 1e-12,
+            "t_rev = {t_rev}: event at {time}, exact {}",
+            2.0 * t_rev
+        );
+        assert!(
+            y[1] <= 0.0 && y[1] > -1e-9,
+            "speed after the event {}",
+            y[1]
+        );
+    }
+}
+
+#[test]
+fn a_pair_of_crossings_inside_one_step_is_caught() {
+    // x = cos t + dip dips below zero for about 3e-3 s around π, inside
+    // one step whose ends are both positive. For each direction, the event
+    // fires at the right crossing.
+    let dip = 1.0 - 1e-6;
+    let ev = |direction| EventFns {
+        directions: [direction],
+        g: move |_t: f64, y: &[f64; 2]| [y[0] + dip],
+    };
+    let settings = Settings {
+        max_step: 0.5,
+        ..Settings::default().with_tolerance(1e-10)
+    };
+    // cos t = −dip first at acos(−dip), just before π; again at 2π − that.
+    let first = (-dip).acos();
+    // The steps without events: the dip lies inside one of them.
+    let mut ends = vec![0.0];
+    integrate_observed(
+        &oscillator::<f64>,
+        &NoEvents,
+        &mut [1.0, 0.0],
+        6.0,
+        &settings,
+        |s| ends.push(s.end()),
+    )
+    .unwrap();
+    let inside = ends
+        .windows(2)
+        .filter(|w| w[0] < first && w[1] > 2.0 * PI - first);
+    assert!(inside.count() == 1, "no step holds the dip: {ends:?}");
+    for (dir, want) in [
+        (Direction::Falling, first),
+        (Direction::Either, first),
+        (Direction::Rising, 2.0 * PI - first),
+    ] {
+        let mut y = [1.0, 0.0];
+        let stop = integrate(&oscillator::<f64>, &ev(dir), &mut y, 6.0, &settings).unwrap();
+        let Stop::Event { time, .. } = stop else {
+            panic!("{dir:?}: the dip was missed ({stop:?})")
+        };
+        // The crossing's slope is sin t ≈ 1.4e-3: a 1e-10 state error is
+        // about 1e-7 s.
+        assert!(
+            (time - want).abs() < 1e-6,
+            "{dir:?}: at {time}, want {want}"
+        );
+    }
+    // A dip that stays above zero fires nothing.
+    let shallow = EventFns {
+        directions: [Direction::Falling],
+        g: |_t: f64, y: &[f64; 2]| [y[0] + 1.0 + 1e-9],
+    };
+    let mut y = [1.0, 0.0];
+    let stop = integrate(&oscillator::<f64>, &shallow, &mut y, 6.0, &settings).unwrap();
+    assert_eq!(stop, Stop::End);
 }
 
 #[test]
