@@ -35,11 +35,12 @@
 //!
 //! 1. `gᵢ` is strictly on the pre-crossing side at the step start and on or
 //!    past zero at the step end; or
-//! 2. `gᵢ` is *exactly zero* at the step start and its rate `ġᵢ`
-//!    ([`Events::g_dot`]) moves it onto the pre-crossing side (a joint that
-//!    starts slipping from rest, `s·q̇ = 0` with `s·q̈ > 0`): it counts as on
-//!    that side, so a return through zero within the very first step fires;
-//!    or
+//! 2. `gᵢ` is *exactly zero* at the step start and moves onto the
+//!    pre-crossing side, by its rate `ġᵢ` ([`Events::g_dot`]) or, at the
+//!    start of a call, by the side the caller knows
+//!    ([`Events::sides_at_zero`]: a joint that starts slipping from rest in
+//!    direction `s` is on the positive side of `s·q̇`): it counts as on that
+//!    side, so a return through zero within the very first step fires; or
 //! 3. `gᵢ` is on the same side at both ends of the step, its rates at the
 //!    two ends show that it turned back inside the step (toward zero at the
 //!    start, away at the end), and its extremum, found on the dense output
@@ -143,12 +144,12 @@ impl Direction {
         }
     }
 
-    /// Whether a function at exactly zero and moving at rate `rate` is
+    /// Whether a function at exactly zero and moving onto side `side` is
     /// crossing now: onto the post-crossing side of a one-way event.
-    fn leaves_zero_across(self, rate: f64) -> bool {
+    fn leaves_zero_across(self, side: f64) -> bool {
         match self {
-            Direction::Rising => rate > 0.0,
-            Direction::Falling => rate < 0.0,
+            Direction::Rising => side > 0.0,
+            Direction::Falling => side < 0.0,
             Direction::Either => false,
         }
     }
@@ -231,6 +232,16 @@ pub trait Events<S: Real, const D: usize, const M: usize> {
     #[inline]
     fn g_values(&self, t: f64, y: &[f64; D]) -> [f64; M] {
         self.g(S::cst(t), &y.map(S::cst)).map(Real::re)
+    }
+    /// For each function that is exactly zero at the start of the call, the
+    /// side it is known to move onto: `Some(1.0)` positive, `Some(-1.0)`
+    /// negative, or `None` (the default) to take the side its rate
+    /// [`Events::g_dot`] moves it onto. The caller knows it where the rate
+    /// is zero to first order and its sign is rounding: a joint that breaks
+    /// away at a tie starts slipping its way with zero acceleration, so its
+    /// speed event `s·q̇` is on the positive side however small `q̈` is.
+    fn sides_at_zero(&self) -> [Option<f64>; M] {
+        [None; M]
     }
     /// `ġᵢ = ∂gᵢ/∂t + ∇gᵢ·f` in values, at `(t, y)` with `f = f(t, y)`;
     /// `step` is a time scale (the current step size). The default is a
@@ -766,12 +777,24 @@ where
         }
     };
     let mut r_prev = rates(0.0, y, &k[0], h);
+    // The side of each function where it is exactly zero at a step start:
+    // at the call's start the side the caller knows or the rate's, later
+    // the rate's.
+    let known = events.sides_at_zero();
+    let mut zero_side: [f64; M] =
+        std::array::from_fn(|i| known[i].map_or_else(|| side_of(0.0, r_prev[i]), f64::signum));
     // A function at exactly zero that moves onto its post-crossing side
     // crosses now: the event fires at the start.
-    if let Some(index) = (0..M).find(|&i| g_prev[i] == 0.0 && dirs[i].leaves_zero_across(r_prev[i]))
+    if let Some(index) =
+        (0..M).find(|&i| g_prev[i] == 0.0 && dirs[i].leaves_zero_across(zero_side[i]))
     {
         let g_star = events.g(zero, y)[index];
-        let corr = (g_star - g_star.re()) * (-1.0 / r_prev[index]);
+        let rate = r_prev[index];
+        let corr = if rate.is_finite() && rate != 0.0 {
+            (g_star - g_star.re()) * (-1.0 / rate)
+        } else {
+            zero
+        };
         for (yi, fi) in y.iter_mut().zip(k[0]) {
             *yi = *yi + fi * corr;
         }
@@ -829,7 +852,11 @@ where
                     None => (h_val, g1),
                     Some((_, b, gbv)) => (b, gbv),
                 };
-                let side = side_of(g_prev[i], r_prev[i]);
+                let side = if g_prev[i] != 0.0 {
+                    g_prev[i].signum()
+                } else {
+                    zero_side[i]
+                };
                 let bracket = if dirs[i].fires(side, gbv[i]) {
                     if g_prev[i] != 0.0 {
                         Some(((0.0, g_prev[i]), b, gbv))
@@ -908,6 +935,7 @@ where
             k[0] = k[6];
             g_prev = g1;
             r_prev = r1;
+            zero_side = r1.map(|r| side_of(0.0, r));
             t = t1;
             if last {
                 return Ok(Stop::End);

@@ -83,6 +83,18 @@ impl<S: Real> Events<S, 4, 8> for PhaseEvents<'_, '_, S> {
     fn g_values(&self, _t: f64, y: &[f64; 4]) -> [f64; 8] {
         self.g_at(y, &self.phase.u.map(Real::re))
     }
+
+    /// A joint slipping from rest moves its way (the mode says so, even at
+    /// a tie where its acceleration starts at zero): its speed event is on
+    /// the positive side from the start.
+    fn sides_at_zero(&self) -> [Option<f64>; 8] {
+        let moving = |m: JointMode| {
+            (matches!(m, JointMode::Slip(_)) && !self.phase.through_stops).then_some(1.0)
+        };
+        let mut sides = [None; 8];
+        sides[..2].copy_from_slice(&self.mode.map(moving));
+        sides
+    }
 }
 
 impl<S> PhaseEvents<'_, '_, S> {

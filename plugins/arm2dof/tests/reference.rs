@@ -1,7 +1,16 @@
 //! An independent reference: fixed-step RK4 with its own event location by
 //! bisection and its own stick/slip logic (a general linear solve per mode
 //! combination), written apart from the plugin. Final rest positions agree
-//! with the plugin's to 1e-8 rad on random two-channel profiles.
+//! with the plugin's to 1e-8 rad on random two-channel profiles, and on
+//! commands built to sit where an event detector fails: a joint that breaks
+//! away and reverses within a fraction of a millisecond, a command an
+//! optimiser made (it found exactly such a reversal), and stops at a tie.
+//!
+//! Its event rule: an event function strictly positive at a step start
+//! fires when it is ≤ 0 at the step end; one at exactly zero (a joint just
+//! broken away from rest, a stuck joint at a tie) fires when it is < 0
+//! there. With steps of 1e-5 s, a reversal it could miss lasts less than
+//! 1e-5 s and moves the joint by less than about 1e-10 rad.
 
 use equifinal_arm2dof::Arm2Dof;
 use equifinal_core::{Current, Plant, Signal, SimError};
@@ -170,9 +179,40 @@ fn events(arm: &Arm, y: &[f64; 4], u: [f64; 2], mode: Mode) -> [f64; 2] {
     })
 }
 
+/// What the reference saw: for each breakaway from rest, how long the
+/// joint slipped before its speed next came back to zero.
+#[derive(Default)]
+struct Log {
+    /// (joint, time slipping) of every slip that began at zero speed.
+    slips_from_rest: Vec<(usize, f64)>,
+}
+
 /// Integrates for `duration` (or, if `None`, until both joints stick).
 fn phase(arm: &Arm, y: &mut [f64; 4], u: [f64; 2], duration: Option<f64>, h: f64) -> f64 {
+    phase_logged(arm, y, u, duration, h, &mut Log::default())
+}
+
+fn phase_logged(
+    arm: &Arm,
+    y: &mut [f64; 4],
+    u: [f64; 2],
+    duration: Option<f64>,
+    h: f64,
+    log: &mut Log,
+) -> f64 {
     let mut mode = pick_mode(arm, y, u, None);
+    // When each joint last began slipping from zero speed.
+    let mut began: [Option<f64>; 2] = [None; 2];
+    let mark = |mode: Mode, y: &[f64; 4], t: f64, began: &mut [Option<f64>; 2]| {
+        for i in 0..2 {
+            began[i] = match mode[i] {
+                Some(_) if y[2 + i] == 0.0 => Some(t),
+                Some(_) => began[i],
+                None => None,
+            };
+        }
+    };
+    mark(mode, y, 0.0, &mut began);
     let mut t = 0.0;
     loop {
         if duration.is_none() && mode == [None, None] {
@@ -189,7 +229,8 @@ fn phase(arm: &Arm, y: &mut [f64; 4], u: [f64; 2], duration: Option<f64>, h: f64
         let g0 = events(arm, y, u, mode);
         let y1 = rk4(arm, y, u, mode, step);
         let g1 = events(arm, &y1, u, mode);
-        let fired: Vec<usize> = (0..2).filter(|&i| g0[i] > 0.0 && g1[i] <= 0.0).collect();
+        let fires = |g0: f64, g1: f64| (g0 > 0.0 && g1 <= 0.0) || (g0 == 0.0 && g1 < 0.0);
+        let fired: Vec<usize> = (0..2).filter(|&i| fires(g0[i], g1[i])).collect();
         if fired.is_empty() {
             *y = y1;
             t += step;
@@ -202,7 +243,7 @@ fn phase(arm: &Arm, y: &mut [f64; 4], u: [f64; 2], duration: Option<f64>, h: f64
         let mut best = (step, fired[0]);
         for &i in &fired {
             let (mut lo, mut hi) = (0.0, best.0);
-            if events(arm, &rk4(arm, y, u, mode, hi), u, mode)[i] > 0.0 {
+            if !fires(g0[i], events(arm, &rk4(arm, y, u, mode, hi), u, mode)[i]) {
                 continue;
             }
             while hi - lo > 1e-14 {
@@ -221,6 +262,9 @@ fn phase(arm: &Arm, y: &mut [f64; 4], u: [f64; 2], duration: Option<f64>, h: f64
         let forced = match mode[i] {
             Some(_) => {
                 y[2 + i] = 0.0;
+                if let Some(b) = began[i] {
+                    log.slips_from_rest.push((i, t - b));
+                }
                 None
             }
             None => {
@@ -229,6 +273,7 @@ fn phase(arm: &Arm, y: &mut [f64; 4], u: [f64; 2], duration: Option<f64>, h: f64
             }
         };
         mode = pick_mode(arm, y, u, forced);
+        mark(mode, y, t, &mut began);
     }
 }
 
@@ -303,4 +348,192 @@ fn rest_positions_agree_with_an_independent_rk4_reference() {
     eprintln!("worst rest-position difference {worst:e} rad, {runaways} runaways");
     assert!(runaways < 5, "{runaways} runaways");
     assert!(sticks > 10, "{sticks} cases with sticking commands");
+}
+
+/// The reference's rest position after `levels` (equal pieces over `t_f`)
+/// and the run-out, with what it saw.
+fn reference_logged(arm: &Arm, levels: &[[f64; 2]], t_f: f64, h: f64, log: &mut Log) -> [f64; 2] {
+    let mut y = [0.0; 4];
+    let piece = t_f / levels.len() as f64;
+    for &u in levels {
+        phase_logged(arm, &mut y, u, Some(piece), h, log);
+    }
+    phase_logged(arm, &mut y, [0.0, 0.0], None, h, log);
+    [y[0], y[1]]
+}
+
+fn stacked(levels: &[[f64; 2]]) -> Signal {
+    let channels: Vec<Signal> = (0..2)
+        .map(|j| Signal::piecewise_constant(1.0, &levels.iter().map(|l| l[j]).collect::<Vec<_>>()))
+        .collect();
+    Signal::stack(&channels, [0.0, 0.0].into())
+}
+
+/// The plant with each named parameter scaled by `1 + change`.
+fn varied(changes: &[(String, f64)]) -> Arm2Dof {
+    let mut p = Arm2Dof::default();
+    for (name, c) in changes {
+        let field = match name.as_str() {
+            "coulomb_friction_1" => &mut p.coulomb_friction_1,
+            "viscous_friction_1" => &mut p.viscous_friction_1,
+            "torque_friction_1" => &mut p.torque_friction_1,
+            "coulomb_friction_2" => &mut p.coulomb_friction_2,
+            "viscous_friction_2" => &mut p.viscous_friction_2,
+            "torque_friction_2" => &mut p.torque_friction_2,
+            "mass_1" => &mut p.mass_1,
+            "mass_2" => &mut p.mass_2,
+            other => panic!("parameter {other} not handled by this test"),
+        };
+        *field *= 1.0 + c;
+    }
+    p
+}
+
+/// The N = 10 minimiser of book/src/data/all-frictions-arm2dof-4a.json
+/// (its 20 levels, shoulder then elbow) and its case.
+fn stored_minimiser() -> (Vec<f64>, serde_json::Value) {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../book/src/data/all-frictions-arm2dof-4a.json"
+    );
+    let text = std::fs::read_to_string(path).expect("the book's stored results");
+    let results: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let case = results["cases"][0].clone();
+    assert!(
+        case["name"]
+            .as_str()
+            .unwrap()
+            .starts_with("parameterisation.segments=10/")
+    );
+    (serde_json::from_value(case["z"].clone()).unwrap(), case)
+}
+
+/// The optimiser found a command on which the elbow breaks away and
+/// reverses within about 3e-4 s, inside the integrator's first step: the
+/// N = 10 minimiser of the book's all-frictions study at 4 A (stored in
+/// book/src/data). Every one of its 65 models agrees with the reference;
+/// before the integrator armed a speed event that starts at zero, two of
+/// them were 5.8e-3 rad off at the elbow.
+#[test]
+fn the_optimisers_short_reversal_agrees_with_the_reference() {
+    let (z, case) = stored_minimiser();
+    let levels: Vec<[f64; 2]> = (0..10).map(|k| [z[k], z[10 + k]]).collect();
+    let signal = stacked(&levels);
+    let mut task = Arm2Dof::default_task();
+    task.start = [0.0, 0.0].into();
+    task.goal = [1.0, 0.5].into();
+    let (mut worst, mut short) = (0.0f64, 0);
+    for variant in case["variants"].as_array().unwrap() {
+        let changes: Vec<(String, f64)> =
+            serde_json::from_value(variant["changes"].clone()).unwrap();
+        let plant = varied(&changes);
+        let out = plant
+            .simulate(
+                &plant.values(),
+                &Current { max_current: 4.0 },
+                &signal,
+                &task,
+            )
+            .unwrap();
+        let mut log = Log::default();
+        let r = reference_logged(&Arm::from(&plant), &levels, 1.0, 1e-5, &mut log);
+        short += usize::from(log.slips_from_rest.iter().any(|&(_, d)| d < 1e-3));
+        for j in 0..2 {
+            let err = (out.rest_position[j] - r[j]).abs();
+            worst = worst.max(err);
+            assert!(
+                err < 1e-8,
+                "{changes:?} joint {j}: plugin {} reference {} ({err:e})",
+                out.rest_position[j],
+                r[j]
+            );
+        }
+    }
+    eprintln!("worst difference {worst:e} rad; {short} models with a slip from rest under 1 ms");
+    // The command does what it is kept for.
+    assert!(short >= 2, "{short} models with a short slip from rest");
+}
+
+/// Commands around the one the optimiser sat on (each level moved by up to
+/// ±0.5 %, the frictions at a corner of the ±20 % box with the shoulder's
+/// Coulomb friction high and its torque-dependent one low, where the
+/// optimiser's two short reversals were): a seeded search
+/// keeps those on which the reference sees a joint break away from rest and
+/// stop again within 1 ms (the integrator's first step after a breakaway is
+/// about that long). On every one the plugin agrees with the fine
+/// reference.
+#[test]
+fn short_slips_from_rest_agree_with_the_reference() {
+    let (z, _) = stored_minimiser();
+    let mut task = Arm2Dof::default_task();
+    task.start = [0.0, 0.0].into();
+    let names = [
+        "coulomb_friction_1",
+        "viscous_friction_1",
+        "torque_friction_1",
+        "coulomb_friction_2",
+        "viscous_friction_2",
+        "torque_friction_2",
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(35);
+    let (mut tried, mut found, mut shortest, mut worst) = (0, 0, f64::INFINITY, 0.0f64);
+    while found < 3 {
+        tried += 1;
+        assert!(tried <= 300, "only {found} short slips in {tried} commands");
+        let levels: Vec<[f64; 2]> = (0..10)
+            .map(|k| [z[k], z[10 + k]].map(|u| u * (1.0 + rng.random_range(-0.005..0.005))))
+            .collect();
+        let changes: Vec<(String, f64)> = names
+            .iter()
+            .map(|&n| {
+                let c = match n {
+                    "coulomb_friction_1" => 0.2,
+                    "torque_friction_1" => -0.2,
+                    _ if rng.random_bool(0.5) => 0.2,
+                    _ => -0.2,
+                };
+                (n.to_string(), c)
+            })
+            .collect();
+        let plant = varied(&changes);
+        let arm = Arm::from(&plant);
+        let out = match plant.simulate(
+            &plant.values(),
+            &Current { max_current: 4.0 },
+            &stacked(&levels),
+            &task,
+        ) {
+            Ok(o) => o,
+            Err(SimError::Runaway { .. }) => continue,
+            Err(e) => panic!("{e} {levels:?}"),
+        };
+        // Screened on a coarser reference, then compared on the fine one.
+        let mut log = Log::default();
+        reference_logged(&arm, &levels, 1.0, 1e-4, &mut log);
+        let Some(d) = log
+            .slips_from_rest
+            .iter()
+            .map(|s| s.1)
+            .filter(|&d| d < 1e-3)
+            .reduce(f64::min)
+        else {
+            continue;
+        };
+        let r = reference(&arm, &levels, 1.0, 1e-5);
+        found += 1;
+        shortest = shortest.min(d);
+        for j in 0..2 {
+            let err = (out.rest_position[j] - r[j]).abs();
+            worst = worst.max(err);
+            assert!(
+                err < 1e-8,
+                "slip of {d:.2e} s; joint {j}: plugin {} reference {} ({err:e}) {changes:?} {levels:?}",
+                out.rest_position[j],
+                r[j]
+            );
+        }
+    }
+    eprintln!(
+        "{found} of {tried} commands with a slip from rest under 1 ms (shortest {shortest:.2e} s); worst difference {worst:e} rad"
+    );
 }

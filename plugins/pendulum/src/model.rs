@@ -408,6 +408,12 @@ impl<S: Real> Events<S, 2, 3> for SlipEvents<'_, S> {
         };
         [speed, tau, runaway]
     }
+    /// A link slipping from rest moves its way (the mode says so, even at a
+    /// tie where its acceleration starts at zero): its speed event is on the
+    /// positive side from the start.
+    fn sides_at_zero(&self) -> [Option<f64>; 3] {
+        [self.speed.then_some(1.0), None, None]
+    }
     fn g_dot(&self, t: f64, y: &[f64; 2], f: &[f64; 2], _step: f64) -> [f64; 3] {
         let m = self.model;
         let du = horner_dot(self.cmd, self.t0.re() + t);
