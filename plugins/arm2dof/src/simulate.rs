@@ -84,6 +84,14 @@ impl<S: Real> Events<S, 4, 8> for PhaseEvents<'_, '_, S> {
         self.g_at(y, &self.phase.u.map(Real::re))
     }
 
+    /// The exact rates: the event functions in dual numbers along the flow
+    /// `(y + ε f)`, one evaluation (a difference would take four).
+    fn g_dot(&self, _t: f64, y: &[f64; 4], f: &[f64; 4], _step: f64) -> [f64; 8] {
+        let yd: [Dual<1>; 4] = std::array::from_fn(|i| Dual { v: y[i], d: [f[i]] });
+        let u = self.phase.u.map(|u| Dual::cst(u.re()));
+        self.g_at(&yd, &u).map(|g| g.d[0])
+    }
+
     /// A joint slipping from rest moves its way (the mode says so, even at
     /// a tie where its acceleration starts at zero): its speed event is on
     /// the positive side from the start.

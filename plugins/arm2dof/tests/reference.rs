@@ -537,3 +537,51 @@ fn short_slips_from_rest_agree_with_the_reference() {
         "{found} of {tried} commands with a slip from rest under 1 ms (shortest {shortest:.2e} s); worst difference {worst:e} rad"
     );
 }
+
+/// Every case of the two-link results the book keeps (book/src/data), every
+/// one of its 65 models and the nominal one, re-simulated by the reference:
+/// the stored rest positions agree within 1e-7 rad.
+#[test]
+fn every_stored_two_link_result_agrees_with_the_reference() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../book/src/data");
+    let (mut models, mut worst) = (0, 0.0f64);
+    for name in ["all-frictions-arm2dof-2a", "all-frictions-arm2dof-4a"] {
+        let text = std::fs::read_to_string(format!("{dir}/{name}.json")).unwrap();
+        let results: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert!(
+            results["recipe_text"]
+                .as_str()
+                .unwrap()
+                .contains("type = \"arm2dof\"")
+        );
+        for case in results["cases"].as_array().unwrap() {
+            let z: Vec<f64> = serde_json::from_value(case["z"].clone()).unwrap();
+            let n = z.len() / 2;
+            let levels: Vec<[f64; 2]> = (0..n).map(|k| [z[k], z[n + k]]).collect();
+            let nominal = (Vec::new(), case["nominal"]["rest_position"].clone());
+            let variants = case["variants"].as_array().unwrap().iter().map(|v| {
+                let changes: Vec<(String, f64)> =
+                    serde_json::from_value(v["changes"].clone()).unwrap();
+                (changes, v["final_position"].clone())
+            });
+            for (changes, stored) in std::iter::once(nominal).chain(variants) {
+                let stored: [f64; 2] = serde_json::from_value(stored).unwrap();
+                let r = reference(&Arm::from(&varied(&changes)), &levels, 1.0, 2e-5);
+                for j in 0..2 {
+                    let err = (stored[j] - r[j]).abs();
+                    worst = worst.max(err);
+                    assert!(
+                        err < 1e-7,
+                        "{name}, {}, {changes:?}, joint {j}: stored {} reference {} ({err:e})",
+                        case["name"],
+                        stored[j],
+                        r[j]
+                    );
+                }
+                models += 1;
+            }
+        }
+    }
+    eprintln!("{models} stored models re-simulated; worst difference {worst:e} rad");
+    assert_eq!(models, 2 * 4 * 66);
+}
