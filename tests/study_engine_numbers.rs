@@ -24,7 +24,11 @@ fn comparable(r: &Results) -> Value {
     o.remove("timing");
     o.remove("recipe_file");
     for case in o["cases"].as_array_mut().expect("cases") {
-        case.as_object_mut().expect("a case").remove("wall_time_s");
+        let case = case.as_object_mut().expect("a case");
+        case.remove("wall_time_s");
+        // The range report between the samples is newer than the stored
+        // files: what it measures is checked by tests/range.rs.
+        case.remove("range");
     }
     v
 }

@@ -117,6 +117,64 @@ fn render_rows(table: &[TableRow], unit: &str) -> String {
     s
 }
 
+/// What each case's command does between the samples, for the cases that
+/// have range reports: the objective's E (at the samples, for `rms`) beside
+/// the RMS and the worst error
+/// over the continuous range they span (empty if no case has one).
+pub fn between_samples(results: &Results) -> String {
+    let mut s = String::new();
+    let rows: Vec<_> = results
+        .cases
+        .iter()
+        .flat_map(|c| c.range.iter().map(move |r| (c, r)))
+        .collect();
+    if rows.is_empty() {
+        return s;
+    }
+    let several = results.cases.iter().any(|c| c.range.len() > 1);
+    let label = |c: &crate::recipe::CaseResult, r: &equifinal_core::RangeReport| {
+        if several {
+            format!("{} ({})", c.name, r.parameter)
+        } else {
+            c.name.clone()
+        }
+    };
+    let w = rows
+        .iter()
+        .map(|(c, r)| label(c, r).len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let _ = writeln!(
+        s,
+        "\n{:<w$}  {:>10}  {:>10}  {:>10}  {:>9}  between the samples",
+        "case", "E", "E range", "worst", "at"
+    );
+    for (c, r) in rows {
+        let cell = |x: Option<f64>| x.map_or_else(|| "failed".to_string(), |x| format!("{x:.6}"));
+        let _ = write!(
+            s,
+            "{:<w$}  {:>10.6}  {:>10}  {:>10}  {:>+8.2}%",
+            label(c, r),
+            c.objective,
+            cell(r.rms),
+            cell(r.worst),
+            100.0 * r.worst_at
+        );
+        if let Some(f) = &r.failure {
+            let _ = write!(s, "  ({f})");
+        } else if !r.converged {
+            let _ = write!(
+                s,
+                "  (quadrature not converged in {} simulations)",
+                r.simulations
+            );
+        }
+        s.push('\n');
+    }
+    s
+}
+
 /// Per-case timing and work: wall time (each case's own, start to end;
 /// cases overlap), evaluations, best start.
 pub fn timing(results: &Results) -> String {

@@ -85,6 +85,7 @@ pub mod parameter;
 pub mod parameterisation;
 pub mod plant;
 pub mod problem;
+pub mod range;
 pub mod registry;
 pub mod search;
 pub mod signal;
@@ -97,8 +98,8 @@ pub use actuators::{AfterStroke, Current, Voltage};
 pub use execute::{Budget, CaseRun, Executor, Observer, StartControl};
 pub use joints::{Joint, Joints};
 pub use objective::{
-    Effort, EffortPenalty, Ensemble, EnsembleGradient, Expected, Objective, PAPER_VARIATIONS, Rms,
-    WorstCase,
+    Effort, EffortPenalty, Ensemble, EnsembleGradient, Expected, Objective, PAPER_VARIATIONS,
+    RangeRms, Rms, WorstCase,
 };
 pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};
@@ -109,6 +110,7 @@ pub use plant::{
 pub use problem::{
     Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp, Residuals,
 };
+pub use range::{RangeReport, range_reports};
 pub use search::{Search, SearchReport, StartRecord};
 pub use signal::Signal;
 pub use solver::{

@@ -157,6 +157,7 @@ mod tests {
                 "expected",
                 "first_order",
                 "multi_parameter",
+                "range_rms",
                 "rms",
                 "worst_case"
             ]

@@ -81,6 +81,11 @@ pub struct CaseResult {
     pub variants: Vec<VariantResult>,
     /// The nominal model at `z`.
     pub nominal: NominalResult,
+    /// The error of `z` between the samples: for every parameter the
+    /// objective varies on its own, the RMS and the worst case over the
+    /// continuous range its samples span ([`equifinal_core::range`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub range: Vec<equifinal_core::RangeReport>,
     /// The multi-start's statistics.
     pub solver: SolverStats,
     /// Wall time of this case, s (varies run to run).

@@ -235,6 +235,7 @@ impl LoadedRecipe {
                 rest_time: Some(eval.nominal.rest_time),
                 max_residual,
             },
+            range: equifinal_core::range_reports(problem, z),
             solver: SolverStats {
                 best_start: 0,
                 value_evaluations: 0,

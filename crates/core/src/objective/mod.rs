@@ -10,11 +10,13 @@ mod effort;
 mod expected;
 mod first_order;
 mod multi;
+mod range;
 
 pub use effort::EffortPenalty;
 pub use expected::{Effort, Expected};
 pub use first_order::FirstOrder;
 pub use multi::{Design, MultiParameter, Reduction};
+pub use range::RangeRms;
 
 /// The paper's relative variations: −20 %, −10 %, +10 %, +20 %.
 pub const PAPER_VARIATIONS: [f64; 4] = [-0.2, -0.1, 0.1, 0.2];
@@ -137,6 +139,13 @@ pub trait Objective: Debug + Send + Sync + dyn_clone::DynClone {
     fn validate_joints(&self, joints: usize) -> Result<(), ValidationError> {
         let _ = joints;
         Ok(())
+    }
+    /// The continuous range of relative changes `(low, high)` this
+    /// objective stands for, where it is not the span of its variants (a
+    /// quadrature's nodes lie inside its range); `None` by default. The
+    /// `range` report of a case ([`crate::range`]) covers it.
+    fn continuous_range(&self) -> Option<(f64, f64)> {
+        None
     }
     /// Whether the objective scores the nominal model's parameter
     /// sensitivities ([`Ensemble::sensitivities`]); by default it does not
