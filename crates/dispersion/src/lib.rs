@@ -25,7 +25,15 @@
 //! results = "table2.json"   # in the run's output directory (--out)
 //! case = "coulomb_friction/minimise"
 //! ```
+//!
+//! Every statistic carries its sampling error: a bootstrap standard error
+//! from [`RESAMPLES`] seeded resamples of the draws, and every pair of
+//! profiles is compared on the same resampled draws (paired), its RMS and
+//! 95th-percentile differences holding when they exceed twice their
+//! standard error (module [`bootstrap`](mod@bootstrap)).
 #![warn(missing_docs)]
+
+pub mod bootstrap;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -39,8 +47,16 @@ use equifinal_recipe::{
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+pub use bootstrap::{
+    Bootstrap, Comparison, HOLDS_BEYOND, Paired, RESAMPLES, StandardErrors, bootstrap,
+};
+
 /// Version of the Monte Carlo results format.
-pub const FORMAT: u32 = 1;
+///
+/// Format 2 adds the bootstrap: each summary's `standard_errors`, the
+/// file's `resamples` and `comparisons`. Format 1 files are still read,
+/// without them (their table shows no `±` and no comparisons).
+pub const FORMAT: u32 = 2;
 
 /// The value of `study` in a Monte Carlo results file: how readers tell it
 /// from other results.
@@ -128,6 +144,10 @@ pub struct Summary {
     /// Draws whose simulation failed (a run-out that never ends); they are
     /// left out of the other statistics.
     pub failures: usize,
+    /// Bootstrap standard errors of the RMS, mean, 95th percentile and
+    /// share (none in format 1 files, nor from [`Summary::of`] alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub standard_errors: Option<StandardErrors>,
 }
 
 impl Summary {
@@ -145,6 +165,7 @@ impl Summary {
                 max: f64::NAN,
                 within_allowable: allowable.map(|_| 0.0),
                 failures,
+                standard_errors: None,
             };
         }
         let rank = ((0.95 * n as f64).ceil() as usize).clamp(1, n);
@@ -156,6 +177,7 @@ impl Summary {
             within_allowable: allowable
                 .map(|a| e.iter().filter(|&&x| x <= a).count() as f64 / errors.len() as f64),
             failures,
+            standard_errors: None,
         }
     }
 }
@@ -238,6 +260,15 @@ pub struct MonteCarloResults {
     pub allowable: Option<f64>,
     /// Every profile, in the recipe's order.
     pub profiles: Vec<ProfileResult>,
+    /// Bootstrap resamples of the draws behind the standard errors
+    /// ([`RESAMPLES`]; 0 in format 1 files, which have none).
+    #[serde(default)]
+    pub resamples: usize,
+    /// Every pair of profiles compared on the same draws: the first is the
+    /// earlier in the recipe, pairs in the order `(1, 2), (1, 3), …,
+    /// (2, 3), …` (empty in format 1 files).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub comparisons: Vec<Comparison>,
     /// Wall time of the study, s (varies run to run).
     pub wall_time_s: f64,
 }
@@ -261,6 +292,16 @@ impl MonteCarloResults {
         if !is_monte_carlo(&v) {
             return Err(bad("not the results of a monte_carlo study".into()));
         }
+        match v.get("format").and_then(serde_json::Value::as_u64) {
+            Some(1 | 2) => {}
+            Some(f) => {
+                return Err(bad(format!(
+                    "Monte Carlo results format {f} is not one this equifinal ({}) reads (1 and {FORMAT}); a newer equifinal wrote it",
+                    env!("CARGO_PKG_VERSION")
+                )));
+            }
+            None => return Err(bad("it has no `format`".into())),
+        }
         serde_json::from_value(v).map_err(|e| bad(e.to_string()))
     }
 
@@ -276,7 +317,9 @@ impl MonteCarloResults {
         })
     }
 
-    /// The results as a text table: one row per profile.
+    /// The results as a text table: one row per numbered profile, each
+    /// statistic as `value ± bootstrap standard error`, then every pair of
+    /// profiles compared on the same draws.
     pub fn render(&self) -> String {
         let mut out = format!(
             "{} draws of {} (seed {}), every drawn parameter wrong at once\n",
@@ -284,21 +327,40 @@ impl MonteCarloResults {
             self.parameters.join(", "),
             self.seed
         );
-        let within = self.allowable.map(|a| format!("  ≤{a} rad"));
+        if self.resamples > 0 {
+            out += &format!(
+                "± one standard error: bootstrap, {} seeded resamples of the draws\n",
+                self.resamples
+            );
+        }
+        let within = self
+            .allowable
+            .map(|a| format!("  {:>16}", format!("≤{a} rad")));
         out += &format!(
-            "{:<44} {:>10} {:>10} {:>10} {:>10}{}  feasible\n",
-            "profile",
+            "{:<47} {:>20} {:>20} {:>20} {:>9}{}  feasible\n",
+            "   profile",
             "RMS/rad",
             "mean/rad",
             "p95/rad",
             "max/rad",
             within.as_deref().unwrap_or("")
         );
-        for p in &self.profiles {
+        let pm = |value: f64, se: Option<f64>| match se {
+            Some(se) => format!("{value:.6} ± {se:.6}"),
+            None => format!("{value:.6}"),
+        };
+        for (i, p) in self.profiles.iter().enumerate() {
             let s = &p.summary;
+            let se = s.standard_errors.as_ref();
             let share = s
                 .within_allowable
-                .map(|w| format!("  {:>7.1} %", 100.0 * w))
+                .map(|w| {
+                    let text = match se.and_then(|se| se.within_allowable) {
+                        Some(e) => format!("{:.2} ± {:.2} %", 100.0 * w, 100.0 * e),
+                        None => format!("{:.2} %", 100.0 * w),
+                    };
+                    format!("  {text:>16}")
+                })
                 .unwrap_or_default();
             let failed = if s.failures > 0 {
                 format!("  ({} draws failed)", s.failures)
@@ -306,14 +368,44 @@ impl MonteCarloResults {
                 String::new()
             };
             out += &format!(
-                "{:<44} {:>10.6} {:>10.6} {:>10.6} {:>10.6}{share}  {}{failed}\n",
-                p.label,
-                s.rms,
-                s.mean,
-                s.p95,
+                "{:<47} {:>20} {:>20} {:>20} {:>9.6}{share}  {}{failed}\n",
+                format!("{:>2} {}", i + 1, p.label),
+                pm(s.rms, se.map(|e| e.rms)),
+                pm(s.mean, se.map(|e| e.mean)),
+                pm(s.p95, se.map(|e| e.p95)),
                 s.max,
                 if p.feasible { "yes" } else { "NO" }
             );
+        }
+        if !self.comparisons.is_empty() {
+            out += &format!(
+                "\npaired on the same draws: B − A ± its bootstrap standard error; holds: |B − A| > {HOLDS_BEYOND} SE\n"
+            );
+            out += &format!(
+                "{:>7}  {:>22} {:>5}  {:>22} {:>5}\n",
+                "B − A", "RMS/rad", "holds", "p95/rad", "holds"
+            );
+            let number = |label: &str| {
+                self.profiles
+                    .iter()
+                    .position(|p| p.label == label)
+                    .map_or_else(|| "?".to_string(), |i| (i + 1).to_string())
+            };
+            let cell = |d: &Paired| {
+                format!(
+                    "{:>22} {:>5}",
+                    format!("{:+.6} ± {:.6}", d.difference, d.se),
+                    if d.holds { "yes" } else { "no" }
+                )
+            };
+            for c in &self.comparisons {
+                out += &format!(
+                    "{:>7}  {}  {}\n",
+                    format!("{} − {}", number(&c.second), number(&c.first)),
+                    cell(&c.rms),
+                    cell(&c.p95)
+                );
+            }
         }
         out
     }
@@ -459,12 +551,23 @@ impl Study for MonteCarlo {
         &self,
         recipe: &LoadedRecipe,
         exec: &Executor<'_>,
-        _threads: usize,
+        threads: usize,
         progress: &dyn Progress,
         _checkpoint: Option<&Checkpoint>,
         out: &Path,
     ) -> Result<Box<dyn StudyOutput>, RecipeError> {
-        run(self, recipe, exec, progress, out).map(|r| Box::new(r) as Box<dyn StudyOutput>)
+        // The simulations and the bootstrap on `threads` threads (the
+        // results are the same bits on any number).
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| RecipeError::Invalid {
+                path: recipe.path.clone(),
+                field: "threads".into(),
+                message: e.to_string(),
+            })?;
+        pool.install(|| run(self, recipe, exec, progress, out))
+            .map(|r| Box::new(r) as Box<dyn StudyOutput>)
     }
 }
 
@@ -539,6 +642,15 @@ pub fn run(
         });
         progress.step(i + 1, total, &format!("profile {label}"));
     }
+    let labels: Vec<String> = profiles.iter().map(|p| p.label.clone()).collect();
+    let all_errors: Vec<Vec<Option<f64>>> = profiles
+        .iter()
+        .map(|p| errors(&p.rest_positions, &r.task.goal))
+        .collect();
+    let boot = bootstrap(&labels, &all_errors, study.allowable, seed, RESAMPLES);
+    for (p, se) in profiles.iter_mut().zip(boot.standard_errors) {
+        p.summary.standard_errors = Some(se);
+    }
     Ok(MonteCarloResults {
         study: KIND.into(),
         format: FORMAT,
@@ -556,6 +668,8 @@ pub fn run(
             .collect(),
         allowable: study.allowable,
         profiles,
+        resamples: RESAMPLES,
+        comparisons: boot.comparisons,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
 }
@@ -732,6 +846,52 @@ mod tests {
         assert_eq!(failed.failures, 1);
         assert_eq!(failed.within_allowable, Some(0.5)); // a failure is not within
         assert!(Summary::of(&[None], None).rms.is_nan());
+    }
+
+    /// A format 1 file: no standard errors, no `resamples`, no comparisons.
+    const FORMAT1: &str = r#"{
+      "study": "monte_carlo", "format": 1, "equifinal_version": "0.1.0",
+      "recipe_name": "old", "recipe_file": "old.toml", "recipe_text": "",
+      "seed": 7, "joints": [], "goal": [1.0], "parameters": ["inertia"],
+      "draws": [[0.1], [-0.1]], "allowable": 0.025,
+      "profiles": [{"label": "a", "z": [0.0], "feasible": true,
+        "summary": {"rms": 0.02, "mean": 0.02, "p95": 0.03, "max": 0.03,
+                    "within_allowable": 0.5, "failures": 0},
+        "rest_positions": [[1.01], [0.97]]}],
+      "wall_time_s": 0.1
+    }"#;
+
+    #[test]
+    fn a_format_1_file_loads_without_standard_errors_and_a_newer_one_is_refused() {
+        let dir = std::env::temp_dir().join(format!("mc-format-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let old = dir.join("old.json");
+        std::fs::write(&old, FORMAT1).unwrap();
+        let r = MonteCarloResults::read(&old).unwrap();
+        assert_eq!((r.format, r.resamples), (1, 0));
+        assert!(r.comparisons.is_empty() && r.profiles[0].summary.standard_errors.is_none());
+        let table = r.render();
+        assert!(
+            table.contains("0.020000") && !table.contains('±'),
+            "{table}"
+        );
+        // Its draws can still be bootstrapped.
+        let b = bootstrap(
+            &["a".into()],
+            &[r.profiles[0].errors(&r.goal)],
+            r.allowable,
+            r.seed,
+            50,
+        );
+        assert!(b.standard_errors[0].rms > 0.0 && b.comparisons.is_empty());
+        let newer = dir.join("newer.json");
+        std::fs::write(&newer, FORMAT1.replace("\"format\": 1", "\"format\": 3")).unwrap();
+        let e = MonteCarloResults::read(&newer).unwrap_err().to_string();
+        assert!(
+            e.contains("format 3") && e.contains("a newer equifinal"),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
