@@ -52,9 +52,15 @@
 //! and moves onto its post-crossing side (a stuck joint at a tie whose
 //! holding torque keeps growing) fires at once, at time 0.
 //!
-//! **What is not.** A function that is zero with a zero rate at the start
-//! has no known side until it leaves zero (it fires only after it has been
-//! strictly on the pre-crossing side); more than one turn of `gᵢ` inside one
+//! A one-way function that is exactly zero with a zero rate at a step start
+//! (a stuck joint at a tie whose holding torque grows as t²) and lies past
+//! zero at the step end fires at the step start, unless it was strictly on
+//! the pre-crossing side somewhere in between (looked for by halving the
+//! step toward its start), in which case the crossing after that point
+//! fires.
+//!
+//! **What is not.** An `Either` function that is zero with a zero rate at
+//! the start has no known side until it leaves zero; more than one turn of `gᵢ` inside one
 //! step (two pairs of crossings, or a pair at a step where the end rates do
 //! not show the turn) is not looked for: bound [`Settings::max_step`] below
 //! the shortest such oscillation. Rates come from [`Events::g_dot`] (a
@@ -884,6 +890,20 @@ where
                     } else {
                         None
                     }
+                } else if side == 0.0
+                    && gbv[i] != 0.0
+                    && dirs[i].leaves_zero_across(gbv[i].signum())
+                {
+                    // Zero with a zero rate at the start, past zero at the
+                    // end: it first went onto the pre-crossing side (a
+                    // crossing inside the step, bracketed by halving), or
+                    // it left zero across at the start, which fires there.
+                    let found = pre_side_start(&mut eval, i, -gbv[i].signum(), b, gbv);
+                    if found.is_none() {
+                        best = Some((i, 0.0, g_prev));
+                        break;
+                    }
+                    found
                 } else {
                     None
                 };

@@ -213,13 +213,45 @@ fn event_starting_at_zero_takes_the_side_its_rate_moves_onto() {
         integrate(&oscillator::<f64>, &zero, &mut y, 7.0, &tight()).unwrap(),
         Stop::End
     );
-    // Nor does one at zero with a zero rate (its side is unknown) that
-    // then stays on one side: x = t² from rest.
+    // At zero with a zero rate, x = t² from rest leaves zero upwards: a
+    // rising event has crossed and fires at the start; a falling one (it
+    // is on its pre-crossing side) and an either-way one (no side yet) do
+    // not fire.
     let accel = |_t: f64, y: &[f64; 2]| [y[1], 2.0];
-    for dir in [Direction::Falling, Direction::Rising, Direction::Either] {
+    for (dir, want) in [
+        (Direction::Falling, None),
+        (Direction::Rising, Some(0.0)),
+        (Direction::Either, None),
+    ] {
         let mut y = [0.0, 0.0];
         let stop = integrate(&accel, &x_event(dir), &mut y, 1.0, &tight()).unwrap();
-        assert_eq!(stop, Stop::End, "{dir:?}");
+        match want {
+            None => assert_eq!(stop, Stop::End, "{dir:?}"),
+            Some(t) => assert_eq!(stop, Stop::Event { index: 0, time: t }, "{dir:?}"),
+        }
+    }
+    // x = t³ − a t² (zero value and rate at the start, first below zero,
+    // crossing upwards at a): the rising event fires at a, not at the
+    // start, even when a lies inside the first step; x = −(t³ − a t²) is
+    // above zero first and a falling event fires at a.
+    for a in [1e-7, 1e-4, 1e-2, 0.3] {
+        for (dir, sign) in [(Direction::Rising, 1.0), (Direction::Falling, -1.0)] {
+            let cubic = move |t: f64, y: &[f64; 2]| [y[1], sign * (6.0 * t - 2.0 * a)];
+            let settings = Settings {
+                initial_step: Some(0.5),
+                max_step: 0.5,
+                ..tight()
+            };
+            let mut y = [0.0, 0.0];
+            let stop = integrate(&cubic, &x_event(dir), &mut y, 1.0, &settings).unwrap();
+            let Stop::Event { index: 0, time } = stop else {
+                panic!("a = {a}, {dir:?}: {stop:?}")
+            };
+            assert!(
+                (time - a).abs() < 1e-9 * a.max(1e-3),
+                "a = {a}, {dir:?}: t = {time}"
+            );
+        }
     }
 }
 

@@ -332,8 +332,21 @@ impl Model {
                     };
                     let mut y = [st.theta, st.omega];
                     let t0v = t0.re();
+                    // Under a polynomial command the speed can turn twice
+                    // within one adaptive step (braking, driving, braking),
+                    // and the integrator looks for one turn a step: steps
+                    // of at most a sixteenth of the piece leave a missed
+                    // dip only between two turns closer than that.
+                    let settings = if constant {
+                        self.settings
+                    } else {
+                        Settings {
+                            max_step: self.settings.max_step.min(h / 16.0),
+                            ..self.settings
+                        }
+                    };
                     let stop =
-                        integrate_observed(&rhs, &ev, &mut y, remaining, &self.settings, |step| {
+                        integrate_observed(&rhs, &ev, &mut y, remaining, &settings, |step| {
                             obs(start + t0v + step.start(), start + t0v + step.end(), &|t| {
                                 step.state_at(t - start - t0v)
                             })

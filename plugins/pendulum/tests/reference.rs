@@ -1,15 +1,40 @@
-//! The plugin against an independent reference: fixed-step RK4 at
-//! dt = 1e-5 s with its own bisection of the zero-speed crossing and its
-//! own stick, reverse and breakaway logic, written from the model's
-//! equations, not from the plugin's code.
+//! The plugin against an independent reference: fixed-step RK4 (dt =
+//! 1e-5 s, finer in short pieces) with its own location of every event by
+//! bisection to below 1e-12 s and its own stick, reverse and breakaway
+//! logic, written from the model's equations, not from the plugin's code.
+//!
+//! The reference's events: the speed reaching zero (a step that ends on or
+//! past zero; a step that starts at zero speed after a breakaway counts as
+//! starting on the side of its direction, so a return through zero in the
+//! very first step is found; and a step whose acceleration turns from
+//! braking to driving has its speed minimum searched, so a dip to zero and
+//! back inside one step is found too), breakaway while stuck under a
+//! polynomial command (sampled every dt/10, so a tie at a piece start with
+//! a rising torque breaks away at once), and the motor torque's sign change
+//! (a step ends on it: `|τ_m|` kinks there).
+//!
+//! The tests: random piecewise-constant commands; commands built on
+//! purpose from the model's constants to put events where an integrator
+//! that locates them step by step can miss them (most fail on the
+//! integrator before b673281), with the reference checked at a quarter of
+//! its step; the reference against itself at a far finer step where an
+//! event lies inside one of its steps; and two commands the plugin got
+//! wrong before its slipping steps were bounded under polynomial commands
+//! and the integrator fired a tie with a zero rate (a double turn inside
+//! one step; a tie whose torque rises as t²).
 
 use equifinal_core::{Current, Joints, Plant, Signal, SimError, Task};
 use equifinal_pendulum::Pendulum;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// The reference's RK4 step (s); pieces shorter than 64 steps take 64.
+const DT: f64 = 1e-5;
+
 /// The pendulum's constants as the reference sees them.
 struct Ref {
+    /// RK4 step (s), [`DT`] unless a test checks the reference's convergence.
+    dt: f64,
     mu_c: f64,
     mu_v: f64,
     mu_t: f64,
@@ -18,23 +43,89 @@ struct Ref {
     gain: f64,
 }
 
+/// What the reference saw, at global times (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event {
+    /// Broke away from rest in this direction.
+    Breakaway(f64, f64),
+    /// The speed reached zero and static friction held.
+    Sticks(f64),
+    /// The speed reached zero and the link started back (new direction).
+    Reverses(f64, f64),
+}
+
+impl Event {
+    fn time(self) -> f64 {
+        match self {
+            Event::Breakaway(t, _) | Event::Sticks(t) | Event::Reverses(t, _) => t,
+        }
+    }
+}
+
 /// What the reference found.
 #[derive(Debug)]
 struct RefOutcome {
     end_theta: f64,
     end_omega: f64,
     rest: f64,
+    events: Vec<Event>,
+}
+
+/// `Σ c_m t^m`, lowest power first.
+fn horner(c: &[f64], t: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &x| acc * t + x)
+}
+
+/// The first point of `(lo, hi]` where `pred` holds, to the last bit:
+/// `pred(lo)` is false (or taken as false), `pred(hi)` true.
+fn first_true(mut lo: f64, mut hi: f64, pred: impl Fn(f64) -> bool) -> f64 {
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if pred(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+/// Golden-section search for the minimum of `f` on `[0, b]`: (where, value).
+fn golden_min(f: impl Fn(f64) -> f64, b: f64) -> (f64, f64) {
+    const R: f64 = 0.618_033_988_749_894_9;
+    let (mut lo, mut hi) = (0.0, b);
+    let (mut x1, mut x2) = (hi - R * (hi - lo), lo + R * (hi - lo));
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    for _ in 0..80 {
+        if f1 <= f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - R * (hi - lo);
+            f1 = f(x1);
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + R * (hi - lo);
+            f2 = f(x2);
+        }
+    }
+    if f1 <= f2 { (x1, f1) } else { (x2, f2) }
 }
 
 impl Ref {
-    fn new(p: &Pendulum) -> Self {
+    /// From the plant's parameter values (in `Plant::parameters` order).
+    fn from_values(v: &[f64]) -> Self {
         Ref {
-            mu_c: p.coulomb_friction,
-            mu_v: p.viscous_friction,
-            mu_t: p.torque_friction,
-            j: p.inertia,
-            mgl: p.mass * p.gravity * p.com_distance,
-            gain: p.gear_ratio * p.torque_constant,
+            dt: DT,
+            mu_c: v[0],
+            mu_v: v[1],
+            mu_t: v[2],
+            j: v[3],
+            mgl: v[4] * v[6] * v[5],
+            gain: v[8] * v[7],
         }
     }
 
@@ -45,91 +136,224 @@ impl Ref {
         (omega, (torque - self.mgl * theta.sin() - friction) / self.j)
     }
 
-    fn rk4(&self, dir: f64, i: f64, (th, om): (f64, f64), dt: f64) -> (f64, f64) {
-        let k1 = self.f(dir, i, th, om);
-        let k2 = self.f(dir, i, th + 0.5 * dt * k1.0, om + 0.5 * dt * k1.1);
-        let k3 = self.f(dir, i, th + 0.5 * dt * k2.0, om + 0.5 * dt * k2.1);
-        let k4 = self.f(dir, i, th + dt * k3.0, om + dt * k3.1);
+    /// One RK4 step of length `dt` from local time `t` under command `c`.
+    fn rk4(&self, dir: f64, c: &[f64], t: f64, (th, om): (f64, f64), dt: f64) -> (f64, f64) {
+        let (i0, i1, i2) = (horner(c, t), horner(c, t + 0.5 * dt), horner(c, t + dt));
+        let k1 = self.f(dir, i0, th, om);
+        let k2 = self.f(dir, i1, th + 0.5 * dt * k1.0, om + 0.5 * dt * k1.1);
+        let k3 = self.f(dir, i1, th + 0.5 * dt * k2.0, om + 0.5 * dt * k2.1);
+        let k4 = self.f(dir, i2, th + dt * k3.0, om + dt * k3.1);
         (
             th + dt / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0),
             om + dt / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1),
         )
     }
 
-    /// At rest at `theta` under current `i`: `None` if static friction
-    /// holds (ties hold), else the direction it starts to move in.
-    fn breaks_away(&self, i: f64, theta: f64) -> Option<f64> {
+    /// At rest at `theta` under current `i`: `|net| − (μc + μt |τ|)`
+    /// (positive: it breaks away; a tie holds) and the net torque.
+    fn excess(&self, i: f64, theta: f64) -> (f64, f64) {
         let torque = self.gain * i;
         let net = torque - self.mgl * theta.sin();
-        (net.abs() > self.mu_c + self.mu_t * torque.abs()).then(|| net.signum())
+        (net.abs() - (self.mu_c + self.mu_t * torque.abs()), net)
     }
 
-    /// Runs `duration` under constant current `i`; returns how long into it
-    /// the link stuck, if it did (it then stays stuck: the command is constant).
-    fn piece(
-        &self,
-        state: &mut (f64, f64),
-        dir: &mut Option<f64>,
-        i: f64,
-        duration: f64,
-        dt: f64,
-    ) -> Option<f64> {
-        let mut t = 0.0;
-        if dir.is_none() {
-            *dir = self.breaks_away(i, state.0);
-            if dir.is_none() {
-                return Some(0.0);
-            }
-            state.1 = 0.0;
-        }
-        while t < duration {
-            let s = dir.expect("slipping");
-            let h = dt.min(duration - t);
-            let next = self.rk4(s, i, *state, h);
-            if s * next.1 > 0.0 {
-                *state = next;
-                t += h;
-                continue;
-            }
-            // The speed reaches zero within this step: bisect its length.
-            let (mut lo, mut hi) = (0.0, h);
-            for _ in 0..200 {
-                let mid = 0.5 * (lo + hi);
-                if mid <= lo || mid >= hi {
-                    break;
-                }
-                if s * self.rk4(s, i, *state, mid).1 > 0.0 {
-                    lo = mid;
-                } else {
-                    hi = mid;
+    /// The current nearest `guess` (in ulps) at which a link at rest at
+    /// `theta` is exactly at a tie in floating point: `|net|` equal to the
+    /// breakaway torque.
+    fn tie(&self, guess: f64, theta: f64) -> f64 {
+        let bits = guess.to_bits();
+        for k in 0..100_000u64 {
+            for b in [bits + k, bits - k] {
+                let i = f64::from_bits(b);
+                if self.excess(i, theta).0 == 0.0 {
+                    return i;
                 }
             }
-            *state = (self.rk4(s, i, *state, hi).0, 0.0);
-            t += hi;
-            *dir = self.breaks_away(i, state.0);
-            if dir.is_none() {
-                return Some(t);
-            }
         }
-        None
+        panic!("no exact tie within 1e5 ulps of {guess} at θ = {theta}");
     }
 
-    fn simulate(&self, levels: &[f64], stroke: f64, hold: f64, start: f64) -> RefOutcome {
-        let dt = 1e-5;
-        let h = stroke / levels.len() as f64;
-        let mut state = (start, 0.0);
-        let mut dir = None;
-        for &i in levels {
-            self.piece(&mut state, &mut dir, i, h, dt);
+    /// The least positive current that breaks a link at rest at `theta`
+    /// away upward (`τ > 0`), in exact arithmetic.
+    fn up(&self, theta: f64) -> f64 {
+        (self.mu_c + self.mgl * theta.sin()) / (self.gain * (1.0 - self.mu_t))
+    }
+
+    /// The positive current below which a link at rest at `theta` (with
+    /// `m g l_c sin θ > μc`) breaks away downward.
+    fn down(&self, theta: f64) -> f64 {
+        (self.mgl * theta.sin() - self.mu_c) / (self.gain * (1.0 + self.mu_t))
+    }
+
+    fn simulate(&self, signal: &Signal, start: f64) -> RefOutcome {
+        let mut run = Run {
+            r: self,
+            theta: start,
+            omega: 0.0,
+            dir: None,
+            at: 0.0,
+            events: Vec::new(),
+        };
+        for k in 0..signal.pieces() {
+            run.at = signal.breaks[k];
+            run.piece(signal.piece(k), signal.breaks[k + 1] - signal.breaks[k]);
         }
-        let (end_theta, end_omega) = state;
-        self.piece(&mut state, &mut dir, hold, 60.0, dt)
+        let (end_theta, end_omega) = (run.theta, run.omega);
+        run.at = signal.duration();
+        run.piece(&[signal.hold[0]], 60.0)
             .expect("the reference run-out rests");
         RefOutcome {
             end_theta,
             end_omega,
-            rest: state.0,
+            rest: run.theta,
+            events: run.events,
         }
+    }
+
+    /// The minimum over `[0, len]` of `s·ω` slipping in direction `s` under
+    /// the command `c` from `state`, events ignored (the speed a step-wise
+    /// integrator sees if it misses a stop); with `inside`, minima inside a
+    /// step are searched too, else only the step ends count.
+    fn slip_min(&self, s: f64, c: &[f64], state: (f64, f64), len: f64, inside: bool) -> f64 {
+        let mut st = state;
+        let (mut t, mut min) = (0.0, s * state.1);
+        while t < len {
+            let h = self.dt.min(len - t);
+            let next = self.rk4(s, c, t, st, h);
+            let a0 = s * self.f(s, horner(c, t), st.0, st.1).1;
+            let a1 = s * self.f(s, horner(c, t + h), next.0, next.1).1;
+            if inside && a0 < 0.0 && a1 > 0.0 {
+                let (_, v) = golden_min(|d| s * self.rk4(s, c, t, st, d).1, h);
+                min = min.min(v);
+            }
+            st = next;
+            t += h;
+            min = min.min(s * st.1);
+        }
+        min
+    }
+}
+
+/// A reference run in progress.
+struct Run<'a> {
+    r: &'a Ref,
+    theta: f64,
+    omega: f64,
+    /// `None` stuck, else the slipping direction.
+    dir: Option<f64>,
+    /// Global start time of the current piece.
+    at: f64,
+    events: Vec<Event>,
+}
+
+impl Run<'_> {
+    fn break_away(&mut self, t: f64, i: f64) {
+        let s = self.r.excess(i, self.theta).1.signum();
+        self.dir = Some(s);
+        self.omega = 0.0;
+        self.events.push(Event::Breakaway(self.at + t, s));
+    }
+
+    /// Runs `len` under the polynomial command `c` (local time); returns
+    /// when the link stuck for good, if it did (a constant command).
+    fn piece(&mut self, c: &[f64], len: f64) -> Option<f64> {
+        let r = self.r;
+        let constant = c[1..].iter().all(|&x| x == 0.0);
+        let dt = r.dt.min(len / 64.0);
+        let u = |t: f64| horner(c, t);
+        let mut t = 0.0;
+        loop {
+            let Some(s) = self.dir else {
+                // Stuck: it breaks away where the excess first turns positive.
+                if r.excess(u(t), self.theta).0 > 0.0 {
+                    self.break_away(t, u(t));
+                    continue;
+                }
+                if constant {
+                    return Some(t);
+                }
+                let theta = self.theta;
+                let breaks = |x: f64| r.excess(u(x), theta).0 > 0.0;
+                loop {
+                    if t >= len {
+                        return None;
+                    }
+                    let b = (t + 0.1 * dt).min(len);
+                    if breaks(b) {
+                        t = first_true(t, b, breaks);
+                        self.break_away(t, u(t));
+                        break;
+                    }
+                    t = b;
+                }
+                continue;
+            };
+            if t >= len {
+                return None;
+            }
+            let mut h = dt.min(len - t);
+            // The motor torque changes sign: end the step there.
+            if u(t) * u(t + h) < 0.0 {
+                let u0 = u(t);
+                h = first_true(t, t + h, |x| u0 * u(x) <= 0.0) - t;
+            }
+            let state = (self.theta, self.omega);
+            let next = r.rk4(s, c, t, state, h);
+            let speed = |d: f64| s * r.rk4(s, c, t, state, d).1;
+            let crossing = if s * next.1 <= 0.0 {
+                // From zero speed at a breakaway, too: the start counts as on
+                // the side of `s`.
+                Some(h)
+            } else {
+                // Braking at the start, driving at the end: the speed has a
+                // minimum inside, which may lie on or past zero.
+                let a0 = s * r.f(s, u(t), state.0, state.1).1;
+                let a1 = s * r.f(s, u(t + h), next.0, next.1).1;
+                if a0 < 0.0 && a1 > 0.0 {
+                    let (d, v) = golden_min(speed, h);
+                    (v <= 0.0).then_some(d)
+                } else {
+                    None
+                }
+            };
+            let Some(hi) = crossing else {
+                (self.theta, self.omega) = next;
+                t += h;
+                continue;
+            };
+            let d = first_true(0.0, hi, |d| speed(d) <= 0.0);
+            self.theta = r.rk4(s, c, t, state, d).0;
+            self.omega = 0.0;
+            t += d;
+            let (g, net) = r.excess(u(t), self.theta);
+            if g > 0.0 {
+                self.dir = Some(net.signum());
+                self.events.push(Event::Reverses(self.at + t, net.signum()));
+            } else {
+                self.dir = None;
+                self.events.push(Event::Sticks(self.at + t));
+            }
+        }
+    }
+}
+
+/// A signal of polynomial pieces `(length, coefficients lowest power
+/// first)`, padded to one order, holding `hold` after.
+fn polynomial(pieces: &[(f64, Vec<f64>)], hold: f64) -> Signal {
+    let order = pieces.iter().map(|p| p.1.len()).max().unwrap_or(1);
+    let mut breaks = vec![0.0];
+    let mut coefficients = Vec::new();
+    for (len, c) in pieces {
+        breaks.push(breaks.last().unwrap() + len);
+        coefficients.extend(c);
+        coefficients.extend(std::iter::repeat_n(0.0, order - c.len()));
+    }
+    Signal {
+        breaks,
+        order,
+        channels: 1,
+        coefficients,
+        hold: Joints::one(hold),
     }
 }
 
@@ -137,12 +361,12 @@ impl Ref {
 fn rest_positions_match_an_independent_rk4_reference() {
     let plant = Pendulum::default();
     let values: Vec<f64> = plant.parameters().iter().map(|p| p.nominal).collect();
-    let reference = Ref::new(&plant);
+    let reference = Ref::from_values(&values);
     let drive = Current { max_current: 2.0 };
     let task = Task::default();
     let hold = plant.holding_command(&values, &drive, &task).unwrap()[0];
     // Breakaway current from hanging down.
-    let i_b = reference.mu_c / ((1.0 - reference.mu_t) * reference.gain);
+    let i_b = reference.up(0.0);
     let mut rng = ChaCha8Rng::seed_from_u64(2026);
     let (mut stuck_at_start, mut stopped_mid_stroke, mut worst) = (0, 0, 0.0f64);
     let (mut compared, mut runaways) = (0, 0);
@@ -184,7 +408,7 @@ fn rest_positions_match_an_independent_rk4_reference() {
             Err(e) => panic!("case {case}: {e} {levels:?} hold {h} stroke {stroke}"),
         };
         compared += 1;
-        let r = reference.simulate(&levels, stroke, h, task.start[0]);
+        let r = reference.simulate(&signal, task.start[0]);
         let err = (o.rest_position[0] - r.rest).abs();
         worst = worst.max(err);
         assert!(
@@ -211,4 +435,638 @@ fn rest_positions_match_an_independent_rk4_reference() {
     );
     assert!(runaways < 25, "{runaways} runaways");
     eprintln!("worst rest-position difference {worst:e}, {runaways} runaways skipped");
+}
+
+/// What the reference must see for a case to be what its name says.
+type Check = Box<dyn Fn(&[Event]) -> Result<(), String>>;
+
+/// An adversarial command: the plant's parameter values, the start angle,
+/// the signal, and what the reference must see for the case to be what its
+/// name says.
+struct Case {
+    name: String,
+    values: Vec<f64>,
+    start: f64,
+    signal: Signal,
+    check: Check,
+}
+
+/// A breakaway at `at` (within 1e-9 s) in direction `dir`, followed by a
+/// stop (sticking or reversing, as `reverses` says) less than `within` s later.
+fn breakaway_then_stop(at: Option<f64>, dir: f64, reverses: bool, within: f64) -> Check {
+    Box::new(move |events: &[Event]| {
+        let found = events.windows(2).any(|w| match (w[0], w[1]) {
+            (Event::Breakaway(t, s), stop) => {
+                at.is_none_or(|a| (t - a).abs() < 1e-9)
+                    && s == dir
+                    && stop.time() - t < within
+                    && matches!(stop, Event::Reverses(..)) == reverses
+                    && !matches!(stop, Event::Breakaway(..))
+            }
+            _ => false,
+        });
+        if found {
+            Ok(())
+        } else {
+            Err(format!(
+                "no breakaway (at {at:?}, direction {dir}) then a stop (reversing: {reverses}) within {within:e} s"
+            ))
+        }
+    })
+}
+
+/// A stop (sticking) between `from` and `to`, then a breakaway within
+/// `within` s of it in direction `dir`.
+fn sticks_then_breaks(from: f64, to: f64, within: f64, dir: f64) -> Check {
+    Box::new(move |events: &[Event]| {
+        let found = events.windows(2).any(|w| match (w[0], w[1]) {
+            (Event::Sticks(t), Event::Breakaway(b, s)) => {
+                t > from && t < to && b - t < within && s == dir
+            }
+            _ => false,
+        });
+        if found {
+            Ok(())
+        } else {
+            Err(format!(
+                "no stop in ({from}, {to}) then a breakaway (direction {dir}) within {within:e} s"
+            ))
+        }
+    })
+}
+
+/// The holding current at `goal` (the run-out's command).
+fn holding(r: &Ref, goal: f64) -> f64 {
+    r.mgl * goal.sin() / r.gain
+}
+
+/// From rest at `theta` under `up(theta) + excess` for `t1`: the link
+/// creeps upward. Returns that piece and the reference's state at its end.
+fn creeping(r: &Ref, theta: f64, excess: f64, t1: f64) -> (Vec<f64>, (f64, f64)) {
+    let first = vec![r.up(theta) + excess];
+    let mut run = Run {
+        r,
+        theta,
+        omega: 0.0,
+        dir: None,
+        at: 0.0,
+        events: Vec::new(),
+    };
+    run.piece(&first, t1);
+    assert_eq!(run.dir, Some(1.0));
+    (first, (run.theta, run.omega))
+}
+
+/// `c` with its constant term shifted (by bisection, within ±1 A) so that
+/// the link slipping upward from `state` under it, events ignored, reaches
+/// `−eps` as its lowest speed over `[0, window]`.
+fn dipping(r: &Ref, state: (f64, f64), c: &[f64], window: f64, eps: f64) -> Vec<f64> {
+    let shifted = |x: f64| {
+        let mut c = c.to_vec();
+        c[0] += x;
+        c
+    };
+    let (mut lo, mut hi) = (-1.0, 1.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if r.slip_min(1.0, &shifted(mid), state, window, true) > -eps {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    shifted(lo)
+}
+
+/// The commands, each built from the model's constants to put a stop or a
+/// breakaway where a step-wise event search can miss it.
+fn adversarial_cases() -> Vec<Case> {
+    let nominal: Vec<f64> = Pendulum::default()
+        .parameters()
+        .iter()
+        .map(|p| p.nominal)
+        .collect();
+    let r = Ref::from_values(&nominal);
+    let mut cases = Vec::new();
+    let mut add = |name: String, start: f64, signal: Signal, check| {
+        cases.push(Case {
+            name,
+            values: nominal.clone(),
+            start,
+            signal,
+            check,
+        });
+    };
+
+    // (1) A reversal within the first integration step after a breakaway.
+    // From rest at 1.2 rad a falling ramp breaks the link away upward at
+    // the piece start and stops it `t_r` later (the speed ∝ d·t − K t²/2),
+    // where the current is already below the downward breakaway current:
+    // it reverses. The torque stays positive (no torque event to restart
+    // the integration), and the piece ends soon after the stop, inside
+    // what would be the integrator's first step.
+    for t_r in [3e-5, 1e-4, 3e-4] {
+        let th0 = 1.2;
+        let d = 0.63;
+        let k = 2.0 * d / t_r;
+        let len = 1.2 * t_r;
+        let u1 = r.up(th0) + d - k * len;
+        assert!(r.up(th0) - d < r.down(th0) && u1 > 0.0);
+        add(
+            format!("reversal {t_r:.0e} s after a breakaway (ramp piece)"),
+            th0,
+            polynomial(
+                &[
+                    (len, vec![r.up(th0) + d, -k]),
+                    (0.3, vec![u1]),
+                    (0.4, vec![0.9]),
+                ],
+                holding(&r, 0.8),
+            ),
+            breakaway_then_stop(Some(0.0), 1.0, true, len),
+        );
+    }
+    // The same from a breakaway inside a piece: a parabolic bump of the
+    // current, `up + d − Q (t − t_p)²` (`w = √(d/Q)`), breaks the stuck
+    // link away at `t_p − w` and brings it back to zero speed `3w` later at
+    // `up − 3d`, below the downward breakaway current.
+    for w in [1e-5, 2e-5, 1e-4] {
+        let th0 = 1.2;
+        let d = 0.25;
+        let (q, tp) = (d / (w * w), 1.5 * w);
+        let up = r.up(th0);
+        let c = vec![up + d - q * tp * tp, 2.0 * q * tp, -q];
+        let len = 3.6 * w;
+        let u1 = horner(&c, len);
+        assert!(up - 3.0 * d < r.down(th0) && u1 > 0.0 && c[0] > r.down(th0));
+        add(
+            format!(
+                "reversal {:.0e} s after a breakaway inside a quadratic piece",
+                3.0 * w
+            ),
+            th0,
+            polynomial(
+                &[(len, c), (0.3, vec![u1, 0.0, 0.0]), (0.4, vec![0.9])],
+                holding(&r, 0.8),
+            ),
+            breakaway_then_stop(Some(tp - w), 1.0, true, 3.2 * w),
+        );
+    }
+    // A piece just above breakaway from hanging down, then a strong reverse piece.
+    for gap in [1e-4, 1e-3] {
+        let i_b = r.up(0.0);
+        add(
+            format!("{gap:.0e} s just above breakaway, then a strong reverse piece"),
+            0.0,
+            polynomial(
+                &[(gap, vec![1.05 * i_b]), (0.3, vec![-1.5]), (0.5, vec![0.6])],
+                holding(&r, 0.3),
+            ),
+            breakaway_then_stop(Some(0.0), 1.0, true, 1.1 * gap),
+        );
+    }
+
+    // (2) Ties. At the task's start the angle is exact, so the current of
+    // an exact tie (|net| = μc + μt |τ_m| in floating point) can be found:
+    // a piece starting there with the torque rising breaks away at once.
+    {
+        let th0 = 0.3;
+        let tie = r.tie(r.up(th0), th0);
+        add(
+            "a tie at the first piece's start, the current rising".into(),
+            th0,
+            polynomial(
+                &[(0.2, vec![tie, 2.0]), (0.3, vec![0.3]), (0.3, vec![0.6])],
+                holding(&r, 0.6),
+            ),
+            breakaway_then_stop(Some(0.0), 1.0, false, 1.0),
+        );
+        // Stuck through a first piece, then a downward tie (gravity wins
+        // as the current falls).
+        let tie = r.tie(r.down(th0), th0);
+        assert!(tie > 0.0);
+        add(
+            "a downward tie at a later piece's start, the current falling".into(),
+            th0,
+            polynomial(
+                &[
+                    (0.1, vec![0.3]),
+                    (0.2, vec![tie, -1.0]),
+                    (0.3, vec![0.2]),
+                    (0.3, vec![0.5]),
+                ],
+                holding(&r, 0.4),
+            ),
+            breakaway_then_stop(Some(0.1), -1.0, false, 1.0),
+        );
+        // Hanging down, a negative torque at its tie, growing.
+        let tie = r.tie(-r.up(0.0), 0.0);
+        add(
+            "a negative tie at the start hanging down, the torque growing".into(),
+            0.0,
+            polynomial(&[(0.2, vec![tie, -3.0]), (0.4, vec![0.0])], 0.0),
+            breakaway_then_stop(Some(0.0), -1.0, false, 1.0),
+        );
+    }
+    // Without gravity (mass 0) the net torque is the motor torque at any
+    // angle: a constant braking current at its exact tie stops the link
+    // at a tie (it sticks), and the next piece starts there with the
+    // torque growing (it breaks away back at once).
+    {
+        let mut values = nominal.clone();
+        values[4] = 0.0;
+        let r0 = Ref::from_values(&values);
+        let tie = r0.tie(-r0.up(0.0), 0.0);
+        cases.push(Case {
+            name: "no gravity: a stop at a tie, then the torque grows".into(),
+            values,
+            start: 0.0,
+            signal: polynomial(
+                &[
+                    (0.1, vec![1.0]),
+                    (0.3, vec![tie]),
+                    (0.2, vec![tie, -3.0]),
+                    (0.2, vec![0.0]),
+                ],
+                0.0,
+            ),
+            check: sticks_then_breaks(0.1, 0.4, 0.4, -1.0),
+        });
+    }
+    let mut add = |name: String, start: f64, signal: Signal, check| {
+        cases.push(Case {
+            name,
+            values: nominal.clone(),
+            start,
+            signal,
+            check,
+        });
+    };
+
+    // (3) A breakaway, then an immediate stop (it sticks).
+    // Hanging down a falling ramp from `i_b + d` stops the link
+    // `t_r = 2d/K` later at `i_b − d`, inside the first step (from θ = 0
+    // the integrator's first step is at most 1e-4 s).
+    for k in [4000.0, 1000.0] {
+        let i_b = r.up(0.0);
+        let d = 0.5 * i_b;
+        let t_r = 2.0 * d / k;
+        let len = 1.25 * t_r;
+        let u1 = i_b + d - k * len;
+        add(
+            format!("a stop {t_r:.1e} s after a breakaway hanging down (ramp)"),
+            0.0,
+            polynomial(
+                &[
+                    (len, vec![i_b + d, -k]),
+                    (0.1, vec![u1]),
+                    (0.3, vec![1.0]),
+                    (0.3, vec![0.5]),
+                ],
+                holding(&r, 0.5),
+            ),
+            breakaway_then_stop(Some(0.0), 1.0, false, len),
+        );
+    }
+    // A cubic (smoothstep) from `up + d` down to `up − D` over `T`: the
+    // link breaks away at the start and sticks near `T/2`.
+    for t in [2e-4, 1e-3, 5e-3] {
+        let th0 = 1.2;
+        let up = r.up(th0);
+        let (d, big_d) = (0.2, 0.85);
+        let e = d + big_d;
+        let c = vec![up + d, 0.0, -3.0 * e / (t * t), 2.0 * e / (t * t * t)];
+        add(
+            format!("a stop after a breakaway inside a cubic piece of {t:.0e} s"),
+            th0,
+            polynomial(
+                &[(t, c), (0.3, vec![up - big_d]), (0.4, vec![0.9])],
+                holding(&r, 0.8),
+            ),
+            breakaway_then_stop(Some(0.0), 1.0, false, t),
+        );
+    }
+    // A parabolic bump just above breakaway while stuck (from 0.5 rad):
+    // breakaway at `t_p − w`, stop `3w` later at `up − 3d`, which holds.
+    for w in [2e-5, 2e-4] {
+        let th0 = 0.5;
+        let d = 0.05;
+        let (q, tp) = (d / (w * w), 1.5 * w);
+        let up = r.up(th0);
+        let c = vec![up + d - q * tp * tp, 2.0 * q * tp, -q];
+        let len = 4.0 * w;
+        let u1 = horner(&c, len);
+        assert!(up - 3.0 * d > r.down(th0) && u1 > r.down(th0));
+        add(
+            format!(
+                "a stop {:.0e} s after a breakaway inside a quadratic piece",
+                3.0 * w
+            ),
+            th0,
+            polynomial(
+                &[(len, c), (0.2, vec![u1, 0.0, 0.0]), (0.4, vec![1.0])],
+                holding(&r, 0.8),
+            ),
+            breakaway_then_stop(Some(tp - w), 1.0, false, 3.2 * w),
+        );
+    }
+    // Pieces: just above breakaway for 1e-4 s, then just below (it sticks).
+    {
+        let i_b = r.up(0.0);
+        add(
+            "1e-4 s just above breakaway, then just below".into(),
+            0.0,
+            polynomial(
+                &[
+                    (1e-4, vec![1.02 * i_b]),
+                    (0.2, vec![0.5 * i_b]),
+                    (0.4, vec![1.0]),
+                ],
+                holding(&r, 0.5),
+            ),
+            breakaway_then_stop(Some(0.0), 1.0, false, 2e-4),
+        );
+    }
+
+    // (4) A dip of the speed to zero and back. From rest at 0.5 rad a
+    // current just above breakaway sets the link creeping; then a rising
+    // ramp `u_a + B t` brakes it and drives it again. `u_a` is set (by
+    // bisection on the reference's slipping motion, events ignored) so that
+    // the speed would dip to −ε: the dip lasts `≈ 2√(2ε J / (gain (1 − μt) B))`,
+    // 0.2 ms to 2 ms here. Physically the link sticks at the first zero and
+    // breaks away again once the current has risen to breakaway.
+    for eps in [1e-6, 1e-5, 1e-4] {
+        let (th0, t1, len) = (0.5, 0.15, 0.03);
+        let (first, state) = creeping(&r, th0, 0.01, t1);
+        let ramp = dipping(&r, state, &[r.up(th0), 30.0], len, eps);
+        add(
+            format!("a dip of the speed to −{eps:.0e} rad/s and back"),
+            th0,
+            polynomial(
+                &[(t1, first), (len, ramp), (0.3, vec![0.8])],
+                holding(&r, 0.8),
+            ),
+            sticks_then_breaks(t1, t1 + len, 3e-3, 1.0),
+        );
+    }
+    cases
+}
+
+#[test]
+fn rest_positions_match_the_reference_on_adversarial_commands() {
+    let plant = Pendulum::default();
+    let drive = Current { max_current: 2.0 };
+    let mut failures = Vec::new();
+    let (mut worst, mut reference_worst) = (0.0f64, 0.0f64);
+    for case in adversarial_cases() {
+        let task = Task {
+            start: Joints::one(case.start),
+            ..Task::default()
+        };
+        let r = Ref::from_values(&case.values).simulate(&case.signal, case.start);
+        if let Err(e) = (case.check)(&r.events) {
+            panic!(
+                "{}: not adversarial as built: {e}; {:?}",
+                case.name, r.events
+            );
+        }
+        // The reference at a quarter of its step agrees.
+        let fine = Ref {
+            dt: DT / 4.0,
+            ..Ref::from_values(&case.values)
+        }
+        .simulate(&case.signal, case.start);
+        let converged = (fine.rest - r.rest).abs();
+        reference_worst = reference_worst.max(converged);
+        assert!(
+            converged < 1e-11,
+            "{}: the reference moves {converged:e} at dt/4",
+            case.name
+        );
+        match plant.simulate(&case.values, &drive, &case.signal, &task) {
+            Ok(o) => {
+                let err = (o.rest_position[0] - r.rest).abs();
+                let stroke = (o.end_of_stroke.position[0] - r.end_theta).abs();
+                eprintln!(
+                    "{:<62} rest {:+.10} diff {err:.1e} (end of stroke {stroke:.1e}; {} events)",
+                    case.name,
+                    r.rest,
+                    r.events.len()
+                );
+                worst = worst.max(err);
+                if err.is_nan() || err >= 1e-8 {
+                    failures.push(format!(
+                        "{}: rest {} vs reference {} (diff {err:e})",
+                        case.name, o.rest_position[0], r.rest
+                    ));
+                }
+            }
+            Err(e) => {
+                eprintln!("{:<62} plugin error: {e}", case.name);
+                failures.push(format!("{}: {e}", case.name));
+            }
+        }
+    }
+    eprintln!(
+        "worst adversarial rest-position difference {worst:e}; the reference at dt/4 within {reference_worst:e}"
+    );
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The reference's own event location, against itself at a step 500 to
+/// 1000 times finer: a return through zero inside its first step after a
+/// breakaway, and a dip of the speed to zero and back that lies inside one
+/// of its steps (the speed is positive at every step end).
+#[test]
+fn the_reference_finds_events_inside_its_own_steps() {
+    let nominal: Vec<f64> = Pendulum::default()
+        .parameters()
+        .iter()
+        .map(|p| p.nominal)
+        .collect();
+    let coarse = Ref::from_values(&nominal);
+    let same = |what: &str, c: &Run, f: &Run, tol: f64| {
+        assert_eq!(
+            c.events.len(),
+            f.events.len(),
+            "{what}: {:?} vs {:?}",
+            c.events,
+            f.events
+        );
+        for (a, b) in c.events.iter().zip(&f.events) {
+            assert!(
+                std::mem::discriminant(a) == std::mem::discriminant(b)
+                    && (a.time() - b.time()).abs() < tol,
+                "{what}: {:?} vs {:?}",
+                c.events,
+                f.events
+            );
+        }
+        let dt_max = c
+            .events
+            .iter()
+            .zip(&f.events)
+            .map(|(a, b)| (a.time() - b.time()).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{what}: {:?}; against a finer step: events within {dt_max:.1e} s, θ {:.1e}, ω {:.1e}",
+            c.events,
+            (c.theta - f.theta).abs(),
+            (c.omega - f.omega).abs()
+        );
+        assert!(
+            (c.theta - f.theta).abs() < 1e-12 && (c.omega - f.omega).abs() < 1e-10,
+            "{what}: ({}, {}) vs ({}, {})",
+            c.theta,
+            c.omega,
+            f.theta,
+            f.omega
+        );
+    };
+    let at_rest = |r, theta| Run {
+        r,
+        theta,
+        omega: 0.0,
+        dir: None,
+        at: 0.0,
+        events: Vec::new(),
+    };
+
+    // From rest at 1.2 rad, `up + d − K t` breaks away at 0 and stops
+    // (sticks) 2d/K = 5e-6 s later, inside the first 1e-5 s step; it
+    // breaks away downward later in the piece.
+    let (th0, d) = (1.2, 0.01);
+    let k = 2.0 * d / 5e-6;
+    let ramp = [coarse.up(th0) + d, -k];
+    let len = 64.0 * DT;
+    let fine = Ref {
+        dt: 1e-8,
+        ..Ref::from_values(&nominal)
+    };
+    let (mut c, mut f) = (at_rest(&coarse, th0), at_rest(&fine, th0));
+    c.piece(&ramp, len);
+    f.piece(&ramp, len);
+    assert!(
+        matches!(c.events[..], [Event::Breakaway(0.0, 1.0), Event::Sticks(t), Event::Breakaway(_, -1.0), ..] if t < DT),
+        "{:?}",
+        c.events
+    );
+    same("a stop inside the first step", &c, &f, 1e-11);
+
+    // The creeping link of the adversarial dips, the dip set to 1e-10 rad/s
+    // deep: it lasts about 2e-6 s; the ramp's slope is the first of a few
+    // that puts it inside one step.
+    let (th0, t1, len) = (0.5, 0.15, 0.03);
+    let (_, state) = creeping(&coarse, th0, 0.01, t1);
+    let ramp = (0..10)
+        .map(|k| {
+            dipping(
+                &coarse,
+                state,
+                &[coarse.up(th0), 30.0 + k as f64],
+                len,
+                1e-10,
+            )
+        })
+        .find(|ramp| coarse.slip_min(1.0, ramp, state, len, false) > 0.0)
+        .expect("a dip inside one step");
+    // Both from the same state at the ramp's start.
+    let fine = Ref {
+        dt: 1e-7,
+        ..Ref::from_values(&nominal)
+    };
+    let run = |r| {
+        let mut run = Run {
+            r,
+            theta: state.0,
+            omega: state.1,
+            dir: Some(1.0),
+            at: 0.0,
+            events: Vec::new(),
+        };
+        run.piece(&ramp, len);
+        run
+    };
+    let (c, f) = (run(&coarse), run(&fine));
+    assert!(
+        matches!(c.events[..], [Event::Sticks(_), Event::Breakaway(_, 1.0)]),
+        "{:?}",
+        c.events
+    );
+    // A crossing at 2e-4 rad/s² (the dip's) moves 5e-11 s per 1e-14 rad/s.
+    same("a dip inside one step", &c, &f, 1e-10);
+}
+
+/// Two commands that the plugin got wrong before its slipping steps were
+/// bounded and the integrator fired a tie with a zero rate (crates/ode,
+/// "What is guaranteed"):
+///
+/// 1. A dip of the speed to zero and back followed, inside the same
+///    integrator step, by a second turn (the speed falls again at the
+///    step's end): the rates at the two ends of the step show no turn, so
+///    the pair of crossings was not looked for while the slipping steps
+///    had no `max_step`. The link should stick for 1.2 ms; the plugin's
+///    speed went to −5e-6 rad/s and back; rest off by 2.5e-6 rad.
+/// 2. A tie at a piece start whose torque rises with zero first
+///    derivative (`u = tie + q t²`): the breakaway function is zero with a
+///    zero rate, so it had no side and never fired; the link should break
+///    away at once and stayed stuck the whole piece; rest off by 1.8e-2 rad.
+#[test]
+fn a_double_turn_in_one_step_and_a_tie_with_zero_rate_are_caught() {
+    let plant = Pendulum::default();
+    let drive = Current { max_current: 2.0 };
+    let values: Vec<f64> = plant.parameters().iter().map(|p| p.nominal).collect();
+    let r = Ref::from_values(&values);
+    let mut cases = Vec::new();
+    {
+        // Acceleration ∝ −C (t − t1)(t − t2): braking, driving from t1 to
+        // t2, braking again to the piece end; the dip at t1 is 0.3 of the
+        // rise from t1 to t2 deep.
+        let (th0, t0, t1, t2) = (0.5, 0.15, 0.025, 0.029);
+        let (first, state) = creeping(&r, th0, 0.01, t0);
+        let cc = state.1 / (r.gain * (1.0 - r.mu_t) / r.j * t1 * t1 * (t2 / 2.0 - t1 / 6.0));
+        let rise = r.gain * (1.0 - r.mu_t) / r.j * cc * (t2 - t1).powi(3) / 6.0;
+        let c = [r.up(th0) - cc * t1 * t2, cc * (t1 + t2), -cc];
+        let c = dipping(&r, state, &c, 0.5 * (t1 + t2), 0.3 * rise);
+        let len = t2 + (t2 - t1) / 8.0;
+        cases.push((
+            "a dip, then a second turn in the same step",
+            th0,
+            polynomial(&[(t0, first), (len, c), (0.3, vec![0.8])], holding(&r, 0.8)),
+        ));
+    }
+    {
+        let th0 = 0.3;
+        let tie = r.tie(r.up(th0), th0);
+        cases.push((
+            "a tie at the start, the current rising as t²",
+            th0,
+            polynomial(
+                &[
+                    (0.2, vec![tie, 0.0, 20.0]),
+                    (0.3, vec![0.3]),
+                    (0.3, vec![0.6]),
+                ],
+                holding(&r, 0.6),
+            ),
+        ));
+    }
+    let mut failures = Vec::new();
+    for (name, start, signal) in cases {
+        let task = Task {
+            start: Joints::one(start),
+            ..Task::default()
+        };
+        let reference = r.simulate(&signal, start);
+        let o = plant.simulate(&values, &drive, &signal, &task).unwrap();
+        let err = (o.rest_position[0] - reference.rest).abs();
+        eprintln!(
+            "{name}: rest {} vs reference {} (diff {err:.1e})",
+            o.rest_position[0], reference.rest
+        );
+        if err.is_nan() || err >= 1e-8 {
+            failures.push(format!("{name}: diff {err:e}"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
