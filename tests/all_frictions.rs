@@ -137,8 +137,10 @@ fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
         .map(|r| r.0)
         .collect();
     assert_eq!(within, [30.0, 40.0]);
-    // No run brings every corner within it: the worst is above 0.05 rad.
-    assert!(two.iter().chain(four).all(|r| r.2 > 0.05));
-    // The search limits: at 2 A, N = 20 is worse than N = 10.
-    assert!(two[1].1 > two[0].1);
+    // No run brings every corner within it: the worst is above 0.035 rad.
+    assert!(two.iter().chain(four).all(|r| r.2 > 0.035));
+    // The search limits: at both currents N = 20 is worse than N = 10, and
+    // at 4 A N = 40 is worse than N = 30.
+    assert!(two[1].1 > two[0].1 && four[1].1 > four[0].1);
+    assert!(four[3].1 > four[2].1);
 }

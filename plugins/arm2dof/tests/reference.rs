@@ -389,16 +389,17 @@ fn varied(changes: &[(String, f64)]) -> Arm2Dof {
     p
 }
 
-/// The N = 10 minimiser of book/src/data/all-frictions-arm2dof-4a.json
-/// (its 20 levels, shoulder then elbow) and its case.
+/// The N = 10 minimiser that the all-frictions study at 4 A found on the
+/// integrator before b673281 (its 20 levels, shoulder then elbow) and its
+/// case, as book/src/data/all-frictions-arm2dof-4a.json held it then; kept
+/// in tests/data because the book's file has since been regenerated.
 fn stored_minimiser() -> (Vec<f64>, serde_json::Value) {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../book/src/data/all-frictions-arm2dof-4a.json"
+        "/tests/data/short-reversal-4a-n10.json"
     );
-    let text = std::fs::read_to_string(path).expect("the book's stored results");
-    let results: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let case = results["cases"][0].clone();
+    let text = std::fs::read_to_string(path).expect("the kept minimiser");
+    let case: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert!(
         case["name"]
             .as_str()
@@ -410,10 +411,12 @@ fn stored_minimiser() -> (Vec<f64>, serde_json::Value) {
 
 /// The optimiser found a command on which the elbow breaks away and
 /// reverses within about 3e-4 s, inside the integrator's first step: the
-/// N = 10 minimiser of the book's all-frictions study at 4 A (stored in
-/// book/src/data). Every one of its 65 models agrees with the reference;
+/// N = 10 minimiser of the book's all-frictions study at 4 A, as it was
+/// before the fix (tests/data). Every one of its 65 models agrees with the reference;
 /// before the integrator armed a speed event that starts at zero, two of
 /// them were 5.8e-3 rad off at the elbow.
+// Two joints, compared joint by joint with both sides indexed.
+#[allow(clippy::needless_range_loop)]
 #[test]
 fn the_optimisers_short_reversal_agrees_with_the_reference() {
     let (z, case) = stored_minimiser();
@@ -462,6 +465,8 @@ fn the_optimisers_short_reversal_agrees_with_the_reference() {
 /// stop again within 1 ms (the integrator's first step after a breakaway is
 /// about that long). On every one the plugin agrees with the fine
 /// reference.
+// Two joints, compared joint by joint with both sides indexed.
+#[allow(clippy::needless_range_loop)]
 #[test]
 fn short_slips_from_rest_agree_with_the_reference() {
     let (z, _) = stored_minimiser();
