@@ -121,6 +121,50 @@ fn range_reports_agree_with_a_fine_grid_and_show_what_the_samples_miss() {
             );
         }
     }
+    // The book's comparison: E at the four samples, the range RMS and the
+    // worst case of both minimisers of each parameter.
+    let at_samples = |c: &serde_json::Value, p: &str| {
+        let sq: f64 = [-0.2, -0.1, 0.1, 0.2]
+            .iter()
+            .map(|&x| error_at(c, p, x).powi(2))
+            .sum();
+        (sq / 4.0).sqrt()
+    };
+    eprintln!("| parameter | minimiser | E at the samples | E over the range | worst (at) |");
+    eprintln!("|---|---|---|---|---|");
+    for p in [
+        "coulomb_friction",
+        "viscous_friction",
+        "torque_friction",
+        "inertia",
+        "torque_constant",
+    ] {
+        for (results, label) in [(&table2, "rms"), (&ranged, "range_rms")] {
+            let c = case(results, &format!("{p}/minimise"));
+            let (rms, worst, at, ..) = report(c);
+            eprintln!(
+                "| {p} | `{label}` | {:.6} | {rms:.6} | {worst:.6} ({:+.1} %) |",
+                at_samples(c, p),
+                100.0 * at
+            );
+        }
+        // The samples' minimiser is the better at the samples (it is
+        // fitted to them), the range's over the range, within 0.1 % (its
+        // objective is a 24-node quadrature of the range RMS, and each is a
+        // local search's best).
+        let (c, r) = (
+            case(&table2, &format!("{p}/minimise")),
+            case(&ranged, &format!("{p}/minimise")),
+        );
+        assert!(
+            at_samples(c, p) <= at_samples(r, p) * (1.0 + 1e-6),
+            "{p}: at the samples"
+        );
+        assert!(
+            report(r).0 <= report(c).0 * (1.0 + 1e-3),
+            "{p}: over the range"
+        );
+    }
     // What the book says (Reproducing the paper, "Between the samples").
     let mu_c = case(&table2, "coulomb_friction/minimise");
     let (rms, worst, ..) = report(mu_c);

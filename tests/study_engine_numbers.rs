@@ -29,6 +29,8 @@ fn comparable(r: &Results) -> Value {
         // The range report between the samples is newer than the stored
         // files: what it measures is checked by tests/range.rs.
         case.remove("range");
+        // So is the convergence certificate (tests/certificates.rs).
+        case.remove("certificate");
     }
     v
 }

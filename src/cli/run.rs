@@ -134,6 +134,7 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
         None => out!("{}", table::render(&results)),
     }
     out!("{}", table::between_samples(&results));
+    out!("{}", table::convergence(&results));
     out!("{}", table::timing(&results));
     write(&results, &out.join(format!("{stem}.json")))?;
     if let Some(c) = checkpoint {

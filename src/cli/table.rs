@@ -175,6 +175,58 @@ pub fn between_samples(results: &Results) -> String {
     s
 }
 
+/// Whether each case's search converged: its certificate (the best
+/// start's status, the first-order optimality measured at the returned
+/// point, the bounds it holds, how many starts reached the best value),
+/// with a note where one start alone found it (empty if no case has one).
+pub fn convergence(results: &Results) -> String {
+    let mut s = String::new();
+    let rows: Vec<_> = results
+        .cases
+        .iter()
+        .filter_map(|c| c.certificate.as_ref().map(|k| (c, k)))
+        .collect();
+    if rows.is_empty() {
+        return s;
+    }
+    let w = rows
+        .iter()
+        .map(|(c, _)| c.name.len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let _ = writeln!(
+        s,
+        "\n{:<w$}  {:<15}  {:>12}  {:>6}  {:>8}  convergence",
+        "case", "best start", "stationarity", "bounds", "at best"
+    );
+    for (c, k) in rows {
+        let status = serde_json::to_value(&k.status)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_else(|| format!("{:?}", k.status));
+        let stationarity = if k.stationarity.is_finite() {
+            format!("{:.1e}", k.stationarity)
+        } else {
+            "—".to_string()
+        };
+        let _ = write!(
+            s,
+            "{:<w$}  {:<15}  {:>12}  {:>6}  {:>8}",
+            c.name,
+            status,
+            stationarity,
+            k.bounds_held,
+            format!("{}/{}", k.agreeing_starts, k.starts)
+        );
+        if k.single_start() {
+            let _ = write!(s, "  (one start alone found it)");
+        }
+        s.push('\n');
+    }
+    s
+}
+
 /// Per-case timing and work: wall time (each case's own, start to end;
 /// cases overlap), evaluations, best start.
 pub fn timing(results: &Results) -> String {

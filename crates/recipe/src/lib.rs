@@ -23,8 +23,9 @@ pub use error::RecipeError;
 pub use log::IterationLog;
 pub use recipe::{LoadedRecipe, Recipe, Reference};
 pub use results::{
-    CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats,
-    SweepRow, SweepTable, TableRow, Timing, VariantResult, upgrade_format1,
+    AGREE, CaseResult, Certificate, FORMAT, NominalResult, PluginTypes, Results, Shard,
+    SolverStats, StartStats, SweepRow, SweepTable, TableRow, Timing, VariantResult,
+    upgrade_format1,
 };
 pub use run::{Plan, PlannedCase, Progress, case_seed, merge};
 pub use study::{Case, MinMax, ParameterGroup, Study, StudyOutput, StudyResults, direction_word};

@@ -88,6 +88,10 @@ pub struct CaseResult {
     pub range: Vec<equifinal_core::RangeReport>,
     /// The multi-start's statistics.
     pub solver: SolverStats,
+    /// Whether the search converged at `z`, measured afresh (`null` in
+    /// files written before certificates).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<Certificate>,
     /// Wall time of this case, s (varies run to run).
     pub wall_time_s: f64,
 }
@@ -137,6 +141,41 @@ pub struct SolverStats {
     pub simulations: Option<u64>,
     /// Every start's outcome.
     pub starts: Vec<StartStats>,
+}
+
+/// A case's convergence certificate: first-order optimality at the point it
+/// returns, how its best start ended, and how many starts agree on it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Certificate {
+    /// The projected gradient of the Lagrangian at `z`, least-squares
+    /// multipliers, relative to `max(‖∇f‖∞, 1)`
+    /// ([`equifinal_solvers::FirstOrder::stationarity`]); SQP's own test
+    /// compares it with `optimality_tolerance` (1e-10 by default). `null`
+    /// if `z` could not be differentiated.
+    #[serde(with = "nullable")]
+    pub stationarity: f64,
+    /// Variables at one of their bounds at `z`.
+    pub bounds_held: usize,
+    /// How the best start ended.
+    pub status: Status,
+    /// Feasible starts whose value is within [`AGREE`] (relative) of the
+    /// best's, the best included: 1 means one start alone found it.
+    pub agreeing_starts: usize,
+    /// Starts run.
+    pub starts: usize,
+}
+
+/// Relative distance of a start's value from the best's within which the
+/// start counts as having found the best ([`Certificate::agreeing_starts`]).
+pub const AGREE: f64 = 1e-6;
+
+impl Certificate {
+    /// Whether the best was found by one start only: more starts might find
+    /// a better one.
+    pub fn single_start(&self) -> bool {
+        self.agreeing_starts <= 1
+    }
 }
 
 /// The plugin `type` names a recipe uses, one per component.

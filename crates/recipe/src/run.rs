@@ -6,11 +6,11 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
-use equifinal_core::{Direction, Executor, Problem};
+use equifinal_core::{Direction, Executor, Nlp, Problem, Status};
 
 use crate::results::{
-    CaseResult, FORMAT, NominalResult, PluginTypes, Results, Shard, SolverStats, StartStats,
-    SweepRow, SweepTable, TableRow, Timing, VariantResult,
+    AGREE, CaseResult, Certificate, FORMAT, NominalResult, PluginTypes, Results, Shard,
+    SolverStats, StartStats, SweepRow, SweepTable, TableRow, Timing, VariantResult,
 };
 use crate::study::{Case, MinMax, ParameterGroup};
 use crate::sweep::SweepPoint;
@@ -183,6 +183,12 @@ impl LoadedRecipe {
                 })
                 .collect(),
         };
+        result.certificate = Some(certificate(
+            &nlp,
+            &report.best.z,
+            &result.solver,
+            self.recipe.search.feasibility_tolerance(),
+        ));
         result.wall_time_s = started.elapsed().as_secs_f64();
         Ok(result)
     }
@@ -243,6 +249,7 @@ impl LoadedRecipe {
                 simulations: Some(0),
                 starts: vec![],
             },
+            certificate: None,
             wall_time_s: 0.0,
         })
     }
@@ -605,6 +612,30 @@ fn gather(
             },
         }),
         None => Ok(results),
+    }
+}
+
+/// The certificate of the point `z` a search returned: its first-order
+/// optimality measured afresh, its best start's status, and how many
+/// feasible starts reached the best value within [`AGREE`].
+fn certificate(nlp: &dyn Nlp, z: &[f64], stats: &SolverStats, feasibility: f64) -> Certificate {
+    let measured = equifinal_solvers::first_order(nlp, z);
+    let best = stats.starts.get(stats.best_start);
+    let agreeing_starts = best.map_or(0, |best| {
+        stats
+            .starts
+            .iter()
+            .filter(|s| {
+                s.max_residual <= feasibility && (s.f - best.f).abs() <= AGREE * best.f.abs()
+            })
+            .count()
+    });
+    Certificate {
+        stationarity: measured.as_ref().map_or(f64::NAN, |m| m.stationarity),
+        bounds_held: measured.as_ref().map_or(0, |m| m.bounds_held),
+        status: best.map_or(Status::EvaluationFailed, |b| b.status.clone()),
+        agreeing_starts,
+        starts: stats.starts.len(),
     }
 }
 

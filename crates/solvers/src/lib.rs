@@ -65,6 +65,7 @@
 
 mod augmented;
 mod basin_hopping;
+mod certificate;
 mod cma_es;
 mod counted;
 mod elite;
@@ -82,6 +83,7 @@ mod testing;
 
 pub use augmented::AugmentedLagrangian;
 pub use basin_hopping::BasinHopping;
+pub use certificate::{FirstOrder, first_order};
 pub use cma_es::CmaEs;
 pub use elite::Elite;
 pub use multi_start::{MultiStart, Prune};
