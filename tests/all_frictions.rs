@@ -119,7 +119,38 @@ fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
                 }
             }
             assert!(case.feasible);
-            rows.push((case.sweep_value.unwrap(), case.objective, worst));
+            // What the search reached, said by its certificate: no start
+            // converged, and one start alone found each best.
+            let k = case.certificate.as_ref().expect("a certificate");
+            assert_ne!(
+                k.status,
+                equifinal::core::Status::Converged,
+                "{}",
+                case.name
+            );
+            assert!(
+                k.single_start() && k.stationarity > 1e-6,
+                "{}: {k:?}",
+                case.name
+            );
+            // Continued from the coarser point it contains.
+            let n = case.sweep_value.unwrap();
+            let from = case.continued_from.as_deref();
+            let want = match n as usize {
+                10 => None,
+                20 | 30 => Some("parameterisation.segments=10/"),
+                _ => Some(""),
+            };
+            assert_eq!(
+                from.is_some(),
+                want.is_some(),
+                "{}: continued from {from:?}",
+                case.name
+            );
+            if let (Some(f), Some(w)) = (from, want) {
+                assert!(f.starts_with(w), "{}: {f}", case.name);
+            }
+            rows.push((n, case.objective, worst));
         }
         by_current.push(rows);
     }
@@ -139,8 +170,20 @@ fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
     assert_eq!(within, [30.0, 40.0]);
     // No run brings every corner within it: the worst is above 0.035 rad.
     assert!(two.iter().chain(four).all(|r| r.2 > 0.035));
-    // The search limits: at both currents N = 20 is worse than N = 10, and
-    // at 4 A N = 40 is worse than N = 30.
-    assert!(two[1].1 > two[0].1 && four[1].1 > four[0].1);
+    // Continued over N, E does not rise where the finer command contains
+    // the coarser one (20 and 30 contain 10, 40 contains 10 and 20).
+    for rows in [two, four] {
+        let e = |n: f64| rows.iter().find(|r| r.0 == n).unwrap().1;
+        for (fine, coarse) in [(20.0, 10.0), (30.0, 10.0), (40.0, 20.0), (40.0, 10.0)] {
+            assert!(
+                e(fine) <= e(coarse) * (1.0 + 1e-9),
+                "E({fine}) = {} > E({coarse}) = {}",
+                e(fine),
+                e(coarse)
+            );
+        }
+    }
+    // Where it does not contain it, the search's limit shows: at 4 A N = 40
+    // is worse than N = 30.
     assert!(four[3].1 > four[2].1);
 }

@@ -31,6 +31,8 @@ fn comparable(r: &Results) -> Value {
         case.remove("range");
         // So is the convergence certificate (tests/certificates.rs).
         case.remove("certificate");
+        // And the speed report (tests/trusted_speed.rs).
+        case.remove("speed");
     }
     v
 }

@@ -135,6 +135,7 @@ pub fn run(recipe: &Path, out: &Path, opts: &RunOptions) -> anyhow::Result<ExitC
     }
     out!("{}", table::between_samples(&results));
     out!("{}", table::convergence(&results));
+    out!("{}", table::beyond_trusted_speed(&results));
     out!("{}", table::timing(&results));
     write(&results, &out.join(format!("{stem}.json")))?;
     if let Some(c) = checkpoint {

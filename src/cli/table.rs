@@ -222,7 +222,56 @@ pub fn convergence(results: &Results) -> String {
         if k.single_start() {
             let _ = write!(s, "  (one start alone found it)");
         }
+        if let Some(from) = &c.continued_from {
+            let point = from.split('/').next().unwrap_or(from);
+            let _ = write!(s, "  (started from {point})");
+        }
         s.push('\n');
+    }
+    s
+}
+
+/// The cases whose models move faster than the plant's model is trusted
+/// at (its friction law turning negative, [`equifinal_core::speed_report`]):
+/// their E is a property of the extrapolated model, not of the arm (empty
+/// if no case leaves it).
+pub fn beyond_trusted_speed(results: &Results) -> String {
+    let mut s = String::new();
+    let rows: Vec<_> = results
+        .cases
+        .iter()
+        .filter_map(|c| c.speed.as_ref().filter(|r| r.beyond()).map(|r| (c, r)))
+        .collect();
+    if rows.is_empty() {
+        return s;
+    }
+    let w = rows
+        .iter()
+        .map(|(c, _)| c.name.len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let _ = writeln!(
+        s,
+        "\n{:<w$}  {:>20}  {:>14}  {:>7}  beyond the trusted speed",
+        "case", "fastest", "× trusted", "models"
+    );
+    let unit = error_unit(results);
+    for (c, r) in rows {
+        let cell = |v: &[f64], digits: usize| {
+            v.iter()
+                .map(|x| format!("{x:.digits$}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let _ = writeln!(
+            s,
+            "{:<w$}  {:>20}  {:>14}  {:>7}",
+            c.name,
+            format!("{} {unit}/s", cell(&r.max_speed, 2)),
+            cell(&r.max_ratio, 2),
+            format!("{}/{}", r.models_beyond, r.models)
+        );
     }
     s
 }

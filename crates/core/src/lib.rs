@@ -90,6 +90,7 @@ pub mod registry;
 pub mod search;
 pub mod signal;
 pub mod solver;
+pub mod speed;
 pub mod task;
 pub mod validation;
 
@@ -105,7 +106,7 @@ pub use parameter::{Parameter, Variant};
 pub use parameterisation::{Parameterisation, PiecewiseConstant, Spline};
 pub use plant::{
     OneJointOutcome, Outcome, OutcomeGradient, Plant, PreparedOneJoint, SimError, State,
-    simulate_each_in_turn,
+    friction_turn_speed, simulate_each_in_turn,
 };
 pub use problem::{
     Direction, EvalError, Evaluation, Gradients, Problem, ProblemError, ProblemNlp, Residuals,
@@ -116,5 +117,6 @@ pub use signal::Signal;
 pub use solver::{
     Control, Iterate, Nlp, NlpError, Paused, SolveReport, Solver, Status, Stop, Unlimited,
 };
+pub use speed::{SpeedReport, speed_report};
 pub use task::{Runout, Task};
 pub use validation::ValidationError;

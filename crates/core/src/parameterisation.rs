@@ -89,6 +89,15 @@ pub trait Parameterisation: Debug + Send + Sync + dyn_clone::DynClone {
     fn pull_back(&self, coefficient_gradient: &[f64], stroke_time: f64, out: &mut [f64]);
     /// Checks every setting; the error names the field and gives its value.
     fn validate(&self) -> Result<(), ValidationError>;
+    /// A decision vector for one joint whose command over `[0,
+    /// stroke_time]` is exactly `signal` (one channel), if this
+    /// parameterisation can express it: how a sweep over the
+    /// parameterisation's size starts a finer search from a coarser
+    /// optimum (`[sweep] continuation`). By default `None`.
+    fn express(&self, signal: &Signal, stroke_time: f64) -> Option<Vec<f64>> {
+        let _ = (signal, stroke_time);
+        None
+    }
 }
 
 // `Box<dyn Parameterisation>: Clone`, through each type's own `Clone`.
@@ -129,6 +138,28 @@ impl Parameterisation for PiecewiseConstant {
 
     fn pull_back(&self, coefficient_gradient: &[f64], _stroke_time: f64, out: &mut [f64]) {
         out.copy_from_slice(coefficient_gradient);
+    }
+
+    /// A piecewise-constant `signal` whose every break falls on one of
+    /// these segments' (within 1e-9 of the stroke): `N` set points are
+    /// expressed exactly by `k·N`, each level repeated `k` times.
+    fn express(&self, signal: &Signal, stroke_time: f64) -> Option<Vec<f64>> {
+        if signal.order != 1 || signal.channels != 1 || signal.pieces() == 0 {
+            return None;
+        }
+        let n = self.segments as f64;
+        let on_a_break = |t: f64| {
+            let k = (t / stroke_time * n).round();
+            (t - k * stroke_time / n).abs() <= 1e-9 * stroke_time
+        };
+        if !signal.breaks.iter().all(|&t| on_a_break(t)) {
+            return None;
+        }
+        Some(
+            (0..self.segments)
+                .map(|k| signal.value((k as f64 + 0.5) * stroke_time / n))
+                .collect(),
+        )
     }
 
     fn validate(&self) -> Result<(), ValidationError> {
@@ -347,6 +378,45 @@ impl Parameterisation for Spline {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// N set points are expressed exactly by every multiple of N, the same
+    /// command at every instant; not by a count that N does not divide, and
+    /// not as a spline.
+    #[test]
+    fn a_coarser_command_is_expressed_exactly_where_it_is_contained() {
+        let z: Vec<f64> = (0..10).map(|k| (k as f64 * 0.7).sin()).collect();
+        let coarse = PiecewiseConstant { segments: 10 }.signal(&z, 1.3);
+        for m in [10, 20, 30, 40] {
+            let fine = PiecewiseConstant { segments: m };
+            let w = fine.express(&coarse, 1.3).unwrap_or_else(|| panic!("{m}"));
+            assert_eq!(w.len(), m);
+            for (k, &v) in w.iter().enumerate() {
+                assert_eq!(v, z[k / (m / 10)], "{m}: level {k}");
+            }
+            let again = fine.signal(&w, 1.3);
+            for i in 0..1000 {
+                let t = 1.3 * (i as f64 + 0.5) / 1000.0;
+                assert_eq!(again.value(t), coarse.value(t), "{m} at {t}");
+            }
+        }
+        for m in [15, 25, 7] {
+            assert!(
+                PiecewiseConstant { segments: m }
+                    .express(&coarse, 1.3)
+                    .is_none()
+            );
+        }
+        let spline = Spline {
+            knots: 10,
+            degree: 3,
+        };
+        assert!(spline.express(&coarse, 1.3).is_none());
+        assert!(
+            PiecewiseConstant { segments: 20 }
+                .express(&spline.signal(&vec![0.1; spline.dim()], 1.3), 1.3)
+                .is_none()
+        );
+    }
 
     /// A buffer last filled with another signal (two channels, a hold per
     /// joint) comes back as the spline's own one-channel signal.

@@ -113,6 +113,18 @@ pub struct OutcomeGradient {
     pub constraint_speed: Vec<f64>,
 }
 
+/// The speed at which the friction law `μc + μt·|T| + μv·|ω|` turns
+/// negative at the motor torque `torque`: `(μc + μt·|T|)/|μv|` for a
+/// negative `μv`, `+∞` otherwise. What plants with the paper's friction
+/// law return from [`Plant::trusted_speed`].
+pub fn friction_turn_speed(coulomb: f64, viscous: f64, torque_dependent: f64, torque: f64) -> f64 {
+    if viscous < 0.0 {
+        (coulomb + torque_dependent * torque.abs()) / -viscous
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// Why a simulation did not produce an outcome.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -286,6 +298,29 @@ pub trait Plant: Debug + Send + Sync + dyn_clone::DynClone {
     /// "infeasible".
     fn travel_bound(&self, values: &[f64], actuator: &dyn Actuator, task: &Task) -> Option<Joints> {
         let _ = (values, actuator, task);
+        None
+    }
+
+    /// The speed of each joint up to which the model with these parameter
+    /// `values` is trusted at this instant, under `command` (one per joint)
+    /// through `actuator` (its run-out law where `runout`) with the joints
+    /// at `speed` (`None`: no bound, the default). For the paper's friction
+    /// law with its negative viscous term (μv < 0, fitted to the speeds the
+    /// arm was identified at) it is where the friction `μc + μt·|T| +
+    /// μv·|ω|` at the motor torque `T` the command gives turns negative
+    /// ([`friction_turn_speed`]): faster, the model's friction pushes the
+    /// joint along its motion, which no real joint does, and the model runs
+    /// away. Every `min_max` case reports how fast its models move against
+    /// it ([`crate::speed_report`]).
+    fn trusted_speed(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        runout: bool,
+        command: &[f64],
+        speed: &[f64],
+    ) -> Option<Joints> {
+        let _ = (values, actuator, runout, command, speed);
         None
     }
 

@@ -86,6 +86,15 @@ pub struct CaseResult {
     /// continuous range its samples span ([`equifinal_core::range`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub range: Vec<equifinal_core::RangeReport>,
+    /// How fast the models move at `z` against the speeds the plant is
+    /// trusted at ([`equifinal_core::speed_report`]; absent where the
+    /// plant has no bound).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<equifinal_core::SpeedReport>,
+    /// In a continued sweep (`sweep.continuation`), the earlier case whose
+    /// result was this case's start 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continued_from: Option<String>,
     /// The multi-start's statistics.
     pub solver: SolverStats,
     /// Whether the search converged at `z`, measured afresh (`null` in

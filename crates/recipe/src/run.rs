@@ -145,11 +145,31 @@ impl LoadedRecipe {
         sweep_value: Option<f64>,
         exec: &Executor<'_>,
     ) -> Result<CaseResult, RecipeError> {
+        self.run_case_from(case, sweep_value, None, exec)
+    }
+
+    /// [`LoadedRecipe::run_case`] with start 0 at `from`'s point instead of
+    /// the default guess, where `from` is given: `(the case it comes from,
+    /// its decision vector expressed in this recipe's parameterisation)`.
+    ///
+    /// # Errors
+    /// As [`LoadedRecipe::run_case`].
+    pub fn run_case_from(
+        &self,
+        case: &Case,
+        sweep_value: Option<f64>,
+        from: Option<(String, Vec<f64>)>,
+        exec: &Executor<'_>,
+    ) -> Result<CaseResult, RecipeError> {
         let started = Instant::now();
         let r = &self.recipe;
         let problem = self.problem(&case.group)?;
         let nlp = problem.nlp(case.direction);
-        let (z0, seed) = (self.initial_guess(), case_seed(r.seed, &case.name));
+        let (continued_from, z0) = match from {
+            Some((name, z)) => (Some(name), z),
+            None => (None, self.initial_guess()),
+        };
+        let seed = case_seed(r.seed, &case.name);
         let report = r
             .search
             .run(&nlp, &*r.solver, &z0, seed, &exec.case(&case.name));
@@ -165,6 +185,7 @@ impl LoadedRecipe {
         let simulations = problem.simulations();
         let mut result = self.describe(case, &problem, &report.best.z)?;
         result.sweep_value = sweep_value;
+        result.continued_from = continued_from;
         result.solver = SolverStats {
             best_start: report.best_start,
             value_evaluations: report.evaluations(),
@@ -242,6 +263,8 @@ impl LoadedRecipe {
                 max_residual,
             },
             range: equifinal_core::range_reports(problem, z),
+            speed: equifinal_core::speed_report(problem, z),
+            continued_from: None,
             solver: SolverStats {
                 best_start: 0,
                 value_evaluations: 0,
@@ -335,15 +358,87 @@ impl LoadedRecipe {
         let failed = AtomicBool::new(false);
         let outcomes: Vec<Mutex<Option<Result<CaseResult, RecipeError>>>> =
             mine.iter().map(|_| Mutex::new(None)).collect();
+        let continued = self.recipe.sweep.as_ref().is_some_and(|s| s.continuation);
+        if continued && shard.is_some() {
+            return Err(RecipeError::Invalid {
+                path: self.path.clone(),
+                field: "sweep.continuation".into(),
+                message: "a continued sweep cannot be sharded: each case starts from an earlier point's result; run it whole".into(),
+            });
+        }
+        // With continuation, the earlier points' results of the same case,
+        // once they are in (an earlier index is always taken first, so
+        // waiting for it cannot deadlock; the waiting thread runs other
+        // work of the pool meanwhile).
+        let earlier = |index: usize| -> Option<Vec<CaseResult>> {
+            let pc = mine[index];
+            let fine = &plan.recipes[pc.recipe].recipe;
+            // The same case at an earlier point whose commands this one's
+            // parameterisation can express (tried on a zero command).
+            let same = |other: &PlannedCase| {
+                let coarse = &plan.recipes[other.recipe].recipe;
+                let zero = vec![0.0; coarse.parameterisation.dim()];
+                other.case.direction == pc.case.direction
+                    && other.case.group.label() == pc.case.group.label()
+                    && fine
+                        .parameterisation
+                        .express(
+                            &coarse
+                                .parameterisation
+                                .signal(&zero, coarse.task.stroke_time),
+                            fine.task.stroke_time,
+                        )
+                        .is_some()
+            };
+            let mut found = Vec::new();
+            for (j, other) in mine.iter().enumerate().take(index) {
+                if !same(other) {
+                    continue;
+                }
+                loop {
+                    if let Some(o) = &*outcomes[j].lock().unwrap_or_else(|e| e.into_inner()) {
+                        found.push(o.as_ref().ok()?.clone());
+                        break;
+                    }
+                    if failed.load(Ordering::Relaxed) {
+                        return None;
+                    }
+                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                        std::thread::sleep(std::time::Duration::from_millis(2));
+                    }
+                }
+            }
+            Some(found)
+        };
         let run = |index: usize| -> Result<CaseResult, RecipeError> {
             let pc = mine[index];
             if let Some(r) = checkpoint.and_then(|c| c.load(index, &pc.case.name)) {
                 progress.case_restored(&r);
                 return Ok(r);
             }
+            let from = if continued {
+                let Some(before) = earlier(index) else {
+                    return Err(RecipeError::Interrupted {
+                        path: self.path.clone(),
+                        done: 0,
+                        total: 0,
+                        unit: "cases",
+                        current: format!("case {} (an earlier point failed)", pc.case.name),
+                    });
+                };
+                let recipe = &plan.recipes[pc.recipe];
+                continue_from(recipe, pc.case.direction, &before, |name| {
+                    plan.cases
+                        .iter()
+                        .find(|c| c.case.name == name)
+                        .map(|c| &plan.recipes[c.recipe])
+                })
+            } else {
+                None
+            };
             progress.case_started(&pc.case);
             let value = pc.point.as_ref().map(|p| p.value);
-            let r = plan.recipes[pc.recipe].run_case(&pc.case, value, exec)?;
+            let r = plan.recipes[pc.recipe].run_case_from(&pc.case, value, from, exec)?;
             if let Some(c) = checkpoint {
                 c.save(index, &r)?;
             }
@@ -613,6 +708,46 @@ fn gather(
         }),
         None => Ok(results),
     }
+}
+
+/// Start 0 of a continued case: among the earlier points' feasible results
+/// of the same case (`before`, each made by the recipe `recipe_of` finds
+/// by its name), those whose command `recipe`'s parameterisation expresses
+/// exactly, the best for `direction` (the lowest objective when
+/// minimising), expressed joint by joint; `None` if there is none.
+fn continue_from<'p>(
+    recipe: &LoadedRecipe,
+    direction: Direction,
+    before: &[CaseResult],
+    recipe_of: impl Fn(&str) -> Option<&'p LoadedRecipe>,
+) -> Option<(String, Vec<f64>)> {
+    let fine = &*recipe.recipe.parameterisation;
+    let stroke = recipe.recipe.task.stroke_time;
+    let joints = recipe.recipe.task.joints();
+    let mut best: Option<(f64, String, Vec<f64>)> = None;
+    for c in before.iter().filter(|c| c.feasible) {
+        let Some(from) = recipe_of(&c.name) else {
+            continue;
+        };
+        let coarse = &*from.recipe.parameterisation;
+        let n = coarse.dim();
+        if c.z.len() != n * joints || from.recipe.task.stroke_time != stroke {
+            continue;
+        }
+        let mut z = Vec::with_capacity(fine.dim() * joints);
+        let expressed = (0..joints).all(|j| {
+            let signal = coarse.signal(&c.z[j * n..(j + 1) * n], stroke);
+            fine.express(&signal, stroke).map(|w| z.extend(w)).is_some()
+        });
+        let better = |b: &(f64, String, Vec<f64>)| match direction {
+            Direction::Minimise => c.objective < b.0,
+            Direction::Maximise => c.objective > b.0,
+        };
+        if expressed && best.as_ref().is_none_or(better) {
+            best = Some((c.objective, c.name.clone(), z));
+        }
+    }
+    best.map(|(_, name, z)| (name, z))
 }
 
 /// The certificate of the point `z` a search returned: its first-order

@@ -16,6 +16,17 @@ pub struct Sweep {
     pub field: String,
     /// The values it takes, in order (integers for integer fields).
     pub values: Vec<toml::Value>,
+    /// Continue each case from the sweep's earlier points (default
+    /// `false`): for a field of the parameterisation (`segments`, say), a
+    /// case's start 0 is the best earlier result of the same case that its
+    /// parameterisation expresses exactly (10 set points within 20 or 30),
+    /// instead of the default guess. A finer search then starts where a
+    /// coarser one ended, and since the search keeps the best point it
+    /// sees, its E is no worse than the coarser one's. The cases of one
+    /// parameter group run in the order of `values`, so put coarser values
+    /// first; a continued sweep cannot be sharded.
+    #[serde(default)]
+    pub continuation: bool,
 }
 
 /// One value of a sweep, as written in case names.
@@ -147,6 +158,16 @@ impl LoadedRecipe {
         }
         if s.values.is_empty() {
             return Err(self.sweep_error("sweep.values is empty", 0));
+        }
+        if s.continuation && !s.field.starts_with("parameterisation.") {
+            return Err(RecipeError::Invalid {
+                path: self.path.clone(),
+                field: "sweep.continuation".into(),
+                message: format!(
+                    "continues each case from a coarser command, so the swept field must be the parameterisation's (parameterisation.segments, say), not `{}`",
+                    s.field
+                ),
+            });
         }
         for (i, v) in s.values.iter().enumerate() {
             if number(v).is_none() {

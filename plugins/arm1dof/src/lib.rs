@@ -210,6 +210,36 @@ impl Plant for Arm1Dof {
         vec![Joint::new("joint", "rad")]
     }
 
+    /// `(μc + μt·|T|)/|μv|` at the torque `T` the command gives: faster,
+    /// Table I's friction (its μv is negative) pushes the arm along.
+    fn trusted_speed(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        runout: bool,
+        command: &[f64],
+        speed: &[f64],
+    ) -> Option<Joints> {
+        use index::*;
+        let motor = MotorConstants {
+            torque_constant: *values.get(KT)?,
+            gear_ratio: *values.get(N)?,
+        };
+        let law = if runout {
+            actuator.runout_torque_law(&motor)
+        } else {
+            actuator.torque_law(&motor)
+        };
+        let torque = law.torque(*command.first()?, *speed.first()?);
+        let v = equifinal_core::friction_turn_speed(
+            *values.get(MU_C)?,
+            *values.get(MU_V)?,
+            *values.get(MU_T)?,
+            torque,
+        );
+        v.is_finite().then(|| Joints::one(v))
+    }
+
     /// Full torque the whole stroke and no friction: the speed is at most
     /// `(gain·limit/J)·t` (back-EMF and friction only slow the arm), so the
     /// travel is at most `½·(gain·limit/J)·t_f²`.

@@ -267,6 +267,33 @@ impl Plant for Arm2Dof {
         vec![Joint::new("shoulder", "rad"), Joint::new("elbow", "rad")]
     }
 
+    /// Per joint `(μc + μt·|T|)/|μv|` at the joint's motor torque `T`:
+    /// faster, the joint's friction (both μv are negative, as the one-joint
+    /// arm's) pushes it along.
+    fn trusted_speed(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        runout: bool,
+        command: &[f64],
+        speed: &[f64],
+    ) -> Option<Joints> {
+        use index::*;
+        let m = Self::model(values, actuator).ok()?;
+        let laws = if runout { m.runout } else { m.stroke };
+        let v: Vec<f64> = (0..2)
+            .map(|j| {
+                Some(equifinal_core::friction_turn_speed(
+                    *values.get(MU_C[j])?,
+                    *values.get(MU_V[j])?,
+                    *values.get(MU_T[j])?,
+                    laws[j].torque(*command.get(j)?, *speed.get(j)?),
+                ))
+            })
+            .collect::<Option<_>>()?;
+        v.iter().any(|x| x.is_finite()).then(|| Joints::from(v))
+    }
+
     /// By energy: friction and back-EMF only take energy, the Coriolis
     /// forces do no work, so `dK/dt ≤ G·|q̇|` with `G = limit·|gain|` and
     /// `K = ½ q̇ᵀM q̇ ≥ ½ λ|q̇|²`, which gives `|q̇| ≤ G t/λ` and a travel of

@@ -234,6 +234,34 @@ impl Plant for Pendulum {
     /// # Errors
     /// [`SimError::InvalidParameter`] if the values are not physical or the
     /// gain is zero.
+    /// `(μc + μt·|T|)/|μv|` at the motor torque `T` the command gives:
+    /// faster, the friction (μv is negative, as the one-joint arm's) pushes
+    /// the link along.
+    fn trusted_speed(
+        &self,
+        values: &[f64],
+        actuator: &dyn Actuator,
+        runout: bool,
+        command: &[f64],
+        speed: &[f64],
+    ) -> Option<Joints> {
+        use index::*;
+        let motor = Self::motor(values).ok()?;
+        let law = if runout {
+            actuator.runout_torque_law(&motor)
+        } else {
+            actuator.torque_law(&motor)
+        };
+        let torque = law.torque(*command.first()?, *speed.first()?);
+        let v = equifinal_core::friction_turn_speed(
+            *values.get(MU_C)?,
+            *values.get(MU_V)?,
+            *values.get(MU_T)?,
+            torque,
+        );
+        v.is_finite().then(|| Joints::one(v))
+    }
+
     /// Full torque the whole stroke, gravity at its strongest and no
     /// friction: `J·θ̈ ≤ gain·limit + m·g·l_c`, so the travel is at most
     /// `½·(gain·limit + m·g·l_c)/J·t_f²`.
