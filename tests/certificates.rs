@@ -34,6 +34,12 @@ fn table2_cases_carry_certificates_that_say_what_the_search_reached() {
             c.name
         );
         assert!(k.stationarity.is_finite() && k.stationarity >= 0.0);
+        // Gradient sampling includes the gradient at the point itself.
+        assert!(
+            k.sampled_stationarity <= k.stationarity,
+            "{}: {k:?}",
+            c.name
+        );
         // The flag in the printed table is the certificate's.
         let line = text
             .lines()
@@ -71,4 +77,25 @@ fn table2_cases_carry_certificates_that_say_what_the_search_reached() {
     }
     let mu_c = r.case("coulomb_friction/minimise").unwrap();
     assert!(mu_c.certificate.as_ref().unwrap().single_start());
+    // Of the eight that stall, gradient sampling finds five stationary at a
+    // kink (below 1e-5 where the smooth measure is above it); μt maximised
+    // and J minimised are not, as the book's table lists (μc minimised is
+    // at 1e-9 by both).
+    let k = |name: &str| r.case(name).unwrap().certificate.clone().unwrap();
+    for name in [
+        "viscous_friction/minimise",
+        "viscous_friction/maximise",
+        "torque_friction/minimise",
+        "inertia/maximise",
+        "torque_constant/minimise",
+    ] {
+        let c = k(name);
+        assert!(
+            c.stationarity > 1e-6 && c.sampled_stationarity < 1e-5,
+            "{name}: {c:?}"
+        );
+    }
+    for name in ["torque_friction/maximise", "inertia/minimise"] {
+        assert!(k(name).sampled_stationarity > 1e-5, "{name}");
+    }
 }

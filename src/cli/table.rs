@@ -197,25 +197,28 @@ pub fn convergence(results: &Results) -> String {
         .max(4);
     let _ = writeln!(
         s,
-        "\n{:<w$}  {:<15}  {:>12}  {:>6}  {:>8}  convergence",
-        "case", "best start", "stationarity", "bounds", "at best"
+        "\n{:<w$}  {:<15}  {:>12}  {:>9}  {:>6}  {:>8}  convergence",
+        "case", "best start", "stationarity", "sampled", "bounds", "at best"
     );
     for (c, k) in rows {
         let status = serde_json::to_value(&k.status)
             .ok()
             .and_then(|v| v.as_str().map(str::to_string))
             .unwrap_or_else(|| format!("{:?}", k.status));
-        let stationarity = if k.stationarity.is_finite() {
-            format!("{:.1e}", k.stationarity)
-        } else {
-            "—".to_string()
+        let measure = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.1e}")
+            } else {
+                "—".to_string()
+            }
         };
         let _ = write!(
             s,
-            "{:<w$}  {:<15}  {:>12}  {:>6}  {:>8}",
+            "{:<w$}  {:<15}  {:>12}  {:>9}  {:>6}  {:>8}",
             c.name,
             status,
-            stationarity,
+            measure(k.stationarity),
+            measure(k.sampled_stationarity),
             k.bounds_held,
             format!("{}/{}", k.agreeing_starts, k.starts)
         );

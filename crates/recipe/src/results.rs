@@ -164,6 +164,15 @@ pub struct Certificate {
     /// if `z` could not be differentiated.
     #[serde(with = "nullable")]
     pub stationarity: f64,
+    /// The same measure by gradient sampling, where `E` may have a kink at
+    /// `z`: the smallest over convex combinations of the gradients at `z`
+    /// and at `2n` seeded points within [`equifinal_solvers::SAMPLE_RADIUS`]
+    /// of each variable's range around it
+    /// ([`equifinal_solvers::sampled_first_order`]). Near zero where
+    /// `stationarity` is not: a minimum at a kink. `null` in files written
+    /// before it, or if `z` could not be differentiated.
+    #[serde(default = "not_measured", with = "nullable")]
+    pub sampled_stationarity: f64,
     /// Variables at one of their bounds at `z`.
     pub bounds_held: usize,
     /// How the best start ended.
@@ -173,6 +182,11 @@ pub struct Certificate {
     pub agreeing_starts: usize,
     /// Starts run.
     pub starts: usize,
+}
+
+/// What a measure absent from an older file reads as.
+fn not_measured() -> f64 {
+    f64::NAN
 }
 
 /// Relative distance of a start's value from the best's within which the

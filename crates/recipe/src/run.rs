@@ -765,8 +765,17 @@ fn certificate(nlp: &dyn Nlp, z: &[f64], stats: &SolverStats, feasibility: f64) 
             })
             .count()
     });
+    let sampled = equifinal_solvers::sampled_first_order(
+        nlp,
+        z,
+        equifinal_solvers::SAMPLE_RADIUS,
+        2 * z.len(),
+        0,
+    )
+    .unwrap_or(f64::NAN);
     Certificate {
         stationarity: measured.as_ref().map_or(f64::NAN, |m| m.stationarity),
+        sampled_stationarity: sampled,
         bounds_held: measured.as_ref().map_or(0, |m| m.bounds_held),
         status: best.map_or(Status::EvaluationFailed, |b| b.status.clone()),
         agreeing_starts,

@@ -83,7 +83,7 @@ mod testing;
 
 pub use augmented::AugmentedLagrangian;
 pub use basin_hopping::BasinHopping;
-pub use certificate::{FirstOrder, first_order};
+pub use certificate::{FirstOrder, SAMPLE_RADIUS, first_order, sampled_first_order};
 pub use cma_es::CmaEs;
 pub use elite::Elite;
 pub use multi_start::{MultiStart, Prune};
