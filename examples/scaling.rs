@@ -28,13 +28,34 @@
 //!
 //! Writes `book/src/data/scaling.json` and
 //! `book/src/figures/scaling-{segments,variants}.svg`.
+//!
+//! `--convergence` measures instead whether the starts converge (issue 35):
+//! for each N of `--segments` (default `10,20,40`) the first `--starts`
+//! (default 20) multi-start starts of `--parameter`'s case (default
+//! `coulomb_friction`, minimised; `--maximise`) are solved by
+//! `Sqp::default()` (with `--max-iterations`, and `--sqp '{"field": value}'`
+//! for any of `Sqp`'s settings), on two threads, and every start's status,
+//! iterations and final objective are printed with their medians. `--kinks`
+//! counts instead, along 20 random lines of 0.2 A through random starts,
+//! the kinks of the objective and of the constraints (jumps of the
+//! directional derivative). Nothing is written.
+//!
+//! ```text
+//! cargo run --release --example scaling -- --convergence --starts 20
+//! cargo run --release --example scaling -- --convergence --starts 20 \
+//!     --sqp '{"max_condition": 1e4, "bundle_size": 10, "bundle_radius": 1e-3, "bundle_tolerance": 1e-5}'
+//! cargo run --release --example scaling -- --kinks --segments 10,20,40
+//! ```
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use equifinal::arm1dof::{Arm1Dof, Current};
-use equifinal::core::{Direction, Nlp, NlpError, PiecewiseConstant, Problem, Rms, Solver, Task};
+use equifinal::core::{
+    Direction, Nlp, NlpError, PiecewiseConstant, Problem, Rms, SolveReport, Solver, Status, Task,
+    Unlimited,
+};
 use equifinal_solvers::{MultiStart, Sqp};
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
@@ -781,8 +802,190 @@ fn figures(data: &Data, dir: &Path) -> Result<Vec<PathBuf>, String> {
     Ok(out)
 }
 
+/// What `--convergence` measures.
+struct Convergence {
+    segments: Vec<usize>,
+    starts: usize,
+    /// Only this start, if set.
+    only: Option<usize>,
+    parameter: String,
+    direction: Direction,
+    max_iterations: usize,
+    /// The solver's settings as JSON (`Sqp`'s fields; the others default).
+    sqp: Option<String>,
+}
+
+/// `--kinks`: along random lines through random starts, the jumps of the
+/// directional derivative of `f` and of the constraints per unit length (max norm).
+fn kinks(segments: &[usize], lines: usize) {
+    use rand::{Rng, SeedableRng};
+    println!(
+        "| N | lines | length (A, max norm) | kinks of f per line | kinks of c per line | smooth piece (A) |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for &n in segments {
+        let problem = problem(n, &variations(4));
+        let nlp = problem.nlp(Direction::Minimise);
+        let z0 = problem.initial_guess();
+        let ms = MultiStart::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (len, m) = (0.2, 4000);
+        let (mut kf, mut kc) = (0usize, 0usize);
+        for l in 0..lines {
+            let (z, _) = ms.start(&nlp, &z0, SEED, l + 1);
+            let d: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let amax = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let d: Vec<f64> = d.iter().map(|v| v / amax).collect();
+            let z: Vec<f64> = z.iter().map(|v| v.clamp(-1.7, 1.7)).collect();
+            let mut df = Vec::new();
+            let mut dc = Vec::new();
+            for i in 0..=m {
+                let t = len * i as f64 / m as f64;
+                let zt: Vec<f64> = z.iter().zip(&d).map(|(a, b)| a + t * b).collect();
+                let (mut c, mut g, mut j) = (vec![0.0; 2], vec![0.0; n], vec![0.0; 2 * n]);
+                if nlp.eval_with_gradient(&zt, &mut c, &mut g, &mut j).is_err() {
+                    continue;
+                }
+                df.push(g.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>());
+                dc.push(
+                    (0..2)
+                        .map(|r| (0..n).map(|k| j[r * n + k] * d[k]).sum::<f64>())
+                        .collect::<Vec<f64>>(),
+                );
+            }
+            let count = |x: &[f64]| {
+                let dd: Vec<f64> = x.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+                let scale = x.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-300);
+                (2..dd.len().saturating_sub(2))
+                    .filter(|&i| {
+                        let around = dd[i - 2].max(dd[i - 1]).max(dd[i + 1]).max(dd[i + 2]);
+                        dd[i] > 4.0 * around && dd[i] > 1e-9 * scale
+                    })
+                    .count()
+            };
+            kf += count(&df);
+            kc += (0..2)
+                .map(|r| count(&dc.iter().map(|v| v[r]).collect::<Vec<_>>()))
+                .max()
+                .unwrap_or(0);
+        }
+        let per = |k: usize| k as f64 / lines as f64;
+        println!(
+            "| {n} | {lines} | {len} | {:.1} | {:.1} | {:.4} |",
+            per(kf),
+            per(kc),
+            len / (per(kf) + 1.0)
+        );
+    }
+}
+
+/// The `--convergence` measurement (see the module's documentation).
+fn convergence(c: &Convergence) {
+    println!(
+        "{} {:?}, starts 1..={} (seed {SEED}), Sqp::default() with max_iterations = {}",
+        c.parameter, c.direction, c.starts, c.max_iterations
+    );
+    println!(
+        "| N | converged | stalled | at limit | other | iterations (median) | iterations (max) | f (median) | f (best) | gradient evaluations (median) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let mut detail = String::new();
+    for &n in &c.segments {
+        let problem = Problem::new(
+            Task::default(),
+            Box::new(Arm1Dof::default()),
+            Box::new(Current::default()),
+            Box::new(PiecewiseConstant { segments: n }),
+            Box::new(Rms::default()),
+            &[c.parameter.as_str()],
+        )
+        .expect("Table II's problem is valid");
+        let nlp = problem.nlp(c.direction);
+        let z0 = problem.initial_guess();
+        let ms = MultiStart::default();
+        let ks: Vec<usize> = match c.only {
+            Some(k) => vec![k],
+            None => (1..=c.starts).collect(),
+        };
+        let starts: Vec<Vec<f64>> = ks.iter().map(|&k| ms.start(&nlp, &z0, SEED, k).0).collect();
+        let base: Sqp = match &c.sqp {
+            Some(json) => serde_json::from_str(json).expect("--sqp takes Sqp's fields as JSON"),
+            None => Sqp::default(),
+        };
+        let sqp = Sqp {
+            max_iterations: c.max_iterations,
+            ..base
+        };
+        let next = AtomicU64::new(0);
+        let mut reports: Vec<(usize, SolveReport)> = std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..2)
+                .map(|_| {
+                    scope.spawn(|| {
+                        let mut out = Vec::new();
+                        loop {
+                            let k = next.fetch_add(1, Ordering::Relaxed) as usize;
+                            let Some(z) = starts.get(k) else { break };
+                            out.push((ks[k], sqp.solve(&nlp, z, 0, &Unlimited)));
+                        }
+                        out
+                    })
+                })
+                .collect();
+            workers
+                .into_iter()
+                .flat_map(|w| w.join().expect("a worker"))
+                .collect()
+        });
+        reports.sort_by_key(|r| r.0);
+        let count = |s: Status| reports.iter().filter(|r| r.1.status == s).count();
+        let (conv, stall, limit) = (
+            count(Status::Converged),
+            count(Status::Stalled),
+            count(Status::MaxIterations),
+        );
+        let its: Vec<f64> = reports.iter().map(|r| r.1.iterations as f64).collect();
+        let fs: Vec<f64> = reports.iter().map(|r| r.1.f).collect();
+        let ges: Vec<f64> = reports
+            .iter()
+            .map(|r| r.1.gradient_evaluations as f64)
+            .collect();
+        println!(
+            "| {n} | {conv} | {stall} | {limit} | {} | {} | {} | {:.4e} | {:.4e} | {} |",
+            reports.len() - conv - stall - limit,
+            median(its.clone()),
+            its.iter().copied().fold(0.0, f64::max),
+            median(fs.clone()),
+            fs.iter().copied().fold(f64::INFINITY, f64::min),
+            median(ges),
+        );
+        for (k, r) in &reports {
+            detail += &format!(
+                "N = {n:2} start {k:2}: {:>14} {:4} iterations, f = {:.6e}, residual {:.1e}, {} / {} evaluations\n",
+                format!("{:?}", r.status),
+                r.iterations,
+                r.f,
+                r.max_residual,
+                r.evaluations,
+                r.gradient_evaluations
+            );
+        }
+    }
+    println!();
+    print!("{detail}");
+}
+
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut converge = false;
+    let mut conv = Convergence {
+        segments: vec![10, 20, 40],
+        starts: 20,
+        only: None,
+        parameter: "coulomb_friction".into(),
+        direction: Direction::Minimise,
+        max_iterations: 200,
+        sqp: None,
+    };
     let mut repeats = 5;
     let mut plot_only = false;
     let mut book = PathBuf::from("book/src");
@@ -797,9 +1000,51 @@ fn main() -> Result<(), String> {
                     .ok_or("--repeats takes a number ≥ 1")?;
             }
             "--plot-only" => plot_only = true,
+            "--convergence" => converge = true,
+            "--kinks" => {
+                kinks(&conv.segments, 20);
+                return Ok(());
+            }
+            "--maximise" => conv.direction = Direction::Maximise,
+            "--parameter" => conv.parameter = it.next().ok_or("--parameter takes a name")?.into(),
+            "--starts" => {
+                conv.starts = it
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .filter(|&r| r > 0)
+                    .ok_or("--starts takes a number ≥ 1")?;
+            }
+            "--sqp" => conv.sqp = Some(it.next().ok_or("--sqp takes JSON")?.clone()),
+            "--start" => {
+                conv.only = Some(
+                    it.next()
+                        .and_then(|v| v.parse().ok())
+                        .ok_or("--start takes a start's index")?,
+                );
+            }
+            "--max-iterations" => {
+                conv.max_iterations = it
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .filter(|&r| r > 0)
+                    .ok_or("--max-iterations takes a number ≥ 1")?;
+            }
+            "--segments" => {
+                conv.segments = it
+                    .next()
+                    .ok_or("--segments takes a list such as 10,20,40")?
+                    .split(',')
+                    .map(|v| v.trim().parse().ok().filter(|&n| n > 0))
+                    .collect::<Option<_>>()
+                    .ok_or("--segments takes a list such as 10,20,40")?;
+            }
             "--book" => book = it.next().ok_or("--book takes a directory")?.into(),
             other => return Err(format!("unknown argument {other:?}")),
         }
+    }
+    if converge {
+        convergence(&conv);
+        return Ok(());
     }
     let file = book.join("data/scaling.json");
     let data = if plot_only {

@@ -367,9 +367,9 @@ impl LoadedRecipe {
             });
         }
         // With continuation, the earlier points' results of the same case,
-        // once they are in (an earlier index is always taken first, so
-        // waiting for it cannot deadlock; the waiting thread runs other
-        // work of the pool meanwhile).
+        // once they are in (an earlier index is always taken first, by a
+        // worker that is running it, so waiting for it cannot deadlock; the
+        // waiting thread sleeps while the pool's others run its starts).
         let earlier = |index: usize| -> Option<Vec<CaseResult>> {
             let pc = mine[index];
             let fine = &plan.recipes[pc.recipe].recipe;
@@ -403,9 +403,9 @@ impl LoadedRecipe {
                     if failed.load(Ordering::Relaxed) {
                         return None;
                     }
-                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                        std::thread::sleep(std::time::Duration::from_millis(2));
-                    }
+                    // Not `rayon::yield_now`: it could start another case
+                    // worker on this thread, which might wait for this one.
+                    std::thread::sleep(std::time::Duration::from_millis(2));
                 }
             }
             Some(found)

@@ -96,19 +96,6 @@ pub fn sampled_first_order<N: Nlp + ?Sized>(
     let (mut c, mut g0, mut jac) = (vec![0.0; m], vec![0.0; n], vec![0.0; m * n]);
     nlp.eval_with_gradient(z, &mut c, &mut g0, &mut jac)?;
     let free: Vec<usize> = (0..n).filter(|&i| z[i] > lb[i] && z[i] < ub[i]).collect();
-    let jf = columns(&jac, m, n, &free);
-    // The multipliers of a gradient `g`, and the Lagrangian gradient.
-    let lagrangian = |g: &[f64]| -> Vec<f64> {
-        let gf: Vec<f64> = free.iter().map(|&i| g[i]).collect();
-        let lambda = if free.is_empty() {
-            vec![0.0; m]
-        } else {
-            least_squares_multipliers(&jf, &gf).unwrap_or_else(|| vec![0.0; m])
-        };
-        (0..n)
-            .map(|i| g[i] + (0..m).map(|k| jac[k * n + i] * lambda[k]).sum::<f64>())
-            .collect()
-    };
     let mut gradients = vec![g0.clone()];
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let (mut ck, mut gk, mut jk) = (vec![0.0; m], vec![0.0; n], vec![0.0; m * n]);
@@ -126,9 +113,42 @@ pub fn sampled_first_order<N: Nlp + ?Sized>(
             gradients.push(gk.clone());
         }
     }
-    // The projected (free, constraint-tangent) part of each Lagrangian
-    // gradient: linear in the gradient, so a combination's is the
-    // combination of theirs.
+    let best = hull_measure(&gradients, z, (&lb, &ub), &jac, m);
+    let scale = g0.iter().fold(0.0f64, |a, x| a.max(x.abs())).max(1.0);
+    Ok(best / scale)
+}
+
+/// The projected Lagrangian gradient's largest component (as
+/// [`first_order`]'s, unscaled) minimised over convex combinations of
+/// `gradients` (the first being the gradient at `z`), with the multipliers
+/// of the constraints' Jacobian `jac` (row-major, `m` rows) at `z`, fitted
+/// on the variables strictly inside `bounds`: the combination with the
+/// smallest free part is found on the simplex, and compared with the first
+/// gradient alone.
+pub(crate) fn hull_measure(
+    gradients: &[Vec<f64>],
+    z: &[f64],
+    (lb, ub): (&[f64], &[f64]),
+    jac: &[f64],
+    m: usize,
+) -> f64 {
+    let n = z.len();
+    let free: Vec<usize> = (0..n).filter(|&i| z[i] > lb[i] && z[i] < ub[i]).collect();
+    let jf = columns(jac, m, n, &free);
+    // The Lagrangian gradient of a gradient `g`, its multipliers fitted.
+    let lagrangian = |g: &[f64]| -> Vec<f64> {
+        let gf: Vec<f64> = free.iter().map(|&i| g[i]).collect();
+        let lambda = if free.is_empty() {
+            vec![0.0; m]
+        } else {
+            least_squares_multipliers(&jf, &gf).unwrap_or_else(|| vec![0.0; m])
+        };
+        (0..n)
+            .map(|i| g[i] + (0..m).map(|k| jac[k * n + i] * lambda[k]).sum::<f64>())
+            .collect()
+    };
+    // Its free, constraint-tangent part: linear in the gradient, so a
+    // combination's is the combination of theirs.
     let parts: Vec<Vec<f64>> = gradients
         .iter()
         .map(|g| {
@@ -153,13 +173,9 @@ pub fn sampled_first_order<N: Nlp + ?Sized>(
             })
             .fold(0.0, f64::max)
     };
-    // The gradient at `z` alone is one combination: the measure is never
-    // above the smooth one.
     let mut alone = vec![0.0; gradients.len()];
     alone[0] = 1.0;
-    let best = measure(&min_norm_weights(&parts)).min(measure(&alone));
-    let scale = g0.iter().fold(0.0f64, |a, x| a.max(x.abs())).max(1.0);
-    Ok(best / scale)
+    measure(&min_norm_weights(&parts)).min(measure(&alone))
 }
 
 /// The weights on the simplex of the combination of `vectors` with the

@@ -118,6 +118,28 @@ pub struct Sqp {
     pub start_retries: usize,
     /// The feasibility polish of the returned point (see [`Polish`]).
     pub polish: Polish,
+    /// Iterates in the bundle test for a minimum on a kink (default `0`:
+    /// no such test). Where the objective has kinks (a stick-slip event
+    /// appearing or vanishing as the command changes) no gradient vanishes
+    /// at the minimum and the smooth test above never holds: BFGS creeps
+    /// along the kink until `max_iterations`. With `bundle_size = k > 0`,
+    /// a feasible iterate whose last `k` accepted iterates (itself
+    /// included) all lie within `bundle_radius` of it also converges when
+    /// some convex combination of their gradients has a projected
+    /// Lagrangian gradient (multipliers fitted at the iterate) of at most
+    /// `bundle_tolerance` relative to `max(1, ‖∇f‖∞)`: no direction within
+    /// the radius decreases `f` to first order (the termination test of
+    /// BFGS on nonsmooth functions, after Lewis and Overton).
+    pub bundle_size: usize,
+    /// Largest condition number of the BFGS approximation (default `0`:
+    /// unbounded); past it the approximation restarts from a scaled
+    /// identity.
+    pub max_condition: f64,
+    /// The bundle's radius, relative to each variable's bound range (default
+    /// `1e-4`).
+    pub bundle_radius: f64,
+    /// The bundle test's tolerance (default `1e-6`).
+    pub bundle_tolerance: f64,
 }
 
 impl Default for Sqp {
@@ -140,6 +162,10 @@ impl Default for Sqp {
             stall_tolerance: 1e-6,
             active_set_iterations: 10,
             start_retries: 5,
+            bundle_size: 0,
+            max_condition: 0.0,
+            bundle_radius: 1e-4,
+            bundle_tolerance: 1e-6,
             polish: Polish::default(),
         }
     }
@@ -231,6 +257,14 @@ impl Solver for Sqp {
             ));
         }
         positive("elastic_penalty", self.elastic_penalty)?;
+        if !(self.max_condition >= 0.0 && self.max_condition.is_finite()) {
+            return Err(equifinal_core::ValidationError::new(
+                "max_condition",
+                format!("{} must be finite and ≥ 0", self.max_condition),
+            ));
+        }
+        positive("bundle_radius", self.bundle_radius)?;
+        positive("bundle_tolerance", self.bundle_tolerance)?;
         positive("qp_tolerance", self.qp_tolerance)?;
         if self.qp_max_iterations == 0 {
             return Err(equifinal_core::ValidationError::new(
@@ -381,6 +415,9 @@ struct Run<'s, 'a> {
     best: Best,
     /// A buffer the BFGS update writes the next Hessian into.
     spare: Vec<f64>,
+    /// `z` and `∇f` of the last `bundle_size` accepted iterates, oldest
+    /// first (empty without the bundle test).
+    bundle: std::collections::VecDeque<(Vec<f64>, Vec<f64>)>,
     /// Buffers reused from iteration to iteration: with these and the
     /// points' vectors [`Counted`] recycles, an iteration whose QP the
     /// active set solves allocates next to nothing.
@@ -414,9 +451,38 @@ impl<'s, 'a> Run<'s, 'a> {
             side: Vec::new(),
             history: Vec::new(),
             spare: Vec::new(),
+            bundle: std::collections::VecDeque::new(),
             scratch: Scratch::default(),
             cn,
         }
+    }
+
+    /// Adds `at` to the bundle and says whether the bundle test holds there
+    /// (see [`Sqp::bundle_size`]).
+    fn bundle_stationary(&mut self, at: &Differentiated, scale: f64) -> bool {
+        let k = self.s.bundle_size;
+        if k == 0 {
+            return false;
+        }
+        if self.bundle.len() == k {
+            self.bundle.pop_front();
+        }
+        self.bundle.push_back((at.point.z.clone(), at.g.clone()));
+        let (lb, ub) = (&self.cn.lb, &self.cn.ub);
+        let z = &at.point.z;
+        let near = |y: &[f64]| {
+            (0..z.len()).all(|i| (y[i] - z[i]).abs() <= self.s.bundle_radius * (ub[i] - lb[i]))
+        };
+        if self.bundle.len() < k || !self.bundle.iter().all(|(y, _)| near(y)) {
+            return false;
+        }
+        if at.point.residual() > self.s.feasibility_tolerance {
+            return false;
+        }
+        // The current gradient first: the measure is never above its own.
+        let gradients: Vec<Vec<f64>> = self.bundle.iter().rev().map(|(_, g)| g.clone()).collect();
+        let measure = crate::certificate::hull_measure(&gradients, z, (lb, ub), &at.jac, self.cn.m);
+        measure <= self.s.bundle_tolerance * scale
     }
 
     /// The first point that can be evaluated among `z0` (clipped) and up
@@ -465,6 +531,9 @@ impl<'s, 'a> Run<'s, 'a> {
         if at.point.residual() <= self.s.feasibility_tolerance
             && stationary(&self.cn, at, self.s.optimality_tolerance * scale)
         {
+            return Some((Status::Converged, iteration));
+        }
+        if self.bundle_stationary(at, scale) {
             return Some((Status::Converged, iteration));
         }
         if let Some(stop) = self.cn.iteration(iteration, &at.point) {

@@ -29,6 +29,30 @@ impl Shared {
     }
 }
 
+/// `replay_command` for a dry run, run again (up to five times, each from a
+/// fresh emulator and fresh `frames`) where it aborts because the host
+/// stalled: the emulator answers from another thread, and on a loaded
+/// machine a reply can miss the link's 10 ms as a real drive's would not
+/// (the grid study retries the same way). What these tests check is the
+/// bits of a dry run that completes.
+fn dry_run(
+    cmd: &ReplayCommand,
+    report: &mut Vec<u8>,
+    frames: impl Fn() -> Box<dyn Write + Send>,
+) -> Vec<equifinal_rig::Measurement> {
+    for attempt in 1.. {
+        report.clear();
+        match replay_command(cmd, report, frames()) {
+            Ok(ms) => return ms,
+            Err(RigError::Aborted { cause, .. })
+                if matches!(cause.kind(), "no_reply" | "late_setpoint" | "state_timeout")
+                    && attempt < 5 => {}
+            Err(e) => panic!("dry run completes: {e:?}"),
+        }
+    }
+    unreachable!()
+}
+
 #[test]
 fn dry_run_prints_the_frames_and_writes_nothing() {
     let _g = serial();
@@ -44,8 +68,10 @@ fn dry_run_prints_the_frames_and_writes_nothing() {
     cmd.out_dir = Some(dir.clone());
     let frames = Shared::default();
     let mut report = Vec::new();
-    let ms =
-        replay_command(&cmd, &mut report, Box::new(frames.clone())).expect("dry run completes");
+    let ms = dry_run(&cmd, &mut report, || {
+        frames.0.lock().unwrap().clear();
+        Box::new(frames.clone())
+    });
     let text = frames.text();
     // The drive's own current limit (2000 mA) goes out before the power stage is enabled.
     let limit = text
@@ -86,8 +112,7 @@ fn a_dry_run_on_the_simulated_clock_repeats_bit_for_bit() {
     let mut cmd = ReplayCommand::new("/dev/does-not-exist", "x", PROFILE.to_vec(), 1.0);
     cmd.dry_run = true;
     let run = || {
-        let ms = replay_command(&cmd, &mut Vec::new(), Box::new(std::io::sink()))
-            .expect("dry run completes");
+        let ms = dry_run(&cmd, &mut Vec::new(), || Box::new(std::io::sink()));
         let mut v = serde_json::to_value(&ms[0]).unwrap();
         // The link's statistics are wall time: the only part that may differ.
         v.as_object_mut().unwrap().remove("link");

@@ -86,6 +86,23 @@ impl Run<'_, '_> {
         if updated.iter().all(|v| v.is_finite()) {
             std::mem::swap(b, updated);
         }
+        // Across kinks the damped updates can shrink B along some
+        // directions without bound: past `max_condition`, start afresh
+        // from the identity scaled by the last curvature seen.
+        let limit = self.s.max_condition;
+        if limit > 0.0 {
+            let eig = nalgebra::DMatrix::from_row_slice(n, n, b)
+                .symmetric_eigen()
+                .eigenvalues;
+            let (lo, hi) = eig
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(a, c), v| (a.min(*v), c.max(*v)));
+            if !(lo > 0.0 && hi / lo <= limit) {
+                let scale = sr / dot(s, s);
+                *b = identity(n);
+                b.iter_mut().for_each(|h| *h *= scale);
+            }
+        }
     }
 }
 

@@ -261,3 +261,78 @@ fn a_paused_run_resumes_to_the_same_bits() {
         }
     }
 }
+
+/// `|z₀ − 0.3| + 2|z₁ + 0.2| + 0.1‖z‖²` on `[−1, 1]²`: its minimum sits
+/// on both kinks, where no gradient vanishes. The smooth test never holds
+/// there; the bundle test does, at the minimiser.
+#[test]
+fn the_bundle_test_stops_at_a_minimum_on_a_kink() {
+    let p = testing::problem(
+        "kinks",
+        (vec![-1.0; 2], vec![1.0; 2]),
+        &[0.9, 0.8],
+        0.1 * (0.09 + 0.04),
+        &[0.3, -0.2],
+        0,
+        |z| (z[0] - 0.3).abs() + 2.0 * (z[1] + 0.2).abs() + 0.1 * (z[0] * z[0] + z[1] * z[1]),
+        |z, g| {
+            g[0] = (z[0] - 0.3).signum() + 0.2 * z[0];
+            g[1] = 2.0 * (z[1] + 0.2).signum() + 0.2 * z[1];
+        },
+        |_, _| {},
+        |_, _| {},
+    );
+    let smooth = solve(&p);
+    assert_ne!(smooth.status, Status::Converged, "{smooth:?}");
+    let bundled = Sqp {
+        bundle_size: 5,
+        bundle_radius: 1e-3,
+        ..Sqp::default()
+    }
+    .minimise(&p, &p.x0, 0);
+    assert_eq!(bundled.status, Status::Converged, "{bundled:?}");
+    assert!(
+        bundled.iterations < smooth.iterations,
+        "{bundled:?} {smooth:?}"
+    );
+    assert!(
+        (bundled.z[0] - 0.3).abs() < 1e-3 && (bundled.z[1] + 0.2).abs() < 1e-3,
+        "{bundled:?}"
+    );
+    // A bundle of one is the smooth test at the bundle's tolerance: it
+    // does not hold on a kink.
+    let one = Sqp {
+        bundle_size: 1,
+        ..Sqp::default()
+    }
+    .minimise(&p, &p.x0, 0);
+    assert_ne!(one.status, Status::Converged, "{one:?}");
+}
+
+/// A restarted approximation keeps the condition number bounded and the
+/// smooth problems' answers.
+#[test]
+fn a_bounded_condition_number_keeps_the_smooth_answers() {
+    let sqp = Sqp {
+        max_condition: 1e4,
+        ..Sqp::default()
+    };
+    for p in [
+        testing::rosenbrock(),
+        testing::hs6(),
+        testing::hs27(),
+        testing::hs40(),
+        testing::hs48(),
+    ] {
+        let r = sqp.minimise(&p, &p.x0, 0);
+        assert_optimal(&p, &r);
+    }
+    assert!(
+        Sqp {
+            max_condition: -1.0,
+            ..Sqp::default()
+        }
+        .validate()
+        .is_err()
+    );
+}
