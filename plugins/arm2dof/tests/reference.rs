@@ -279,12 +279,24 @@ fn phase_logged(
 
 /// Rest position of the reference for levels per joint over `t_f`.
 fn reference(arm: &Arm, levels: &[[f64; 2]], t_f: f64, h: f64) -> [f64; 2] {
-    let mut y = [0.0; 4];
+    reference_from(arm, [0.0, 0.0], levels, t_f, [0.0, 0.0], h)
+}
+
+/// [`reference`] from rest at `start`, holding `hold` in the run-out.
+fn reference_from(
+    arm: &Arm,
+    start: [f64; 2],
+    levels: &[[f64; 2]],
+    t_f: f64,
+    hold: [f64; 2],
+    h: f64,
+) -> [f64; 2] {
+    let mut y = [start[0], start[1], 0.0, 0.0];
     let piece = t_f / levels.len() as f64;
     for &u in levels {
         phase(arm, &mut y, u, Some(piece), h);
     }
-    phase(arm, &mut y, [0.0, 0.0], None, h);
+    phase(arm, &mut y, hold, None, h);
     [y[0], y[1]]
 }
 
@@ -589,4 +601,146 @@ fn every_stored_two_link_result_agrees_with_the_reference() {
     }
     eprintln!("{models} stored models re-simulated; worst difference {worst:e} rad");
     assert_eq!(models, 2 * 4 * 66);
+}
+
+/// The settings of `[section]` in a recipe's text, `(key, value)` with
+/// comments cut (enough for the flat sections the checks below read).
+fn recipe_section<'a>(text: &'a str, section: &str) -> Vec<(&'a str, &'a str)> {
+    let header = format!("[{section}]");
+    let mut inside = false;
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let line = line.split('#').next().unwrap_or_default().trim();
+        if line.starts_with('[') {
+            inside = line == header;
+        } else if inside && let Some((key, value)) = line.split_once('=') {
+            out.push((key.trim(), value.trim()));
+        }
+    }
+    out
+}
+
+/// The number `key` of `[section]` in a recipe's text.
+fn recipe_number(text: &str, section: &str, key: &str) -> f64 {
+    let (_, v) = recipe_section(text, section)
+        .into_iter()
+        .find(|&(k, _)| k == key)
+        .unwrap_or_else(|| panic!("the recipe sets no {section}.{key}"));
+    v.parse()
+        .unwrap_or_else(|e| panic!("{section}.{key} = {v}: {e}"))
+}
+
+/// Every cycle of the two-link cycles results the book keeps
+/// (book/src/data/cycles-arm2dof.json), every profile × model × cycle,
+/// re-simulated stroke by stroke by the reference: every arrival error and
+/// every drift the file records agrees within 1e-7 rad.
+///
+/// As crates/cycles simulates it: the forward stroke is the profile's `z`
+/// (shoulder levels, then elbow levels, over the recipe's stroke time),
+/// holding the nominal holding command, zero for the horizontal arm; the
+/// back stroke (`back_negated`) is the `z` of the profile named by `back`
+/// with every level negated, its holding command too; each stroke starts at
+/// rest where the previous one came to rest, cycle 1 at the file's `start`.
+/// `arrival_errors[k]` is the forward stroke's rest position minus `goal`,
+/// `drift[k]` the back stroke's minus `start`. Each stroke starts where the
+/// file says the previous one rested (`goal + arrival_errors[k]`, `start +
+/// drift[k − 1]`), so a difference cannot grow from cycle to cycle: the
+/// reference run freely from the start agrees as well here (within 2e-10
+/// rad over the 50 cycles), but on a return map that expands (the
+/// pendulum's wandering models, `|P′| ≈ 2`) a free run departs from any
+/// other integration of it by a factor of about |P′| per cycle.
+///
+/// About 15 s in release (1400 strokes at a step of 2e-5 s; at 1e-5 s the
+/// rest positions move by less than 1e-12 rad).
+// Two joints, compared joint by joint with both sides indexed.
+#[allow(clippy::needless_range_loop)]
+#[test]
+fn every_stored_two_link_cycle_agrees_with_the_reference() {
+    let name = "cycles-arm2dof";
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../book/src/data/cycles-arm2dof.json"
+    );
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    // The setup the reference assumes: the default arm, a current drive
+    // (the reference does not clip: every level within its limit), equal
+    // pieces.
+    let recipe = file["recipe_text"].as_str().unwrap();
+    assert_eq!(recipe_section(recipe, "plant"), [("type", "\"arm2dof\"")]);
+    assert!(recipe_section(recipe, "actuator").contains(&("type", "\"current\"")));
+    assert!(
+        recipe_section(recipe, "parameterisation").contains(&("type", "\"piecewise_constant\""))
+    );
+    assert!(recipe_section(recipe, "study").contains(&("type", "\"cycles\"")));
+    let limit = recipe_number(recipe, "actuator", "max_current");
+    let segments = recipe_number(recipe, "parameterisation", "segments") as usize;
+    let t_f = recipe_number(recipe, "task", "stroke_time");
+    let start: [f64; 2] = serde_json::from_value(file["start"].clone()).unwrap();
+    let goal: [f64; 2] = serde_json::from_value(file["goal"].clone()).unwrap();
+    let cycles = file["cycles"].as_u64().unwrap() as usize;
+    assert_eq!(cycles, recipe_number(recipe, "study", "cycles") as usize);
+    let profiles = file["profiles"].as_array().unwrap();
+    let levels_of = |label: &str| -> Vec<[f64; 2]> {
+        let p = profiles
+            .iter()
+            .find(|p| p["label"] == label)
+            .unwrap_or_else(|| panic!("no profile {label}"));
+        let z: Vec<f64> = serde_json::from_value(p["z"].clone()).unwrap();
+        assert_eq!(z.len(), 2 * segments, "{label}");
+        assert!(z.iter().all(|u| u.abs() <= limit), "{label}: {z:?}");
+        (0..segments).map(|k| [z[k], z[segments + k]]).collect()
+    };
+    let (mut strokes, mut worst) = (0, (0.0f64, String::new()));
+    for p in profiles {
+        let label = p["label"].as_str().unwrap();
+        let forward = levels_of(label);
+        assert_eq!(
+            p["back_negated"].as_bool(),
+            Some(true),
+            "{label}: a stored back stroke, whose command the file does not hold"
+        );
+        let back: Vec<[f64; 2]> = levels_of(p["back"].as_str().unwrap())
+            .iter()
+            .map(|l| l.map(|u| -u))
+            .collect();
+        // The holding commands: the horizontal arm's, zero, and its negation.
+        let (hold, back_hold) = ([0.0; 2], [-0.0; 2]);
+        for m in p["models"].as_array().unwrap() {
+            let changes: Vec<(String, f64)> = serde_json::from_value(m["changes"].clone()).unwrap();
+            let arm = Arm::from(&varied(&changes));
+            let arrival_errors: Vec<[f64; 2]> =
+                serde_json::from_value(m["arrival_errors"].clone()).unwrap();
+            let drift: Vec<[f64; 2]> = serde_json::from_value(m["drift"].clone()).unwrap();
+            assert_eq!((arrival_errors.len(), drift.len()), (cycles, cycles));
+            for k in 0..cycles {
+                let from = match k {
+                    0 => start,
+                    _ => std::array::from_fn(|j| start[j] + drift[k - 1][j]),
+                };
+                let arrival = reference_from(&arm, from, &forward, t_f, hold, 2e-5);
+                let arrived = std::array::from_fn(|j| goal[j] + arrival_errors[k][j]);
+                let end = reference_from(&arm, arrived, &back, t_f, back_hold, 2e-5);
+                for j in 0..2 {
+                    for (what, stored, reference) in [
+                        ("arrival error", arrival_errors[k][j], arrival[j] - goal[j]),
+                        ("drift", drift[k][j], end[j] - start[j]),
+                    ] {
+                        let err = (stored - reference).abs();
+                        let at = format!(
+                            "{name}, profile {label}, model {changes:?}, cycle {}, joint {j}: {what} stored {stored} reference {reference} ({err:e})",
+                            k + 1
+                        );
+                        assert!(err < 1e-7, "{at}");
+                        if err > worst.0 {
+                            worst = (err, at);
+                        }
+                    }
+                }
+                strokes += 2;
+            }
+        }
+    }
+    eprintln!("{strokes} strokes re-simulated; worst: {}", worst.1);
+    assert_eq!(strokes, 2 * 7 * 50 * 2);
 }

@@ -1070,3 +1070,244 @@ fn a_double_turn_in_one_step_and_a_tie_with_zero_rate_are_caught() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// The settings of `[section]` in a recipe's text, `(key, value)` with
+/// comments cut (enough for the flat sections the checks below read).
+fn recipe_section<'a>(text: &'a str, section: &str) -> Vec<(&'a str, &'a str)> {
+    let header = format!("[{section}]");
+    let mut inside = false;
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let line = line.split('#').next().unwrap_or_default().trim();
+        if line.starts_with('[') {
+            inside = line == header;
+        } else if inside && let Some((key, value)) = line.split_once('=') {
+            out.push((key.trim(), value.trim()));
+        }
+    }
+    out
+}
+
+/// The number `key` of `[section]` in a recipe's text.
+fn recipe_number(text: &str, section: &str, key: &str) -> f64 {
+    let (_, v) = recipe_section(text, section)
+        .into_iter()
+        .find(|&(k, _)| k == key)
+        .unwrap_or_else(|| panic!("the recipe sets no {section}.{key}"));
+    v.parse()
+        .unwrap_or_else(|e| panic!("{section}.{key} = {v}: {e}"))
+}
+
+/// The setup the reference assumes, checked in a recipe's text: the
+/// default pendulum, a current drive (the reference does not clip) and
+/// equal pieces; returns the drive's limit, the segments and the stroke time.
+fn pendulum_setup(recipe: &str) -> (f64, usize, f64) {
+    assert_eq!(recipe_section(recipe, "plant"), [("type", "\"pendulum\"")]);
+    assert!(recipe_section(recipe, "actuator").contains(&("type", "\"current\"")));
+    assert!(
+        recipe_section(recipe, "parameterisation").contains(&("type", "\"piecewise_constant\""))
+    );
+    (
+        recipe_number(recipe, "actuator", "max_current"),
+        recipe_number(recipe, "parameterisation", "segments") as usize,
+        recipe_number(recipe, "task", "stroke_time"),
+    )
+}
+
+/// Every stroke of every cycle of the cycles results `book/src/data/NAME.json`,
+/// every profile × model × cycle, re-simulated by the reference: every
+/// arrival error and every drift it records must agree within 1e-7 rad.
+///
+/// As crates/cycles simulates it: the forward stroke is the profile's `z`
+/// over the recipe's stroke time, holding the nominal model's holding
+/// command at `goal`; the back stroke is, with `back_negated`, the command
+/// of the profile named by `back` with every level and the holding command
+/// negated, else the stored case `back` names, as it is, which
+/// `stored_back` supplies (the file does not hold its command). Each stroke
+/// starts at rest where the previous one came to rest, cycle 1 at `start`;
+/// `arrival_errors[k]` is the forward stroke's rest position minus `goal`,
+/// `drift[k]` the back stroke's minus `start`. Each stroke starts where the
+/// file says the previous one rested (`goal + arrival_errors[k]`, `start +
+/// drift[k − 1]`): on a model whose return map expands (a repelling fixed
+/// point, `|P′| ≈ 2`: the chapter's wandering models) two integrations run
+/// freely from the start part by about |P′| per cycle, from 1e-11 rad to
+/// 1e-7 rad in 12 to 20 cycles, whichever of them is the more accurate.
+///
+/// Returns how many strokes it compared and the worst difference, described.
+fn every_stroke_agrees(name: &str, stored_back: &dyn Fn(&str) -> Signal) -> (usize, String) {
+    let path = format!(
+        "{}/../../book/src/data/{name}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let recipe = file["recipe_text"].as_str().unwrap();
+    assert!(recipe_section(recipe, "study").contains(&("type", "\"cycles\"")));
+    let (limit, segments, t_f) = pendulum_setup(recipe);
+    let start = file["start"][0].as_f64().unwrap();
+    let goal = file["goal"][0].as_f64().unwrap();
+    let cycles = file["cycles"].as_u64().unwrap() as usize;
+    assert_eq!(cycles, recipe_number(recipe, "study", "cycles") as usize);
+    let parameters = Pendulum::default().parameters();
+    let nominal: Vec<f64> = parameters.iter().map(|p| p.nominal).collect();
+    let hold = holding(&Ref::from_values(&nominal), goal);
+    let profiles = file["profiles"].as_array().unwrap();
+    let command = |label: &str| -> Signal {
+        let p = profiles
+            .iter()
+            .find(|p| p["label"] == label)
+            .unwrap_or_else(|| panic!("{name}: no profile {label}"));
+        let z: Vec<f64> = serde_json::from_value(p["z"].clone()).unwrap();
+        assert_eq!(z.len(), segments, "{name}, {label}");
+        assert!(z.iter().all(|u| u.abs() <= limit), "{name}, {label}: {z:?}");
+        let mut signal = Signal::piecewise_constant(t_f, &z);
+        signal.hold = Joints::one(hold);
+        signal
+    };
+    let (mut strokes, mut worst) = (0, (0.0f64, String::new()));
+    for p in profiles {
+        let label = p["label"].as_str().unwrap();
+        let forward = command(label);
+        let back_label = p["back"].as_str().unwrap();
+        let back = if p["back_negated"].as_bool().unwrap() {
+            let mut back = command(back_label);
+            back.coefficients.iter_mut().for_each(|c| *c = -*c);
+            back.hold = Joints::one(-back.hold[0]);
+            back
+        } else {
+            stored_back(back_label)
+        };
+        for m in p["models"].as_array().unwrap() {
+            let changes: Vec<(String, f64)> = serde_json::from_value(m["changes"].clone()).unwrap();
+            let mut values = nominal.clone();
+            for (parameter, c) in &changes {
+                let i = parameters
+                    .iter()
+                    .position(|q| &q.name == parameter)
+                    .unwrap_or_else(|| panic!("{name}: no parameter {parameter}"));
+                values[i] = nominal[i] * (1.0 + c);
+            }
+            let r = Ref::from_values(&values);
+            let one = |key: &str| -> Vec<f64> {
+                let v: Vec<[f64; 1]> = serde_json::from_value(m[key].clone()).unwrap();
+                v.iter().map(|x| x[0]).collect()
+            };
+            let (arrival_errors, drift) = (one("arrival_errors"), one("drift"));
+            assert_eq!((arrival_errors.len(), drift.len()), (cycles, cycles));
+            for k in 0..cycles {
+                let from = if k == 0 { start } else { start + drift[k - 1] };
+                let arrival = r.simulate(&forward, from).rest;
+                let end = r.simulate(&back, goal + arrival_errors[k]).rest;
+                for (what, stored, reference) in [
+                    ("arrival error", arrival_errors[k], arrival - goal),
+                    ("drift", drift[k], end - start),
+                ] {
+                    let err = (stored - reference).abs();
+                    let at = format!(
+                        "{name}, profile {label}, model {changes:?}, cycle {}: {what} stored {stored} reference {reference} ({err:e})",
+                        k + 1
+                    );
+                    assert!(err < 1e-7, "{at}");
+                    if err > worst.0 {
+                        worst = (err, at);
+                    }
+                }
+                strokes += 2;
+            }
+        }
+    }
+    (strokes, worst.1)
+}
+
+/// Every cycle of book/src/data/cycles-pendulum.json (−0.5 → 0.5 rad and
+/// back by the negated command, 2 profiles × 7 models × 50 cycles) agrees
+/// with the reference stroke by stroke ([`every_stroke_agrees`]). About
+/// 15 s in release.
+#[test]
+fn every_stored_pendulum_cycle_agrees_with_the_reference() {
+    let (strokes, worst) = every_stroke_agrees("cycles-pendulum", &|back| {
+        panic!("cycles-pendulum: a stored back stroke ({back}) where a negated one was expected")
+    });
+    eprintln!("{strokes} strokes re-simulated; worst: {worst}");
+    assert_eq!(strokes, 2 * 7 * 50 * 2);
+}
+
+/// The back stroke of book/src/data/cycles-pendulum-updown.json, which
+/// names it (`case inertia/minimise of cycles-pendulum-back.json`) but does
+/// not hold its command, and the book does not keep that file: its `z` as a
+/// run of experiments/cycles-pendulum-back.toml (the tree at edd1a12, 4 s)
+/// reproduced it, shortest round-trip digits. The test below finds every
+/// back stroke of the file within 2e-11 rad of the reference under it: the
+/// command the study used, to the integrators' accuracy. If the up-and-down
+/// file is regenerated from another back stroke, that test fails at a drift:
+/// copy the new `z` from results/cycles-pendulum-back.json here.
+const UP_AND_DOWN_BACK: (&str, [f64; 10]) = (
+    "case inertia/minimise of cycles-pendulum-back.json",
+    [
+        -2.0,
+        -1.890332864262118,
+        2.0,
+        1.5285338901775172,
+        -0.007071735115471354,
+        -0.00934583166069951,
+        -0.00934565925979629,
+        -0.48493940908457883,
+        -2.0,
+        1.8915460641247013,
+    ],
+);
+
+/// Every cycle of book/src/data/cycles-pendulum-updown.json (0 → 1 rad and
+/// back by a stored case of the reversed task, 2 profiles × 7 models × 50
+/// cycles) agrees with the reference stroke by stroke
+/// ([`every_stroke_agrees`]).
+///
+/// The back stroke is [`UP_AND_DOWN_BACK`] over the stroke time of its
+/// recipe (experiments/cycles-pendulum-back.toml, checked to be the
+/// reversed task on the same setup), holding the nominal holding command at
+/// the reversed task's goal, this task's start (0 A hanging down). Every
+/// back stroke agreeing with the file's drift (within 2e-11 rad) shows it is
+/// the command the study used. About 15 s in release.
+#[test]
+fn every_stored_up_and_down_pendulum_cycle_agrees_with_the_reference() {
+    let name = "cycles-pendulum-updown";
+    let data = format!("{}/../..", env!("CARGO_MANIFEST_DIR"));
+    let file: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(format!("{data}/book/src/data/{name}.json")).unwrap(),
+    )
+    .unwrap();
+    let (start, goal) = (
+        file["start"][0].as_f64().unwrap(),
+        file["goal"][0].as_f64().unwrap(),
+    );
+    let back_recipe =
+        std::fs::read_to_string(format!("{data}/experiments/cycles-pendulum-back.toml")).unwrap();
+    let (limit, segments, t_f) = pendulum_setup(&back_recipe);
+    assert_eq!(
+        (
+            recipe_number(&back_recipe, "task", "start"),
+            recipe_number(&back_recipe, "task", "goal")
+        ),
+        (goal, start),
+        "the back stroke's recipe is not the reversed task"
+    );
+    let (label, z) = UP_AND_DOWN_BACK;
+    assert_eq!(z.len(), segments);
+    assert!(z.iter().all(|u| u.abs() <= limit));
+    let nominal: Vec<f64> = Pendulum::default()
+        .parameters()
+        .iter()
+        .map(|p| p.nominal)
+        .collect();
+    let mut back = Signal::piecewise_constant(t_f, &z);
+    back.hold = Joints::one(holding(&Ref::from_values(&nominal), start));
+    let (strokes, worst) = every_stroke_agrees(name, &|named| {
+        assert_eq!(
+            named, label,
+            "{name}: a back stroke this test does not have"
+        );
+        back.clone()
+    });
+    eprintln!("{strokes} strokes re-simulated; worst: {worst}");
+    assert_eq!(strokes, 2 * 7 * 50 * 2);
+}
