@@ -32,6 +32,15 @@
 //! missed, the motion carried on through it): each test checks that such a
 //! fault moves the rest position by far more than the tolerance on its
 //! cases, so a plant with that fault would fail them.
+//!
+//! Last, the book's one-joint recipes (section 6, `COVERED`: every
+//! `arm1dof` recipe with a `min_max` study in `src/cli/book.rs`'s
+//! `RECIPES`, and `table2-range`) run through the command line, and every
+//! final position their results files store (each case's nominal model and
+//! every variant) is re-simulated by this reference from the stored command
+//! and must agree to 1e-7 rad. None is left out (`NOT_COVERED` is empty).
+
+mod common;
 
 use equifinal::arm1dof::{Arm1Dof, Current, Voltage};
 use equifinal::core::{
@@ -1584,4 +1593,620 @@ fn reference_is_converged_and_locates_dips_inside_a_step() {
     .unwrap();
     assert_eq!(blind.stroke_events.stops(), 0, "{blind:?}");
     assert!((a.rest_position - blind.rest_position).abs() > CAUGHT);
+}
+
+// ---------------------------------------------------------------------------
+// 6. The book's one-joint recipes, every stored final position re-simulated
+// ---------------------------------------------------------------------------
+//
+// Each recipe runs through the command line (`equifinal run RECIPE --out
+// DIR`, into a temporary directory), and every final position its results
+// file stores is re-simulated by the reference above from the case's stored
+// command `z`: per case, the nominal model's rest position and its state at
+// the end of the stroke (`nominal`), and every variant's final position
+// (`variants[].final_position`, the variant's parameters the nominal ones
+// times `1 + change`). Each must agree with the reference to within
+// `STORED_TOL`. What the reference takes from the recipe (at the case's
+// sweep point, if any) it reads for itself:
+//
+// * the plant's nominal values, from its serialised fields (the recipe's
+//   [plant] table with the Table I defaults), checked against its
+//   parameter list;
+// * the drive's torque law, written here from the actuator's fields, not
+//   taken from `Actuator::torque_law`: `T = n·kt·u` for the current drive;
+//   `T = n·kt·(V − n·kt·ω)/R` for the voltage drive, and after the stroke
+//   the same at 0 V (`runout = "brake"`) or no torque at all (`"coast"`);
+// * the command: the parameterisation's signal, held against its
+//   definition: `segments` equal pieces at the levels `z`, or the clamped
+//   uniform B-spline of control points `z`, evaluated by de Boor's
+//   algorithm at five points of every piece (so every cubic piece is that
+//   spline's, to rounding); zero after the stroke (the holding command of
+//   the horizontal arm, which the results file must hold).
+
+/// Required agreement of every stored final position (and of the nominal
+/// model's end-of-stroke position and speed) with the reference, rad (rad/s).
+const STORED_TOL: f64 = 1e-7;
+
+/// The one-joint recipes re-simulated here, one test each: every recipe of
+/// `RECIPES` in `src/cli/book.rs` whose plant is `arm1dof` and whose study
+/// is `min_max`, and `table2-range`, which the book shows (*Reproducing the
+/// paper*) but `equifinal book` does not run. Each runs in 0.1–8 s
+/// (`equifinal run`, release build, two cores; `table2-spline-fine` the
+/// longest, 17 s when the cores are shared), so none is left out for its
+/// time: see [`NOT_COVERED`]. All of them, run and re-simulated one after
+/// another, took about 75 s (`cargo test --release`, two shared cores).
+const COVERED: [&str; 17] = [
+    "table2",
+    "table2-voltage",
+    "table2-voltage-coast",
+    "table2-spline",
+    "table2-spline-fine",
+    "table2-range",
+    "voltage-sweep",
+    "voltage-resistance",
+    "multi-friction",
+    "fig8-segments",
+    "fig8-distance",
+    "fig8-time",
+    "fig8-current",
+    "expected-error",
+    "expected-error-all",
+    "all-frictions-2a",
+    "all-frictions-4a",
+];
+
+/// The book's `arm1dof` recipes with a `min_max` study that are not
+/// re-simulated here, and why: none. (The book's other recipes are of
+/// other plants: `pendulum`, `arm2dof`, `arm2dof-friction`.)
+const NOT_COVERED: [(&str, &str); 0] = [];
+
+/// The arm's parameters in the order of `values` (`MU_C` … `N`).
+const ARM_PARAMETERS: [&str; 6] = [
+    "coulomb_friction",
+    "viscous_friction",
+    "torque_friction",
+    "inertia",
+    "torque_constant",
+    "gear_ratio",
+];
+
+/// One recipe's run and re-simulation at a time: they are separate tests,
+/// which the harness would otherwise run side by side.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The names in `RECIPES` of `src/cli/book.rs` (a private module, read as
+/// text).
+fn book_recipes() -> Vec<String> {
+    let text = std::fs::read_to_string("src/cli/book.rs").expect("src/cli/book.rs");
+    let at = text
+        .find("pub const RECIPES")
+        .expect("RECIPES in src/cli/book.rs");
+    let list = &text[at..];
+    let open = list.find("= [").expect("RECIPES = [") + 3;
+    let close = open + list[open..].find("];").expect("the end of RECIPES");
+    list[open..close]
+        .split('"')
+        .skip(1)
+        .step_by(2)
+        .map(str::to_string)
+        .collect()
+}
+
+/// A recipe's plant type and study type (`min_max` when the study gives none).
+fn recipe_kind(name: &str) -> (String, String) {
+    let path = format!("experiments/{name}.toml");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let table: toml::Table = toml::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let kind = |section: &str, default: &str| {
+        table
+            .get(section)
+            .and_then(|s| s.get("type"))
+            .and_then(toml::Value::as_str)
+            .unwrap_or(default)
+            .to_string()
+    };
+    (kind("plant", ""), kind("study", "min_max"))
+}
+
+#[test]
+fn every_one_joint_min_max_recipe_of_the_book_is_covered() {
+    let book = book_recipes();
+    assert!(
+        book.iter().any(|n| n == "table2"),
+        "RECIPES read as {book:?}"
+    );
+    for name in &book {
+        let (plant, study) = recipe_kind(name);
+        let one_joint = plant == "arm1dof" && study == "min_max";
+        let listed = COVERED.contains(&name.as_str()) || NOT_COVERED.iter().any(|(n, _)| n == name);
+        assert_eq!(one_joint, listed, "{name}: plant {plant}, study {study}");
+    }
+    for name in COVERED {
+        assert_eq!(
+            recipe_kind(name),
+            ("arm1dof".to_string(), "min_max".to_string()),
+            "{name}"
+        );
+        assert!(
+            book.iter().any(|n| n == name) || name == "table2-range",
+            "{name} is not a book recipe"
+        );
+    }
+}
+
+/// The clamped uniform B-spline of degree `p` over `n` unit knot intervals
+/// with control points `z` (`n + p` of them), at `x ∈ [0, n]`, by de Boor's
+/// algorithm. Knots `t_i = clamp(i − p, 0, n)`, `i = 0..=n + 2p`.
+fn de_boor(z: &[f64], n: usize, p: usize, x: f64) -> f64 {
+    assert_eq!(z.len(), n + p);
+    let t = |i: usize| (i as f64 - p as f64).clamp(0.0, n as f64);
+    // t(span) ≤ x < t(span + 1) (the last interval closed).
+    let span = (x.floor().max(0.0) as usize).min(n - 1) + p;
+    let mut d: Vec<f64> = z[span - p..=span].to_vec();
+    for r in 1..=p {
+        let mut j = p;
+        while j >= r {
+            let i = j + span - p;
+            let alpha = (x - t(i)) / (t(i + p + 1 - r) - t(i));
+            d[j] = (1.0 - alpha) * d[j - 1] + alpha * d[j];
+            j -= 1;
+        }
+    }
+    d[p]
+}
+
+/// What the reference reads from one recipe (at one sweep point).
+struct Setup {
+    /// The plant's nominal values, in the order of `ARM_PARAMETERS`.
+    nominal: Vec<f64>,
+    /// The actuator's fields, with its `type`.
+    actuator: serde_json::Value,
+    /// The parameterisation's fields, with its `type`.
+    parameterisation: serde_json::Value,
+    start: f64,
+    stroke_time: f64,
+}
+
+impl Setup {
+    fn of(r: &equifinal::recipe::Recipe) -> Self {
+        let plant = serde_json::to_value(&r.plant).expect("the plant serialises");
+        assert_eq!(plant["type"], "arm1dof", "{plant}");
+        let nominal: Vec<f64> = ARM_PARAMETERS
+            .iter()
+            .map(|&n| {
+                plant[n]
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("plant field {n}: {plant}"))
+            })
+            .collect();
+        let listed: Vec<(String, f64)> = r
+            .plant
+            .parameters()
+            .iter()
+            .map(|p| (p.name.clone(), p.nominal))
+            .collect();
+        let fields: Vec<(String, f64)> = ARM_PARAMETERS
+            .iter()
+            .zip(&nominal)
+            .map(|(&n, &v)| (n.to_string(), v))
+            .collect();
+        assert_eq!(listed, fields, "the plant's parameters and its fields");
+        assert_eq!(r.task.start.len(), 1, "one joint");
+        assert_eq!(
+            r.task.runout.max_duration, MAX_RUNOUT,
+            "the reference's run-out limit"
+        );
+        Setup {
+            nominal,
+            actuator: serde_json::to_value(&r.actuator).expect("the actuator serialises"),
+            parameterisation: serde_json::to_value(&r.parameterisation)
+                .expect("the parameterisation serialises"),
+            start: r.task.start.as_slice()[0],
+            stroke_time: r.task.stroke_time,
+        }
+    }
+
+    /// The stroke's and the run-out's torque laws for parameter values
+    /// `values`, from the actuator's fields.
+    fn laws(&self, values: &[f64]) -> (TorqueLaw, TorqueLaw) {
+        let a = &self.actuator;
+        let k = values[N] * values[KT];
+        match a["type"].as_str() {
+            Some("current") => (
+                TorqueLaw {
+                    gain: k,
+                    damping: 0.0,
+                },
+                TorqueLaw {
+                    gain: k,
+                    damping: 0.0,
+                },
+            ),
+            Some("voltage") => {
+                let r = a["resistance"].as_f64().expect("resistance");
+                let stroke = TorqueLaw {
+                    gain: k / r,
+                    damping: k * k / r,
+                };
+                let runout = match a["runout"].as_str() {
+                    Some("brake") => stroke,
+                    Some("coast") => TorqueLaw {
+                        gain: k / r,
+                        damping: 0.0,
+                    },
+                    other => panic!("voltage runout {other:?}: not known to the reference"),
+                };
+                (stroke, runout)
+            }
+            _ => panic!("actuator {a}: not a drive the reference knows"),
+        }
+    }
+
+    /// The command of decision vector `z`: the parameterisation's signal,
+    /// checked against its definition.
+    fn signal(&self, r: &equifinal::recipe::Recipe, z: &[f64]) -> Signal {
+        let t_f = self.stroke_time;
+        let s = r.parameterisation.signal(z, t_f);
+        let p = &self.parameterisation;
+        let n = s.pieces();
+        assert!(s.is_consistent() && s.channels == 1 && n > 0, "{s:?}");
+        assert_eq!(s.hold.as_slice(), [0.0], "zero after the stroke");
+        for (k, &b) in s.breaks.iter().enumerate() {
+            assert!(
+                (b - t_f * k as f64 / n as f64).abs() <= 1e-15 * t_f,
+                "{s:?}"
+            );
+        }
+        match p["type"].as_str() {
+            Some("piecewise_constant") => {
+                assert_eq!(p["segments"].as_u64(), Some(z.len() as u64), "{p}");
+                assert_eq!((s.order, s.coefficients.as_slice()), (1, z), "{p}");
+            }
+            Some("spline") => {
+                let knots = p["knots"].as_u64().expect("knots") as usize;
+                let degree = p["degree"].as_u64().expect("degree") as usize;
+                assert_eq!((n, s.order, z.len()), (knots, degree + 1, knots + degree));
+                let h = t_f / knots as f64;
+                let scale = z.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+                for k in 0..knots {
+                    for f in [0.0, 0.21, 0.5, 0.77, 1.0] {
+                        let want = de_boor(z, knots, degree, k as f64 + f);
+                        let got = horner(s.piece(k), f * h);
+                        assert!(
+                            (got - want).abs() <= 1e-12 * scale,
+                            "{p}: piece {k} at {f}: {got} against the B-spline's {want}"
+                        );
+                    }
+                }
+            }
+            _ => panic!("parameterisation {p}: not known to the reference"),
+        }
+        s
+    }
+}
+
+/// One model of one case, to re-simulate.
+struct Stored {
+    /// Case and model, for messages.
+    what: String,
+    /// Index of the case (its signal and recipe).
+    case: usize,
+    values: Vec<f64>,
+    stroke: Physics,
+    runout: Physics,
+    /// The task's start position, rad.
+    start: f64,
+    /// The final (rest) position the results file holds.
+    rest: f64,
+    /// The nominal model's end-of-stroke position and speed, if this is it.
+    end_of_stroke: Option<(f64, f64)>,
+}
+
+/// Runs recipe `name` through the command line and re-simulates every
+/// stored final position with the reference; returns the worst
+/// |stored − reference|.
+fn book_recipe(name: &str) -> f64 {
+    use equifinal::recipe::{LoadedRecipe, Results};
+    let _one = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let clock = std::time::Instant::now();
+    let dir = common::TempDir::new(&format!("adversarial-{name}"));
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_equifinal"))
+        .args([
+            "run",
+            &format!("experiments/{name}.toml"),
+            "--threads",
+            "2",
+            "--out",
+        ])
+        .arg(&*dir)
+        .output()
+        .expect("the binary runs");
+    assert!(
+        run.status.success(),
+        "equifinal run experiments/{name}.toml: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let ran = clock.elapsed().as_secs_f64();
+    let results = Results::read(&dir.join(format!("{name}.json"))).expect("the results file");
+    assert_eq!(results.plugins.plant, "arm1dof");
+    // The recipe as it ran (the results embed its text).
+    let recipe = LoadedRecipe::from_text(
+        std::path::Path::new(&results.recipe_file),
+        results.recipe_text.clone(),
+    )
+    .expect("the recipe loads");
+    let points = recipe.sweep_points();
+    let at_points: Vec<LoadedRecipe> = (0..points.len())
+        .map(|i| recipe.at_point(i).expect("the sweep point loads"))
+        .collect();
+    let setups: Vec<Setup> = if points.is_empty() {
+        vec![Setup::of(&recipe.recipe)]
+    } else {
+        at_points.iter().map(|r| Setup::of(&r.recipe)).collect()
+    };
+
+    let mut case_recipe = Vec::new();
+    let mut signals = Vec::new();
+    let mut stored = Vec::new();
+    assert!(!results.cases.is_empty(), "{name}: no cases");
+    for (ci, case) in results.cases.iter().enumerate() {
+        let point = match case.sweep_value {
+            None => {
+                assert!(points.is_empty(), "{}: no sweep value", case.name);
+                0
+            }
+            Some(v) => {
+                let i = points
+                    .iter()
+                    .position(|p| p.value == v)
+                    .unwrap_or_else(|| panic!("{}: sweep value {v} not a point", case.name));
+                assert!(
+                    case.name.starts_with(&format!("{}/", points[i])),
+                    "{}",
+                    case.name
+                );
+                i
+            }
+        };
+        let (r, setup) = if points.is_empty() {
+            (&recipe.recipe, &setups[0])
+        } else {
+            (&at_points[point].recipe, &setups[point])
+        };
+        assert_eq!(
+            case.holding_command,
+            [0.0],
+            "{}: the reference runs out at zero command",
+            case.name
+        );
+        case_recipe.push(r);
+        signals.push(setup.signal(r, &case.z));
+        let mut model = |what: String, values: Vec<f64>, rest: f64, end: Option<(f64, f64)>| {
+            let (stroke, runout) = setup.laws(&values);
+            // The plant takes the same law from the actuator.
+            let motor = MotorConstants {
+                torque_constant: values[KT],
+                gear_ratio: values[N],
+            };
+            for (mine, its) in [
+                (stroke, r.actuator.torque_law(&motor)),
+                (runout, r.actuator.runout_torque_law(&motor)),
+            ] {
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-15 * a.abs().max(b.abs());
+                assert!(
+                    close(mine.gain, its.gain) && close(mine.damping, its.damping),
+                    "{what}: torque law {mine:?}, the actuator's {its:?}"
+                );
+            }
+            stored.push(Stored {
+                what,
+                case: ci,
+                stroke: Physics::new(&values, stroke),
+                runout: Physics::new(&values, runout),
+                start: setup.start,
+                values,
+                rest,
+                end_of_stroke: end,
+            });
+        };
+        let nominal = &case.nominal;
+        let rest = nominal
+            .rest_position
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: the nominal model has no rest position", case.name));
+        model(
+            format!("{name}: case {}, nominal model", case.name),
+            setup.nominal.clone(),
+            rest[0],
+            Some((nominal.position[0], nominal.speed[0])),
+        );
+        for variant in &case.variants {
+            let mut values = setup.nominal.clone();
+            for (parameter, change) in &variant.changes {
+                let i = ARM_PARAMETERS
+                    .iter()
+                    .position(|p| p == parameter)
+                    .unwrap_or_else(|| panic!("{}: parameter {parameter}", case.name));
+                values[i] = setup.nominal[i] * (1.0 + change);
+            }
+            model(
+                format!("{name}: case {}, variant {:?}", case.name, variant.changes),
+                values,
+                variant.final_position[0],
+                None,
+            );
+        }
+    }
+
+    // The reference, on both cores.
+    let simulated = std::time::Instant::now();
+    let want: Vec<Result<RefOutcome, RefError>> = std::thread::scope(|scope| {
+        let (signals, stored) = (&signals, &stored);
+        let workers: Vec<_> = (0..2)
+            .map(|w| {
+                scope.spawn(move || {
+                    let mut out = Vec::new();
+                    let mut i = w;
+                    while i < stored.len() {
+                        let m = &stored[i];
+                        let s = &signals[m.case];
+                        out.push((i, reference(m.stroke, m.runout, s, m.start, FAITHFUL)));
+                        i += 2;
+                    }
+                    out
+                })
+            })
+            .collect();
+        let mut all: Vec<_> = workers
+            .into_iter()
+            .flat_map(|h| h.join().expect("a reference run panicked"))
+            .collect();
+        all.sort_by_key(|&(i, _)| i);
+        all.into_iter().map(|(_, r)| r).collect()
+    });
+    let simulated = simulated.elapsed().as_secs_f64();
+
+    let mut worst = (0.0_f64, String::new());
+    let mut worst_plant = 0.0_f64;
+    let mut failures = Vec::new();
+    for (m, want) in stored.iter().zip(&want) {
+        let r = case_recipe[m.case];
+        // The plant, here, on the same command (for the report).
+        let here = r
+            .plant
+            .simulate_one_joint(&m.values, r.actuator.as_ref(), &signals[m.case], &r.task)
+            .map(|o| o.rest_position);
+        if let Ok(x) = here {
+            worst_plant = worst_plant.max((x - m.rest).abs());
+        }
+        let Ok(w) = want else {
+            failures.push(format!(
+                "{}: the reference gives {want:?}, the results file {:.15} (the plant here {here:?})",
+                m.what, m.rest
+            ));
+            continue;
+        };
+        let mut checks = vec![("final position", m.rest, w.rest_position)];
+        if let Some((theta, omega)) = m.end_of_stroke {
+            checks.push(("end-of-stroke position", theta, w.end_of_stroke.0));
+            checks.push(("end-of-stroke speed", omega, w.end_of_stroke.1));
+        }
+        for (quantity, got, reference) in checks {
+            let d = (got - reference).abs();
+            if d > worst.0 || worst.1.is_empty() {
+                worst = (d, format!("{}, {quantity}", m.what));
+            }
+            // (A NaN fails too.)
+            if d.is_nan() || d >= STORED_TOL {
+                failures.push(format!(
+                    "{}, {quantity}: stored {got:.15}, reference {reference:.15}, |Δ| = {d:.3e} \
+                     (the plant here: rest {here:?})",
+                    m.what
+                ));
+            }
+        }
+    }
+    eprintln!(
+        "{name}: {} cases, {} models re-simulated; worst |stored − reference| = {:.3e} \
+         ({}); worst |stored − plant here| = {worst_plant:.1e}; run {ran:.1} s, reference \
+         {simulated:.1} s",
+        results.cases.len(),
+        stored.len(),
+        worst.0,
+        worst.1
+    );
+    assert!(
+        failures.is_empty(),
+        "{name}: {} stored numbers disagree with the reference by {STORED_TOL:e} or more:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    worst.0
+}
+
+#[test]
+fn book_recipe_table2() {
+    book_recipe("table2");
+}
+
+#[test]
+fn book_recipe_table2_voltage() {
+    book_recipe("table2-voltage");
+}
+
+#[test]
+fn book_recipe_table2_voltage_coast() {
+    book_recipe("table2-voltage-coast");
+}
+
+#[test]
+fn book_recipe_table2_spline() {
+    book_recipe("table2-spline");
+}
+
+#[test]
+fn book_recipe_table2_spline_fine() {
+    book_recipe("table2-spline-fine");
+}
+
+#[test]
+fn book_recipe_table2_range() {
+    book_recipe("table2-range");
+}
+
+#[test]
+fn book_recipe_voltage_sweep() {
+    book_recipe("voltage-sweep");
+}
+
+#[test]
+fn book_recipe_voltage_resistance() {
+    book_recipe("voltage-resistance");
+}
+
+#[test]
+fn book_recipe_multi_friction() {
+    book_recipe("multi-friction");
+}
+
+#[test]
+fn book_recipe_fig8_segments() {
+    book_recipe("fig8-segments");
+}
+
+#[test]
+fn book_recipe_fig8_distance() {
+    book_recipe("fig8-distance");
+}
+
+#[test]
+fn book_recipe_fig8_time() {
+    book_recipe("fig8-time");
+}
+
+#[test]
+fn book_recipe_fig8_current() {
+    book_recipe("fig8-current");
+}
+
+#[test]
+fn book_recipe_expected_error() {
+    book_recipe("expected-error");
+}
+
+#[test]
+fn book_recipe_expected_error_all() {
+    book_recipe("expected-error-all");
+}
+
+#[test]
+fn book_recipe_all_frictions_2a() {
+    book_recipe("all-frictions-2a");
+}
+
+#[test]
+fn book_recipe_all_frictions_4a() {
+    book_recipe("all-frictions-4a");
 }
