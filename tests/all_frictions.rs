@@ -82,11 +82,18 @@ fn two_amperes_bring_e_but_not_every_corner_within_the_allowance_and_four_do() {
 
 /// The two-link arm's runs take minutes, so the book keeps their results in
 /// book/src/data/: every stored command is re-simulated here, and the claims
-/// the chapter makes are checked on what it gives.
+/// the chapter makes are checked on what it gives. Each current is run with
+/// SQP's defaults and with the settings for kinked objectives
+/// (`-bounded`).
 #[test]
 fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
-    let mut by_current = Vec::new();
-    for name in ["all-frictions-arm2dof-2a", "all-frictions-arm2dof-4a"] {
+    let mut by_file = Vec::new();
+    for name in [
+        "all-frictions-arm2dof-2a",
+        "all-frictions-arm2dof-4a",
+        "all-frictions-arm2dof-2a-bounded",
+        "all-frictions-arm2dof-4a-bounded",
+    ] {
         let path = Path::new("book/src/data").join(format!("{name}.json"));
         let stored = Results::read(&path).expect("kept results");
         let recipe =
@@ -119,20 +126,11 @@ fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
                 }
             }
             assert!(case.feasible);
-            // What the search reached, said by its certificate: no start
-            // converged, and one start alone found each best.
+            // What the search reached, said by its certificate: the best
+            // start did not converge, and one start alone found it.
             let k = case.certificate.as_ref().expect("a certificate");
-            assert_ne!(
-                k.status,
-                equifinal::core::Status::Converged,
-                "{}",
-                case.name
-            );
-            assert!(
-                k.single_start() && k.stationarity > 1e-6,
-                "{}: {k:?}",
-                case.name
-            );
+            assert_ne!(k.status, equifinal::core::Status::Converged, "{}", case.name);
+            assert!(k.single_start() && k.stationarity > 1e-6, "{}: {k:?}", case.name);
             // Continued from the coarser point it contains.
             let n = case.sweep_value.unwrap();
             let from = case.continued_from.as_deref();
@@ -152,27 +150,32 @@ fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
             }
             rows.push((n, case.objective, worst));
         }
-        by_current.push(rows);
+        by_file.push(rows);
     }
-    let (two, four) = (&by_current[0], &by_current[1]);
-    // E within the allowance: at 2 A only at N = 40, at 4 A from N = 30.
-    let within: Vec<f64> = two
-        .iter()
-        .filter(|r| r.1 <= ALLOWANCE)
-        .map(|r| r.0)
-        .collect();
-    assert_eq!(within, [40.0]);
-    let within: Vec<f64> = four
-        .iter()
-        .filter(|r| r.1 <= ALLOWANCE)
-        .map(|r| r.0)
-        .collect();
-    assert_eq!(within, [30.0, 40.0]);
-    // No run brings every corner within it: the worst is above 0.035 rad.
-    assert!(two.iter().chain(four).all(|r| r.2 > 0.035));
+    let within = |rows: &[(f64, f64, f64)]| -> Vec<f64> {
+        rows.iter()
+            .filter(|r| r.1 <= ALLOWANCE)
+            .map(|r| r.0)
+            .collect()
+    };
+    let (two, four, two_b, four_b) = (&by_file[0], &by_file[1], &by_file[2], &by_file[3]);
+    // With the defaults, E within the allowance: at 2 A only at N = 40, at
+    // 4 A from N = 30; with the settings for kinks, from N = 30 at both.
+    assert_eq!(within(two), [40.0]);
+    assert_eq!(within(four), [30.0, 40.0]);
+    assert_eq!(within(two_b), [30.0, 40.0]);
+    assert_eq!(within(four_b), [30.0, 40.0]);
+    // At 2 A the settings for kinks find a lower E at every N; at 4 A
+    // neither setting wins at every N.
+    assert!(two_b.iter().zip(two).all(|(b, d)| b.1 < d.1));
+    assert!(four_b.iter().zip(four).any(|(b, d)| b.1 > d.1));
+    assert!(four_b.iter().zip(four).any(|(b, d)| b.1 < d.1));
+    // No run brings every corner within it: the worst corner is 0.03 rad
+    // or more.
+    assert!(by_file.iter().flatten().all(|r| r.2 > 0.029));
     // Continued over N, E does not rise where the finer command contains
     // the coarser one (20 and 30 contain 10, 40 contains 10 and 20).
-    for rows in [two, four] {
+    for rows in &by_file {
         let e = |n: f64| rows.iter().find(|r| r.0 == n).unwrap().1;
         for (fine, coarse) in [(20.0, 10.0), (30.0, 10.0), (40.0, 20.0), (40.0, 10.0)] {
             assert!(
@@ -184,6 +187,6 @@ fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
         }
     }
     // Where it does not contain it, the search's limit shows: at 4 A N = 40
-    // is worse than N = 30.
-    assert!(four[3].1 > four[2].1);
+    // is worse than N = 30, with either setting.
+    assert!(four[3].1 > four[2].1 && four_b[3].1 > four_b[2].1);
 }

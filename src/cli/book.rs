@@ -157,15 +157,22 @@ pub fn run(
     // The two-link arm's runs take minutes each: the book reads their
     // committed results (see all-frictions.md for the command).
     let data = book.join("src/data");
-    let kept = ["all-frictions-arm2dof-2a", "all-frictions-arm2dof-4a"]
-        .map(|n| Results::read(&data.join(format!("{n}.json"))))
-        .into_iter()
-        .collect::<Result<Vec<_>, _>>()?;
+    let kept = [
+        "all-frictions-arm2dof-2a",
+        "all-frictions-arm2dof-4a",
+        "all-frictions-arm2dof-2a-bounded",
+        "all-frictions-arm2dof-4a-bounded",
+    ]
+    .map(|n| Results::read(&data.join(format!("{n}.json"))))
+    .into_iter()
+    .collect::<Result<Vec<_>, _>>()?;
     write(
         &generated.join("all-frictions-arm2dof.md"),
         &all_frictions_markdown(&[
             ("two-link arm, 2 A", &kept[0]),
             ("two-link arm, 4 A", &kept[1]),
+            ("2 A, bounded BFGS and bundle test", &kept[2]),
+            ("4 A, bounded BFGS and bundle test", &kept[3]),
         ]),
     )?;
     monte_carlo(&experiments, results, &generated, threads)?;

@@ -562,7 +562,12 @@ fn short_slips_from_rest_agree_with_the_reference() {
 fn every_stored_two_link_result_agrees_with_the_reference() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../book/src/data");
     let (mut models, mut worst) = (0, 0.0f64);
-    for name in ["all-frictions-arm2dof-2a", "all-frictions-arm2dof-4a"] {
+    for name in [
+        "all-frictions-arm2dof-2a",
+        "all-frictions-arm2dof-4a",
+        "all-frictions-arm2dof-2a-bounded",
+        "all-frictions-arm2dof-4a-bounded",
+    ] {
         let text = std::fs::read_to_string(format!("{dir}/{name}.json")).unwrap();
         let results: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert!(
@@ -600,7 +605,7 @@ fn every_stored_two_link_result_agrees_with_the_reference() {
         }
     }
     eprintln!("{models} stored models re-simulated; worst difference {worst:e} rad");
-    assert_eq!(models, 2 * 4 * 66);
+    assert_eq!(models, 4 * 4 * 66);
 }
 
 /// The settings of `[section]` in a recipe's text, `(key, value)` with
