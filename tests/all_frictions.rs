@@ -129,8 +129,17 @@ fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
             // What the search reached, said by its certificate: the best
             // start did not converge, and one start alone found it.
             let k = case.certificate.as_ref().expect("a certificate");
-            assert_ne!(k.status, equifinal::core::Status::Converged, "{}", case.name);
-            assert!(k.single_start() && k.stationarity > 1e-6, "{}: {k:?}", case.name);
+            assert_ne!(
+                k.status,
+                equifinal::core::Status::Converged,
+                "{}",
+                case.name
+            );
+            assert!(
+                k.single_start() && k.stationarity > 1e-6,
+                "{}: {k:?}",
+                case.name
+            );
             // Continued from the coarser point it contains.
             let n = case.sweep_value.unwrap();
             let from = case.continued_from.as_deref();
