@@ -11,6 +11,19 @@
 //! broken away from rest, a stuck joint at a tie) fires when it is < 0
 //! there. With steps of 1e-5 s, a reversal it could miss lasts less than
 //! 1e-5 s and moves the joint by less than about 1e-10 rad.
+//!
+//! Not covered here: the book's two recipes on this plant (src/cli/book.rs,
+//! `RECIPES`), experiments/arm2dof.toml and experiments/arm2dof-friction.toml,
+//! are not run and re-simulated case by case, as
+//! plugins/pendulum/tests/recipe.rs does experiments/pendulum.toml: a run
+//! is too long for CI (the release binary, 25 Dec 2026: arm2dof-friction
+//! 160 CPU-s, 89 s on 2 threads; arm2dof 219 CPU-s, 217 s with the 2 cores
+//! shared, about 340 s before), and the book keeps no results of theirs to
+//! re-simulate instead. Re-simulated once by hand with this reference (step
+//! 2e-5 s, the stored `z` joint after joint, the stored holding command):
+//! every case and model of such runs agreed, within 6.7e-11 rad
+//! (arm2dof-friction, 8 cases × 66 models) and 9.2e-10 rad (arm2dof,
+//! 16 cases × 5 models).
 
 use equifinal_arm2dof::Arm2Dof;
 use equifinal_core::{Current, Plant, Signal, SimError};
