@@ -281,6 +281,11 @@ pub struct ProfileResult {
     /// Whether the back stroke is a negated command (else a stored one, as
     /// it is).
     pub back_negated: bool,
+    /// The back stroke's command as the study simulated it (its pieces and
+    /// its holding command), so that the file alone re-simulates every
+    /// cycle (absent in files written before it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub back_command: Option<equifinal_core::Signal>,
     /// `C` of this cycle (forward command and back stroke, see
     /// [`contraction`](crate::contraction)): the contraction term without
     /// its weight.
@@ -702,6 +707,7 @@ impl Cycles {
             objective: eval.value,
             back: back_label,
             back_negated,
+            back_command: Some(back.clone()),
             contraction_term,
             max_residual: eval.max_stroke_residual(&r.task),
             models,

@@ -922,42 +922,18 @@ fn every_stored_pendulum_cycle_agrees_with_the_reference() {
     assert_eq!(strokes, 2 * 7 * 50 * 2);
 }
 
-/// The back stroke of book/src/data/cycles-pendulum-updown.json, which
-/// names it (`case inertia/minimise of cycles-pendulum-back.json`) but does
-/// not hold its command, and the book does not keep that file: its `z` as a
-/// run of experiments/cycles-pendulum-back.toml (the tree at edd1a12, 4 s)
-/// reproduced it, shortest round-trip digits. The test below finds every
-/// back stroke of the file within 2e-11 rad of the reference under it: the
-/// command the study used, to the integrators' accuracy. If the up-and-down
-/// file is regenerated from another back stroke, that test fails at a drift:
-/// copy the new `z` from results/cycles-pendulum-back.json here.
-const UP_AND_DOWN_BACK: (&str, [f64; 10]) = (
-    "case inertia/minimise of cycles-pendulum-back.json",
-    [
-        -2.0,
-        -1.890332864262118,
-        2.0,
-        1.5285338901775172,
-        -0.007071735115471354,
-        -0.00934583166069951,
-        -0.00934565925979629,
-        -0.48493940908457883,
-        -2.0,
-        1.8915460641247013,
-    ],
-);
-
 /// Every cycle of book/src/data/cycles-pendulum-updown.json (0 → 1 rad and
 /// back by a stored case of the reversed task, 2 profiles × 7 models × 50
 /// cycles) agrees with the reference stroke by stroke
 /// ([`every_stroke_agrees`]).
 ///
-/// The back stroke is [`UP_AND_DOWN_BACK`] over the stroke time of its
-/// recipe (experiments/cycles-pendulum-back.toml, checked to be the
-/// reversed task on the same setup), holding the nominal holding command at
-/// the reversed task's goal, this task's start (0 A hanging down). Every
-/// back stroke agreeing with the file's drift (within 2e-11 rad) shows it is
-/// the command the study used. About 15 s in release.
+/// The back stroke is a stored case of the reversed task
+/// (experiments/cycles-pendulum-back.toml, checked to be the reversed task
+/// on the same setup); the file records its command (`back_command`),
+/// checked here to be piecewise constant over the back recipe's segments,
+/// within the drive's limit, and holding the nominal holding command at
+/// the reversed task's goal, this task's start (0 A hanging down). About
+/// 15 s in release.
 #[test]
 fn every_stored_up_and_down_pendulum_cycle_agrees_with_the_reference() {
     let name = "cycles-pendulum-updown";
@@ -981,22 +957,39 @@ fn every_stored_up_and_down_pendulum_cycle_agrees_with_the_reference() {
         (goal, start),
         "the back stroke's recipe is not the reversed task"
     );
-    let (label, z) = UP_AND_DOWN_BACK;
-    assert_eq!(z.len(), segments);
-    assert!(z.iter().all(|u| u.abs() <= limit));
     let nominal: Vec<f64> = Pendulum::default()
         .parameters()
         .iter()
         .map(|p| p.nominal)
         .collect();
-    let mut back = Signal::piecewise_constant(t_f, &z);
-    back.hold = Joints::one(holding(&Ref::from_values(&nominal), start));
-    let (strokes, worst) = every_stroke_agrees(name, &|named| {
+    let hold = holding(&Ref::from_values(&nominal), start);
+    // Every profile's recorded back stroke, by its name.
+    let mut backs = std::collections::HashMap::new();
+    for p in file["profiles"].as_array().unwrap() {
+        assert_eq!(p["back_negated"], false, "{name}: a stored back stroke");
+        let back: Signal = serde_json::from_value(p["back_command"].clone())
+            .unwrap_or_else(|e| panic!("{name}: no back_command ({e}): regenerate the file"));
+        assert_eq!((back.order, back.channels, back.pieces()), (1, 1, segments));
+        let z: Vec<f64> = (0..segments).map(|k| back.piece(k)[0]).collect();
+        let mut same = Signal::piecewise_constant(t_f, &z);
+        same.hold = back.hold.clone();
         assert_eq!(
-            named, label,
-            "{name}: a back stroke this test does not have"
+            back, same,
+            "{name}: the back stroke is not {segments} levels"
         );
-        back.clone()
+        assert!(z.iter().all(|u| u.abs() <= limit));
+        assert!(
+            (back.hold[0] - hold).abs() <= 1e-12,
+            "{name}: holding {}",
+            back.hold[0]
+        );
+        backs.insert(p["back"].as_str().unwrap().to_string(), back);
+    }
+    let (strokes, worst) = every_stroke_agrees(name, &|named| {
+        backs
+            .get(named)
+            .unwrap_or_else(|| panic!("{name}: a back stroke the file does not record: {named}"))
+            .clone()
     });
     eprintln!("{strokes} strokes re-simulated; worst: {worst}");
     assert_eq!(strokes, 2 * 7 * 50 * 2);
