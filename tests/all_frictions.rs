@@ -199,3 +199,43 @@ fn the_kept_two_link_results_re_simulate_and_show_what_the_book_says() {
     // is worse than N = 30, with either setting.
     assert!(four[3].1 > four[2].1 && four_b[3].1 > four_b[2].1);
 }
+
+/// The 2 A study at N = 10 with five times the iterations (kept in
+/// book/src/data): E gets below the allowance at 10 set points, and still
+/// no start converges; every one stalls.
+#[test]
+fn more_iterations_bring_ten_set_points_within_the_allowance_at_two_amperes() {
+    let name = "all-frictions-arm2dof-2a-long";
+    let stored = Results::read(&Path::new("book/src/data").join(format!("{name}.json"))).unwrap();
+    let now = std::fs::read_to_string(format!("experiments/{name}.toml")).unwrap();
+    assert_eq!(
+        stored.recipe_text, now,
+        "{name}: rerun it (see all-frictions.md)"
+    );
+    let recipe =
+        LoadedRecipe::from_text(Path::new(&stored.recipe_file), stored.recipe_text.clone())
+            .unwrap();
+    let plan = recipe.plan().unwrap();
+    let [case] = &stored.cases[..] else {
+        panic!("{name}: one case")
+    };
+    let problem = plan.recipes[0].problem(&plan.cases[0].case.group).unwrap();
+    assert!((problem.evaluate(&case.z).unwrap().value - case.objective).abs() < 1e-9);
+    assert!(
+        case.feasible && case.objective < ALLOWANCE,
+        "E = {}",
+        case.objective
+    );
+    // Below the 200-iteration runs' E at N = 10 and 20 (0.0284), above
+    // those at N = 30 and 40 (0.0196, 0.0144), with the same settings.
+    assert!(case.objective < 0.0284 && case.objective > 0.0196);
+    assert!(
+        case.solver
+            .starts
+            .iter()
+            .all(|s| s.status == equifinal::core::Status::Stalled),
+        "{:?}",
+        case.solver.starts
+    );
+    assert!(case.solver.starts.iter().any(|s| s.iterations > 400));
+}

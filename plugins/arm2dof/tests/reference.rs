@@ -580,6 +580,7 @@ fn every_stored_two_link_result_agrees_with_the_reference() {
         "all-frictions-arm2dof-4a",
         "all-frictions-arm2dof-2a-bounded",
         "all-frictions-arm2dof-4a-bounded",
+        "all-frictions-arm2dof-2a-long",
     ] {
         let text = std::fs::read_to_string(format!("{dir}/{name}.json")).unwrap();
         let results: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -618,7 +619,7 @@ fn every_stored_two_link_result_agrees_with_the_reference() {
         }
     }
     eprintln!("{models} stored models re-simulated; worst difference {worst:e} rad");
-    assert_eq!(models, 4 * 4 * 66);
+    assert_eq!(models, (4 * 4 + 1) * 66);
 }
 
 /// The settings of `[section]` in a recipe's text, `(key, value)` with
