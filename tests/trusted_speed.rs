@@ -117,9 +117,10 @@ fn the_two_link_maximiser_that_spins_the_elbow_is_reported() {
         .find(|c| c.case.name == "torque_friction_2/maximise")
         .unwrap();
     let problem = plan.recipes[case.recipe].problem(&case.case.group).unwrap();
-    let e = problem.evaluate(&z).unwrap().value;
+    let eval = problem.evaluate(&z).unwrap();
+    let e = eval.value;
     assert!((e - kept["objective"].as_f64().unwrap()).abs() < 1e-6 * e);
-    let report = equifinal::core::speed_report(&problem, &z).unwrap();
+    let report = equifinal::core::speed_report(&problem, &z, &eval).unwrap();
     assert!(report.beyond() && report.models_beyond == 2, "{report:?}");
     assert!(
         report.max_speed[1] > 15.0 && report.max_ratio[1] > 1.2,

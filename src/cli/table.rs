@@ -4,6 +4,11 @@ use std::fmt::Write;
 
 use crate::recipe::{Results, SweepTable, TableRow};
 
+/// The width of a name column: its longest entry, at least 4.
+fn column_width(lengths: impl Iterator<Item = usize>) -> usize {
+    lengths.max().unwrap_or(4).max(4)
+}
+
 fn num(v: Option<f64>) -> String {
     v.map_or_else(|| "—".to_string(), |x| format!("{x:.6}"))
 }
@@ -139,12 +144,7 @@ pub fn between_samples(results: &Results) -> String {
             c.name.clone()
         }
     };
-    let w = rows
-        .iter()
-        .map(|(c, r)| label(c, r).len())
-        .max()
-        .unwrap_or(4)
-        .max(4);
+    let w = column_width(rows.iter().map(|(c, r)| label(c, r).len()));
     let _ = writeln!(
         s,
         "\n{:<w$}  {:>10}  {:>10}  {:>10}  {:>9}  between the samples",
@@ -189,12 +189,7 @@ pub fn convergence(results: &Results) -> String {
     if rows.is_empty() {
         return s;
     }
-    let w = rows
-        .iter()
-        .map(|(c, _)| c.name.len())
-        .max()
-        .unwrap_or(4)
-        .max(4);
+    let w = column_width(rows.iter().map(|(c, _)| c.name.len()));
     let _ = writeln!(
         s,
         "\n{:<w$}  {:<15}  {:>12}  {:>9}  {:>6}  {:>8}  convergence",
@@ -248,12 +243,7 @@ pub fn beyond_trusted_speed(results: &Results) -> String {
     if rows.is_empty() {
         return s;
     }
-    let w = rows
-        .iter()
-        .map(|(c, _)| c.name.len())
-        .max()
-        .unwrap_or(4)
-        .max(4);
+    let w = column_width(rows.iter().map(|(c, _)| c.name.len()));
     let _ = writeln!(
         s,
         "\n{:<w$}  {:>20}  {:>14}  {:>7}  beyond the trusted speed",
@@ -283,13 +273,7 @@ pub fn beyond_trusted_speed(results: &Results) -> String {
 /// cases overlap), evaluations, best start.
 pub fn timing(results: &Results) -> String {
     let mut s = String::new();
-    let w = results
-        .cases
-        .iter()
-        .map(|c| c.name.len())
-        .max()
-        .unwrap_or(4)
-        .max(4);
+    let w = column_width(results.cases.iter().map(|c| c.name.len()));
     let _ = writeln!(
         s,
         "\n{:<w$}  {:>9}  {:>11}  {:>14}  {:>11}  {:>6}  {:>10}",

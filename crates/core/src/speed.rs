@@ -11,7 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::problem::Problem;
+use crate::problem::{Evaluation, Problem};
 
 /// Instants per motion at which the speed is sampled, from the start to
 /// rest (a peak between two is missed by at most the speed's change over
@@ -43,14 +43,14 @@ impl SpeedReport {
     }
 }
 
-/// The [`SpeedReport`] of decision vector `z`, or `None` if the plant has
-/// no trusted speed or a model cannot be re-simulated.
-pub fn speed_report(problem: &Problem, z: &[f64]) -> Option<SpeedReport> {
+/// The [`SpeedReport`] of decision vector `z`, whose evaluation `eval`
+/// (from [`Problem::evaluate`]) gives each model's rest time, or `None` if
+/// the plant has no trusted speed or a model cannot be re-simulated.
+pub fn speed_report(problem: &Problem, z: &[f64], eval: &Evaluation) -> Option<SpeedReport> {
     let plant = problem.plant();
     let n = problem.joints().len();
     let signal = problem.signal(z);
     let t_f = problem.task().stroke_time;
-    let eval = problem.evaluate(z).ok()?;
     let models = problem.variants().len() + 1;
     let mut max_speed = vec![0.0f64; n];
     let mut max_ratio = vec![0.0f64; n];

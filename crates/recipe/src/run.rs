@@ -263,7 +263,7 @@ impl LoadedRecipe {
                 max_residual,
             },
             range: equifinal_core::range_reports(problem, z),
-            speed: equifinal_core::speed_report(problem, z),
+            speed: equifinal_core::speed_report(problem, z, &eval),
             continued_from: None,
             solver: SolverStats {
                 best_start: 0,

@@ -31,30 +31,12 @@ pub fn first_order<N: Nlp + ?Sized>(nlp: &N, z: &[f64]) -> Result<FirstOrder, Nl
     let (lb, ub) = nlp.bounds();
     let (mut c, mut g, mut jac) = (vec![0.0; m], vec![0.0; n], vec![0.0; m * n]);
     nlp.eval_with_gradient(z, &mut c, &mut g, &mut jac)?;
-    let free: Vec<usize> = (0..n).filter(|&i| z[i] > lb[i] && z[i] < ub[i]).collect();
-    let lambda = if free.is_empty() {
-        vec![0.0; m]
-    } else {
-        let gf: Vec<f64> = free.iter().map(|&i| g[i]).collect();
-        least_squares_multipliers(&columns(&jac, m, n, &free), &gf).unwrap_or_else(|| vec![0.0; m])
-    };
-    let measure = (0..n)
-        .map(|i| {
-            let r = g[i] + (0..m).map(|k| jac[k * n + i] * lambda[k]).sum::<f64>();
-            if z[i] >= ub[i] {
-                r.max(0.0)
-            } else if z[i] <= lb[i] {
-                (-r).max(0.0)
-            } else {
-                r.abs()
-            }
-        })
-        .fold(0.0, f64::max);
+    let measure = hull_measure(std::slice::from_ref(&g), z, (&lb, &ub), &jac, m);
     let scale = g.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1.0);
     Ok(FirstOrder {
         stationarity: measure / scale,
         max_residual: c.iter().fold(0.0, |a: f64, v| a.max(v.abs())),
-        bounds_held: n - free.len(),
+        bounds_held: (0..n).filter(|&i| z[i] <= lb[i] || z[i] >= ub[i]).count(),
     })
 }
 
@@ -118,9 +100,10 @@ pub fn sampled_first_order<N: Nlp + ?Sized>(
     Ok(best / scale)
 }
 
-/// The projected Lagrangian gradient's largest component (as
-/// [`first_order`]'s, unscaled) minimised over convex combinations of
-/// `gradients` (the first being the gradient at `z`), with the multipliers
+/// The projected Lagrangian gradient's largest component (unscaled; of the
+/// first gradient alone when it is the only one) minimised over convex
+/// combinations of `gradients` (the first being the gradient at `z`), with
+/// the multipliers
 /// of the constraints' Jacobian `jac` (row-major, `m` rows) at `z`, fitted
 /// on the variables strictly inside `bounds`: the combination with the
 /// smallest free part is found on the simplex, and compared with the first
@@ -175,6 +158,9 @@ pub(crate) fn hull_measure(
     };
     let mut alone = vec![0.0; gradients.len()];
     alone[0] = 1.0;
+    if gradients.len() == 1 {
+        return measure(&alone);
+    }
     measure(&min_norm_weights(&parts)).min(measure(&alone))
 }
 
